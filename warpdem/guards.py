@@ -1,0 +1,97 @@
+"""Checks that stop a run with a message: time step against the Rayleigh time, blow-ups, overflows.
+
+The kernels only raise flags in ``State.status``; this module turns them into
+exceptions that name the step, the particle and the likely cause.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .materials import linear_critical_time, rayleigh_time
+from .model import Model
+
+__all__ = ["SimulationError", "TimeStepError", "ContactOverflow", "critical_time_step", "check_time_step",
+           "read_status"]
+
+INT_MAX = np.iinfo(np.int32).max
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on (NaN, overlap past its bound, ...); the message says where and why."""
+
+
+class TimeStepError(ValueError):
+    """The time step is above the stated fraction of the critical time step."""
+
+
+class ContactOverflow(Exception):
+    """A neighbour list needed more slots than allocated (handled by growing the capacity)."""
+
+    def __init__(self, needed: int, particle: int):
+        self.needed = needed
+        self.particle = particle
+        super().__init__(f"particle {particle} has {needed} neighbours")
+
+
+def critical_time_step(model: Model, normal: str) -> tuple[float, str]:
+    """The critical time [s] of the smallest particle, and how it was computed.
+
+    Hertz: the Rayleigh time t_R = pi R sqrt(rho/G) / (0.1631 nu + 0.8766) of each
+    particle material at its smallest radius. Linear: 2 sqrt(m / K_n) with the lightest
+    particle of a material and the stiffest series spring it can meet.
+    """
+    host = model.host
+    best = (math.inf, "")
+    tables = model.pair_table.arrays()
+    count = len(model.materials)
+    for index, material in enumerate(model.materials):
+        mask = host["material"] == index
+        if not mask.any():
+            continue
+        r_min = float(host["radius"][mask].min())
+        if normal == "hertz":
+            t = rayleigh_time(r_min, material.density, material.youngs_modulus, material.poisson_ratio)
+            how = f"Rayleigh time of '{material.name}' at r = {r_min:g} m"
+        else:
+            k = tables["normal_stiffness"][index * count:(index + 1) * count].max()
+            if k <= 0:
+                raise ValueError(f"material '{material.name}' has no normal_stiffness: the linear contact law needs "
+                                 "normal_stiffness and shear_stiffness [N/m] on every material")
+            m_min = float(host["mass"][mask].min())
+            t = linear_critical_time(m_min, float(k))
+            how = f"2 sqrt(m/K_n) of '{material.name}' (m = {m_min:g} kg, K_n = {k:g} N/m)"
+        best = min(best, (t, how))
+    return best
+
+
+def check_time_step(model: Model, dt: float, normal: str, fraction: float, allow: bool) -> tuple[float, str]:
+    """Refuse ``dt`` [s] above ``fraction`` of the critical time unless ``allow`` is set."""
+    if not (dt > 0 and math.isfinite(dt)):
+        raise TimeStepError(f"time step dt = {dt} s must be a positive finite number")
+    t_crit, how = critical_time_step(model, normal)
+    if dt > fraction * t_crit and not allow:
+        raise TimeStepError(
+            f"time step dt = {dt:g} s is {dt / t_crit:.1%} of the critical time {t_crit:g} s ({how}); "
+            f"the limit is {fraction:.0%}. Use dt <= {fraction * t_crit:.3g} s, or pass allow_large_dt=True "
+            "to run anyway")
+    return t_crit, how
+
+
+def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:
+    """Raise the error that the status flags describe (the overflow first, since it is recoverable)."""
+    if status[0] > 0:
+        raise ContactOverflow(int(status[0]), int(status[1]))
+    if status[2] != INT_MAX:
+        step = int(status[2])
+        raise SimulationError(
+            f"non-finite position or velocity at step {step} (t = {step * dt:g} s), particle {int(status[3])}: "
+            "the time step is likely too large for the stiffness, or particles were created overlapping")
+    if status[4] != INT_MAX:
+        step = int(status[4])
+        raise SimulationError(
+            f"overlap of {status[6] / 1000.0:.3g} radii (limit {overlap_limit:g}) at step {step} "
+            f"(t = {step * dt:g} s), particle {int(status[5])}: likely causes are a time step too large "
+            "for the impact speed, a stiffness too low for the load, or particles created overlapping")

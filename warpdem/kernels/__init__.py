@@ -1,0 +1,1 @@
+"""Warp kernels and functions only: no I/O, no orchestration (that lives in the modules above)."""

@@ -1,0 +1,91 @@
+"""Warp kernels that advance spheres in time (symplectic Euler) and keep the step counters.
+
+v(t+dt) = v(t) + dt F/m, x(t+dt) = x(t) + dt v(t+dt): the leap-frog scheme of
+LIGGGHTS' nve/sphere and Yade's NewtonIntegrator, with velocities reported at the
+end of the step. PFC local damping F_d = -alpha |F| sign(v) acts per component.
+"""
+
+import warp as wp
+
+from .forces import STATUS_NAN_PARTICLE, STATUS_NAN_STEP
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.func
+def local_damping(f: wp.vec3, v: wp.vec3, alpha: float):
+    """PFC local damping: each component of f reduced by alpha |f_k| against the sign of v_k."""
+    return wp.vec3(
+        f[0] - alpha * wp.abs(f[0]) * wp.sign(v[0]),
+        f[1] - alpha * wp.abs(f[1]) * wp.sign(v[1]),
+        f[2] - alpha * wp.abs(f[2]) * wp.sign(v[2]),
+    )
+
+
+@wp.func
+def is_finite_vec3(v: wp.vec3):
+    return wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+
+
+@wp.kernel
+def integrate_particles(
+    # Model:
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_dynamic: wp.array(dtype=wp.int32),
+    gravity: wp.vec3,
+    alpha: float,
+    dt: float,
+    half_skin: float,
+    rebuild_every: int,
+    # State in:
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    position_at_rebuild: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    # State in/out:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    # State out:
+    rebuild_flag: wp.array(dtype=wp.int32),
+    status: wp.array(dtype=wp.int32),
+):
+    i = wp.tid()
+    v = particle_velocity[i]
+    w = particle_angular_velocity[i]
+    if particle_dynamic[i] != 0:
+        m = particle_mass[i]
+        f = particle_force[i] + m * gravity
+        t = particle_torque[i]
+        if alpha > 0.0:
+            f = local_damping(f, v, alpha)
+            t = local_damping(t, w, alpha)
+        v = v + f * (dt / m)
+        if particle_dynamic[i] == 1:
+            w = w + t * (dt / particle_inertia[i])
+        particle_velocity[i] = v
+        particle_angular_velocity[i] = w
+    x = particle_position[i] + v * dt
+    particle_position[i] = x
+    if not (is_finite_vec3(x) and is_finite_vec3(v) and is_finite_vec3(w)):
+        wp.atomic_min(status, STATUS_NAN_STEP, counters[0])
+        wp.atomic_min(status, STATUS_NAN_PARTICLE, i)
+    moved = x - position_at_rebuild[i]
+    if wp.dot(moved, moved) > half_skin * half_skin:
+        rebuild_flag[0] = 1
+    if rebuild_every > 0 and i == 0:
+        if (counters[0] + 1) % rebuild_every == 0:
+            rebuild_flag[0] = 1
+
+
+@wp.kernel
+def advance_counters(counters: wp.array(dtype=wp.int32)):
+    """counters[0]: steps taken; counters[1]: neighbour-list rebuilds (counted elsewhere)."""
+    counters[0] = counters[0] + 1
+
+
+@wp.kernel
+def count_rebuild(counters: wp.array(dtype=wp.int32), rebuild_flag: wp.array(dtype=wp.int32)):
+    counters[1] = counters[1] + 1
+    rebuild_flag[0] = 0

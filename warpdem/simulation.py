@@ -1,0 +1,339 @@
+"""The step loop: neighbour search, contact forces, interactions, integration, guards.
+
+::
+
+    sim = Simulation(model, dt=2e-5, contact=ContactLaw(normal="hertz", rolling="epsd"))
+    sim.step(1000)
+    print(sim.report())
+
+Per step, on the device and with no host synchronisation: rebuild the neighbour
+list if a particle has moved more than half the skin (decided by a device flag
+through ``wp.capture_if``), evaluate the contact forces, let each interaction add
+its forces (tools, bonds), integrate. On CUDA the steps are captured in a CUDA
+graph. The host reads the guard flags once every ``check_interval`` steps; if a
+neighbour list overflowed, the interval is rolled back and re-run with more slots.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Callable, Protocol
+
+import numpy as np
+import warp as wp
+
+from .contact_law import ContactLaw
+from .guards import ContactOverflow, check_time_step, read_status
+from .kernels.contact_laws import ContactLawParts
+from .kernels.forces import contact_forces
+from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
+from .kernels.neighbors import build_neighbor_list
+from .model import Model
+from .state import STATUS_CLEAR, State
+
+__all__ = ["Simulation", "Interaction"]
+
+
+class Interaction(Protocol):
+    """Something that adds forces to the particles each step (a tool mesh, bonds, ...).
+
+    ``bind`` allocates its arrays (per-run state goes into ``sim.state.extra`` so that it is
+    checkpointed and rolled back with the rest; read it from there at every launch, since
+    the state object can be replaced); ``apply`` launches kernels that add to
+    ``sim.state.particle_force`` / ``particle_torque`` (each thread its own particle);
+    ``on_rebuild`` runs when the neighbour list is rebuilt; ``parts`` names what runs.
+    No method may synchronise with the host: they are captured in CUDA graphs.
+    """
+
+    name: str
+
+    def bind(self, sim: "Simulation") -> None: ...
+
+    def apply(self, sim: "Simulation") -> None: ...
+
+    def on_rebuild(self, sim: "Simulation") -> None: ...
+
+    def parts(self) -> dict[str, str]: ...
+
+
+class Simulation:
+    """A run of a :class:`~warpdem.model.Model`.
+
+    Args:
+        model: The static model.
+        dt: Time step [s].
+        contact: The contact law parts (default Hertz-Mindlin with history, no rolling resistance).
+        skin: Neighbour-list skin [m] (default 0.2 x the largest radius).
+        neighbor_capacity: Initial neighbour slots per particle (grows on overflow).
+        dt_fraction_limit: Largest dt as a fraction of the critical time (Rayleigh time for Hertz).
+        allow_large_dt: Run even if dt is above that limit.
+        overlap_limit: Stop when an overlap exceeds this fraction of the smaller radius.
+        check_interval: Steps between reads of the guard flags (and roll-back points).
+        use_graph: Capture the steps in a graph (CUDA graph, or Warp's CPU capture); default on.
+        rebuild_every: Also rebuild the neighbour list every this many steps (0: only when needed).
+        interactions: Extra force contributions (tools, bonds), see :class:`Interaction`.
+    """
+
+    def __init__(self, model: Model, *, dt: float, contact: ContactLaw | None = None, skin: float | None = None,
+                 neighbor_capacity: int | None = None, dt_fraction_limit: float = 0.4,
+                 allow_large_dt: bool = False, overlap_limit: float = 0.5, check_interval: int = 500,
+                 use_graph: bool | None = None, rebuild_every: int = 0, interactions=()):
+        self.model = model
+        self.device = model.device
+        self.contact = contact or ContactLaw()
+        self.dt = float(dt)
+        self.critical_time, self.critical_time_basis = check_time_step(
+            model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt)
+        self.skin = 0.2 * model.particle_radius_max if skin is None else float(skin)
+        if not (self.skin > 0):
+            raise ValueError(f"skin = {skin} m must be > 0")
+        if not (overlap_limit > 0):
+            raise ValueError(f"overlap_limit = {overlap_limit} must be > 0")
+        self.overlap_limit = float(overlap_limit)
+        self.check_interval = max(1, int(check_interval))
+        self.rebuild_every = max(0, int(rebuild_every))
+        self.use_graph = True if use_graph is None else bool(use_graph)
+        self.parts = ContactLawParts()
+        self.parts.normal = self.contact.normal_id
+        self.parts.tangential = self.contact.tangential_id
+        self.parts.rolling = self.contact.rolling_id
+        self.parts.rolling_damping_ratio = self.contact.rolling_damping_ratio
+        self.gravity = wp.vec3(*model.gravity)
+        self.interactions = list(interactions)
+
+        n = model.particle_count
+        self.grid = wp.HashGrid(*self._grid_dims(), device=self.device)
+        self.grid.reserve(n)
+        self.cell_size = 2.0 * model.particle_radius_max + self.skin
+        capacity = neighbor_capacity or self._measure_capacity()
+        self.state = State(model, capacity)
+        self._previous = self._contact_scratch(capacity)
+        for interaction in self.interactions:
+            interaction.bind(self)
+        self._snapshot: State | None = None
+        self._graph = None
+        self._graph_steps = 0
+        self.capacity_growths = 0
+        self.wall_seconds = 0.0
+        self.steps_run = 0
+
+    # set-up --------------------------------------------------------------------
+    def _grid_dims(self) -> tuple[int, int, int]:
+        pos = self.model.host["position"]
+        cell = 2.0 * self.model.particle_radius_max + (self.skin if hasattr(self, "skin") else 0.0)
+        extent = pos.max(axis=0) - pos.min(axis=0) if len(pos) else np.ones(3)
+        dims = np.clip(np.ceil(extent / max(cell, 1e-12)) + 1, 1, 128).astype(int)
+        return int(dims[0]), int(dims[1]), int(dims[2])
+
+    def _measure_capacity(self) -> int:
+        """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow anyway)."""
+        pos = wp.array(self.model.host["position"], dtype=wp.vec3, device=self.device)
+        self.grid.build(pos, self.cell_size)
+        probe = State(self.model, 1)
+        probe.particle_position = pos
+        self._previous = self._contact_scratch(1)
+        self._launch_rebuild(probe, notify=False)
+        needed = max(int(probe.status.numpy()[0]), int(probe.neighbor_count.numpy().max(initial=0)))
+        return int(max(8, 4 * math.ceil(1.5 * needed / 4)))
+
+    def _contact_scratch(self, capacity: int) -> dict[str, wp.array]:
+        n, device = self.model.particle_count, self.device
+        return {
+            "count": wp.zeros(n, dtype=wp.int32, device=device),
+            "index": wp.zeros((capacity, n), dtype=wp.int32, device=device),
+            "tangential": wp.zeros((capacity, n), dtype=wp.vec3, device=device),
+            "rolling": wp.zeros((capacity, n), dtype=wp.vec3, device=device),
+        }
+
+    # one step --------------------------------------------------------------------
+    def _launch_rebuild(self, state: State, notify: bool = True) -> None:
+        prev = self._previous
+        wp.copy(prev["count"], state.neighbor_count)
+        wp.copy(prev["index"], state.neighbor_index)
+        wp.copy(prev["tangential"], state.contact_tangential)
+        wp.copy(prev["rolling"], state.contact_rolling)
+        self.grid.build(state.particle_position, self.cell_size)
+        m = self.model
+        wp.launch(build_neighbor_list, dim=m.particle_count, device=self.device, inputs=[
+            self.grid.id, m.particle_radius, m.particle_radius_max, self.skin, state.neighbor_capacity,
+            m.wall_count, m.wall_point, m.wall_normal, state.particle_position, prev["count"], prev["index"], prev["tangential"], prev["rolling"],
+        ], outputs=[
+            state.neighbor_count, state.neighbor_index, state.contact_tangential, state.contact_rolling,
+            state.position_at_rebuild, state.wall_near, state.status,
+        ])
+        wp.launch(count_rebuild, dim=1, device=self.device, inputs=[state.counters, state.rebuild_flag])
+        if notify:
+            for interaction in self.interactions:
+                interaction.on_rebuild(self)
+
+    def _launch_step(self) -> None:
+        s, m = self.state, self.model
+        wp.capture_if(s.rebuild_flag, on_true=lambda: self._launch_rebuild(s))
+        wp.launch(contact_forces, dim=m.particle_count, device=self.device, inputs=[
+            self.parts, m.pair_table_device, m.particle_radius, m.particle_mass, m.particle_inertia,
+            m.particle_material, m.wall_count, m.wall_point, m.wall_normal, m.wall_material,
+            self.dt, self.overlap_limit,
+            s.particle_position, s.particle_velocity, s.particle_angular_velocity,
+            s.neighbor_count, s.neighbor_index, s.wall_near, s.counters,
+            s.contact_tangential, s.contact_rolling, s.wall_tangential, s.wall_rolling,
+        ], outputs=[s.particle_force, s.particle_torque, s.status])
+        for interaction in self.interactions:
+            interaction.apply(self)
+        wp.launch(integrate_particles, dim=m.particle_count, device=self.device, inputs=[
+            m.particle_mass, m.particle_inertia, m.particle_dynamic, self.gravity,
+            self.contact.local_damping, self.dt, 0.5 * self.skin, self.rebuild_every,
+            s.particle_force, s.particle_torque, s.position_at_rebuild, s.counters,
+            s.particle_position, s.particle_velocity, s.particle_angular_velocity,
+        ], outputs=[s.rebuild_flag, s.status])
+        wp.launch(advance_counters, dim=1, device=self.device, inputs=[s.counters])
+
+    def _run_steps(self, count: int) -> None:
+        if not self.use_graph:
+            for _ in range(count):
+                self._launch_step()
+            return
+        graph_steps = min(count, 50)
+        if self._graph is None or self._graph_steps != graph_steps:
+            with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
+                for _ in range(graph_steps):
+                    self._launch_step()
+            # the capture ran nothing: discard nothing, the steps start now
+            self._graph, self._graph_steps = capture.graph, graph_steps
+        full, rest = divmod(count, graph_steps)
+        for _ in range(full):
+            wp.capture_launch(self._graph)
+        for _ in range(rest):
+            self._launch_step()
+
+    # public ------------------------------------------------------------------------
+    def step(self, count: int = 1, *, progress: Callable[["Simulation", int], None] | None = None) -> None:
+        """Advance ``count`` steps; ``progress(sim, steps_done)`` is called after each checked interval.
+
+        Raises:
+            SimulationError: a particle's state became non-finite or an overlap passed its bound.
+        """
+        done = 0
+        start = time.perf_counter()
+        while done < count:
+            chunk = min(self.check_interval, count - done)
+            if self._snapshot is None:
+                self._snapshot = self.state.like()
+            self._snapshot.assign(self.state)
+            while True:
+                self._run_steps(chunk)
+                try:
+                    read_status(self.state.status.numpy(), self.dt, self.overlap_limit)
+                    break
+                except ContactOverflow as overflow:
+                    self._grow_capacity(overflow.needed)
+            done += chunk
+            self.steps_run += chunk
+            if progress is not None:
+                progress(self, done)
+        wp.synchronize_device(self.device)
+        self.wall_seconds += time.perf_counter() - start
+
+    def _grow_capacity(self, needed: int) -> None:
+        """Roll back to the snapshot and re-allocate contact slots for ``needed`` neighbours (+25 %)."""
+        capacity = int(4 * math.ceil(1.25 * needed / 4))
+        snap = self._snapshot
+        self.state = snap.like()
+        self.state.assign(snap)
+        old_count = self.state.neighbor_count
+        self.state.allocate_contacts(capacity)
+        self.state.neighbor_count = wp.zeros_like(old_count)
+        # the history of the snapshot's lists is re-found through a fresh build from its positions
+        self._previous = self._contact_scratch(capacity)
+        _carry_history(snap, self.state)
+        self.state.status.assign(STATUS_CLEAR)
+        self.state.rebuild_flag.fill_(1)
+        self._snapshot = self.state.like()
+        self._graph = None
+        self.capacity_growths += 1
+
+    # reading results (each a host synchronisation) ---------------------------------------
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return self.state.step_count * self.dt
+
+    def positions(self) -> np.ndarray:
+        """Particle centres [m], (N, 3) (a copy)."""
+        return self.state.particle_position.numpy().copy()
+
+    def velocities(self) -> np.ndarray:
+        """Particle velocities [m/s], (N, 3)."""
+        return self.state.particle_velocity.numpy().copy()
+
+    def angular_velocities(self) -> np.ndarray:
+        """Particle angular velocities [rad/s], (N, 3)."""
+        return self.state.particle_angular_velocity.numpy().copy()
+
+    def kinetic_energy(self) -> float:
+        """Translational plus rotational kinetic energy [J] (float64 sum on the host)."""
+        m = self.model.host["mass"].astype(np.float64)
+        inertia = self.model.host["inertia"].astype(np.float64)
+        v = self.velocities().astype(np.float64)
+        w = self.angular_velocities().astype(np.float64)
+        return float(0.5 * (m * (v * v).sum(1)).sum() + 0.5 * (inertia * (w * w).sum(1)).sum())
+
+    def momentum(self) -> np.ndarray:
+        """Total linear momentum [kg m/s] (float64 sum on the host)."""
+        m = self.model.host["mass"].astype(np.float64)
+        return (m[:, None] * self.velocities().astype(np.float64)).sum(0)
+
+    def contact_count(self) -> int:
+        """Sphere-sphere pairs that overlap now (counted on the host from the neighbour lists)."""
+        pos = self.positions()
+        r = self.model.host["radius"]
+        count = self.state.neighbor_count.numpy()
+        index = self.state.neighbor_index.numpy()
+        total = 0
+        for s in range(index.shape[0]):
+            live = np.flatnonzero(count > s)
+            j = index[s, live]
+            d = np.linalg.norm(pos[live] - pos[j], axis=1)
+            total += int((d < r[live] + r[j]).sum())
+        return total // 2
+
+    def report(self) -> dict:
+        """What ran and how fast: contact parts, interactions, N, dt, critical time, steps, rebuilds."""
+        parts = dict(self.contact.parts())
+        for interaction in self.interactions:
+            parts.update(interaction.parts())
+        steps = self.steps_run
+        return {
+            "parts": parts,
+            "particle_count": self.model.particle_count,
+            "wall_count": self.model.wall_count,
+            "dt": self.dt,
+            "critical_time": self.critical_time,
+            "dt_fraction": self.dt / self.critical_time,
+            "critical_time_basis": self.critical_time_basis,
+            "skin": self.skin,
+            "neighbor_capacity": self.state.neighbor_capacity,
+            "capacity_growths": self.capacity_growths,
+            "steps": self.state.step_count,
+            "rebuilds": self.state.rebuild_count,
+            "wall_seconds": self.wall_seconds,
+            "ns_per_particle_step": (1e9 * self.wall_seconds / (steps * self.model.particle_count)) if steps else None,
+            "device": str(self.device),
+        }
+
+    def describe(self) -> str:
+        """One line naming every part that runs."""
+        r = self.report()
+        return " ".join(f"{k}={v}" for k, v in r["parts"].items())
+
+
+def _carry_history(source: State, target: State) -> None:
+    """Copy the neighbour lists of ``source`` into the wider slots of ``target`` (host round trip; rare)."""
+    count = source.neighbor_count.numpy()
+    k_old = source.neighbor_capacity
+    for name in ("neighbor_index", "contact_tangential", "contact_rolling"):
+        old = getattr(source, name).numpy()
+        new = getattr(target, name).numpy()
+        new[:k_old] = old
+        getattr(target, name).assign(new)
+    target.neighbor_count.assign(np.minimum(count, k_old).astype(np.int32))

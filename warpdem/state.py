@@ -1,0 +1,118 @@
+"""What changes during a run: positions, velocities, forces, neighbour lists and contact history.
+
+All arrays live on the model's device. Contact arrays are slot-major,
+shape (neighbor_capacity, particle_count). A :class:`State` can be copied into
+another of the same shape (:meth:`State.assign`) for checkpoints and roll-back.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .model import Model
+
+__all__ = ["State", "STATUS_CLEAR"]
+
+INT_MAX = np.iinfo(np.int32).max
+# initial values of the status slots (see kernels.forces STATUS_*)
+STATUS_CLEAR = np.array([0, INT_MAX, INT_MAX, INT_MAX, INT_MAX, INT_MAX, 0, 0], dtype=np.int32)
+
+
+class State:
+    """Dynamic arrays of a run.
+
+    Attributes:
+        particle_position: Centres [m], vec3 (N,).
+        particle_velocity: Velocities [m/s], vec3 (N,).
+        particle_angular_velocity: Angular velocities [rad/s], vec3 (N,).
+        particle_force: Contact force of the last step [N], vec3 (N,) (gravity excluded).
+        particle_torque: Contact torque of the last step about the centre [N m], vec3 (N,).
+        neighbor_count: Entries used in each particle's neighbour list, int32 (N,).
+        neighbor_index: Neighbour particle indices, int32 (K, N).
+        contact_tangential: Tangential displacement xi of each listed pair [m], vec3 (K, N).
+        contact_rolling: EPSD rolling spring torque of each listed pair [N m], vec3 (K, N).
+        wall_tangential, wall_rolling: The same per (wall, particle), vec3 (W, N).
+        wall_near: Bit w set if wall w is within reach of the particle (set at each build), int32 (N,).
+        position_at_rebuild: Centres at the last neighbour-list build [m], vec3 (N,).
+        counters: [steps taken, neighbour-list rebuilds], int32 (2,).
+        rebuild_flag: 1 when the list must be rebuilt before the next force evaluation, int32 (1,).
+        status: Guard flags written by the kernels (see warpdem.guards), int32 (8,).
+        extra: Arrays that interactions (tools, bonds) add to the state, by name.
+    """
+
+    _per_particle = ("particle_position", "particle_velocity", "particle_angular_velocity",
+                     "particle_force", "particle_torque", "position_at_rebuild", "neighbor_count", "wall_near")
+    _contact = ("neighbor_index", "contact_tangential", "contact_rolling")
+    _wall = ("wall_tangential", "wall_rolling")
+    _scalars = ("counters", "rebuild_flag", "status")
+
+    def __init__(self, model: Model, neighbor_capacity: int):
+        n = model.particle_count
+        device = model.device
+        self.device = device
+        self.particle_count = n
+        self.neighbor_capacity = int(neighbor_capacity)
+        host = model.host
+        self.particle_position = wp.array(host["position"], dtype=wp.vec3, device=device)
+        self.particle_velocity = wp.array(host["velocity"], dtype=wp.vec3, device=device)
+        self.particle_angular_velocity = wp.array(host["angular_velocity"], dtype=wp.vec3, device=device)
+        self.particle_force = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.particle_torque = wp.zeros(n, dtype=wp.vec3, device=device)
+        self.position_at_rebuild = wp.array(host["position"], dtype=wp.vec3, device=device)
+        self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=device)
+        self.wall_near = wp.zeros(n, dtype=wp.int32, device=device)
+        self.allocate_contacts(self.neighbor_capacity)
+        walls = max(model.wall_count, 1)
+        self.wall_tangential = wp.zeros((walls, n), dtype=wp.vec3, device=device)
+        self.wall_rolling = wp.zeros((walls, n), dtype=wp.vec3, device=device)
+        self.counters = wp.zeros(2, dtype=wp.int32, device=device)
+        self.rebuild_flag = wp.ones(1, dtype=wp.int32, device=device)
+        self.status = wp.array(STATUS_CLEAR, dtype=wp.int32, device=device)
+        self.extra: dict[str, wp.array] = {}
+
+    def allocate_contacts(self, capacity: int) -> None:
+        """(Re)allocate the contact slots for ``capacity`` neighbours per particle (history lost)."""
+        n, device = self.particle_count, self.device
+        self.neighbor_capacity = int(capacity)
+        self.neighbor_index = wp.zeros((capacity, n), dtype=wp.int32, device=device)
+        self.contact_tangential = wp.zeros((capacity, n), dtype=wp.vec3, device=device)
+        self.contact_rolling = wp.zeros((capacity, n), dtype=wp.vec3, device=device)
+
+    def arrays(self) -> dict[str, wp.array]:
+        """Every array of the state by name (extra arrays included)."""
+        names = self._per_particle + self._contact + self._wall + self._scalars
+        out = {name: getattr(self, name) for name in names}
+        out.update(self.extra)
+        return out
+
+    def assign(self, other: "State") -> None:
+        """Copy ``other`` into this state (same shapes), on the device."""
+        mine = self.arrays()
+        for name, array in other.arrays().items():
+            wp.copy(mine[name], array)
+
+    def like(self) -> "State":
+        """A new state of the same shapes (contents undefined until :meth:`assign`)."""
+        clone = object.__new__(State)
+        clone.device = self.device
+        clone.particle_count = self.particle_count
+        clone.neighbor_capacity = self.neighbor_capacity
+        clone.extra = {}
+        for name, array in self.arrays().items():
+            target = wp.empty_like(array)
+            if name in self.extra:
+                clone.extra[name] = target
+            else:
+                setattr(clone, name, target)
+        return clone
+
+    @property
+    def step_count(self) -> int:
+        """Steps taken (reads the device counter: a host synchronisation)."""
+        return int(self.counters.numpy()[0])
+
+    @property
+    def rebuild_count(self) -> int:
+        """Neighbour-list rebuilds so far (a host synchronisation)."""
+        return int(self.counters.numpy()[1])
