@@ -167,7 +167,7 @@ class ModelBuilder:
         normal = np.asarray(normal, dtype=np.float64)
         length = float(np.linalg.norm(normal))
         if not math.isfinite(length) or length == 0.0:
-            raise ModelError([f"wall normal {tuple(normal)} must be a non-zero finite vector"])
+            raise ModelError([f"wall normal {_point(normal)} must be a non-zero finite vector"])
         normal = normal / length
         wall = Wall(tuple(float(p) for p in point), tuple(float(c) for c in normal),
                     self.pair_table.index(material), name or f"wall{len(self.walls)}")
@@ -182,7 +182,7 @@ class ModelBuilder:
         lo = np.asarray(lower, dtype=np.float64)
         hi = np.asarray(upper, dtype=np.float64)
         if np.any(hi <= lo):
-            raise ModelError([f"box upper corner {tuple(hi)} must exceed lower corner {tuple(lo)} on every axis"])
+            raise ModelError([f"box upper corner {_point(hi)} must exceed lower corner {_point(lo)} on every axis"])
         self._box = (lo, hi)
         ids = []
         names = "xyz"
@@ -205,8 +205,13 @@ class ModelBuilder:
             return problems
         bad = np.flatnonzero(~np.isfinite(pos).all(axis=1))
         if len(bad):
-            problems.append(f"particle {bad[0]} has a non-finite position {tuple(pos[bad[0]])} "
+            problems.append(f"particle {bad[0]} has a non-finite position {_point(pos[bad[0]])} "
                             f"({len(bad)} particles in all)")
+        for name, parts in (("velocity", self._velocities), ("angular velocity", self._angular_velocities)):
+            values = np.concatenate(parts)
+            bad = np.flatnonzero(~np.isfinite(values).all(axis=1))
+            if len(bad):
+                problems.append(f"particle {bad[0]} has a non-finite {name} {_point(values[bad[0]])}")
         bad = np.flatnonzero(~(radius > 0) | ~np.isfinite(radius))
         if len(bad):
             problems.append(f"particle {bad[0]} has radius {radius[bad[0]]} m: radii must be finite and > 0 "
@@ -223,8 +228,8 @@ class ModelBuilder:
             if len(outside):
                 i = outside[0]
                 problems.append(
-                    f"particle {i} at {tuple(np.round(pos[i], 6))} m lies outside the box "
-                    f"{tuple(lo)} .. {tuple(hi)} m ({len(outside)} particles in all): move it inside or enlarge the box")
+                    f"particle {i} at {_point(pos[i])} m lies outside the box "
+                    f"{_point(lo)} .. {_point(hi)} m ({len(outside)} particles in all): move it inside or enlarge the box")
         try:
             self.pair_table.arrays()
         except ValueError as exc:
@@ -280,6 +285,11 @@ class ModelBuilder:
             particle_radius_max=float(radius.max()),
             particle_radius_min=float(radius.min()),
         )
+
+
+def _point(p) -> str:
+    """A point as '(x, y, z)' with plain numbers, for messages."""
+    return "(" + ", ".join(f"{float(c):.6g}" for c in p) + ")"
 
 
 def _pair_table_struct(tables: dict[str, np.ndarray], material_count: int, device):
