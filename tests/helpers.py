@@ -1,8 +1,13 @@
 """Small scenes shared by the physics tests (CPU)."""
 
+import os
+
 import numpy as np
 
 from warpdem import ContactLaw, Material, ModelBuilder, Simulation
+
+# the device the physics tests run on: CPU in CI; set WARPDEM_TEST_DEVICE=cuda:0 on a GPU machine
+DEVICE = os.environ.get("WARPDEM_TEST_DEVICE", "cpu")
 
 SOIL = dict(density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3)
 

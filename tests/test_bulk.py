@@ -9,7 +9,7 @@ from warpdem import ContactLaw, ModelBuilder, Simulation
 from warpdem.measures import porosity
 from warpdem.packing import lattice_bed
 
-from helpers import material
+from helpers import DEVICE, material
 
 
 def test_elastic_gas_conserves_momentum_and_energy():
@@ -27,7 +27,7 @@ def test_elastic_gas_conserves_momentum_and_energy():
     b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
     m = b.add_material(material(friction=0.0, restitution=1.0))
     b.add_particles(positions, radii, m, velocities=velocities)
-    sim = Simulation(b.finalize("cpu"), dt=5e-6, contact=ContactLaw(tangential="none"))
+    sim = Simulation(b.finalize(DEVICE), dt=5e-6, contact=ContactLaw(tangential="none"))
     p0 = sim.momentum()
     scale = float((sim.model.host["mass"][:, None] * np.abs(sim.velocities())).sum())
     ke0 = sim.kinetic_energy()
@@ -50,7 +50,7 @@ def pour(seed):
     m = b.add_material(material(youngs_modulus=5e6, friction=0.5, restitution=0.3))
     b.add_particles(positions, radii, m)
     b.add_box_walls((0, 0, 0), (0.1, 0.1, 0.2), m, open_top=True)
-    sim = Simulation(b.finalize("cpu"), dt=5e-5, contact=ContactLaw(rolling="epsd"))
+    sim = Simulation(b.finalize(DEVICE), dt=5e-5, contact=ContactLaw(rolling="epsd"))
     sim.step(12_000)  # 0.6 s: falls 0.16 m in 0.18 s, then settles
     return sim
 

@@ -15,7 +15,7 @@ import pytest
 from warpdem import ContactLaw, ModelBuilder, Simulation
 from warpdem.materials import effective_youngs_modulus
 
-from helpers import SOIL, crossing_times, material, record
+from helpers import DEVICE, SOIL, crossing_times, material, record
 
 
 def head_on(kind, radius, speed, restitution=1.0, normal="hertz", stiffness=None):
@@ -45,7 +45,7 @@ def head_on(kind, radius, speed, restitution=1.0, normal="hertz", stiffness=None
         k = stiffness / 2
         t_c = math.pi / math.sqrt(k / m_eff)
     dt = t_c / 1000
-    sim = Simulation(b.finalize("cpu"), dt=dt, contact=ContactLaw(normal=normal, tangential="history"))
+    sim = Simulation(b.finalize(DEVICE), dt=dt, contact=ContactLaw(normal=normal, tangential="history"))
     steps = int((gap / speed + (1.3 if restitution == 1.0 else 2.5) * t_c) / dt)  # damped contacts last longer
     rec, t = record(sim, steps, what=("position", "velocity"))
     x, v = rec["position"], rec["velocity"]

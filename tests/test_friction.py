@@ -13,7 +13,7 @@ import pytest
 from warpdem import ContactLaw, ModelBuilder, Simulation
 from warpdem.materials import effective_youngs_modulus
 
-from helpers import SOIL, crossing_times, material, record
+from helpers import DEVICE, SOIL, crossing_times, material, record
 
 G = 9.81
 R = 0.005
@@ -43,7 +43,7 @@ def on_slope(theta, mat, *, velocity=(0, 0, 0), angular_velocity=(0, 0, 0), lock
         centre = base.mean(axis=0)
         b.add_particle((centre[0], centre[1], z + math.sqrt(8 / 3) * R), R, m, lock_rotation=lock_rotation)
     b.add_wall((0, 0, 0), (0, 0, 1), m)
-    return Simulation(b.finalize("cpu"), contact=contact or ContactLaw(), **sim_kw)
+    return Simulation(b.finalize(DEVICE), contact=contact or ContactLaw(), **sim_kw)
 
 
 def test_sliding_sphere_reaches_pure_rolling():
@@ -83,7 +83,7 @@ def test_history_survives_rebuilds_on_a_slope_below_friction_angle():
         b.add_particle((x, y, top - (x * x + y * y) / (2 * big)), R, m, lock_rotation=True)
     centre = base.mean(axis=0)
     b.add_particle((centre[0], centre[1], top + math.sqrt(8 / 3) * R), R, m, lock_rotation=True)
-    sim = Simulation(b.finalize("cpu"), dt=2e-5, skin=1e-6 * R, rebuild_every=20)
+    sim = Simulation(b.finalize(DEVICE), dt=2e-5, skin=1e-6 * R, rebuild_every=20)
     sim.step(2000)  # the cluster beds in (the top sphere sinks about 0.15 mm between the others)
     start = sim.positions()
     sim.step(10_000)

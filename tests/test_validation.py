@@ -6,7 +6,7 @@ import pytest
 from warpdem import ContactLaw, Material, ModelBuilder, ModelError, Simulation, SimulationError, TimeStepError
 from warpdem.packing import lattice_bed
 
-from helpers import material
+from helpers import DEVICE, material
 
 
 def one_sphere(radius=0.005, **mat):
@@ -19,7 +19,7 @@ def one_sphere(radius=0.005, **mat):
 
 def test_negative_radius_is_named():
     with pytest.raises(ModelError, match=r"particle 0 has radius -0.005 m"):
-        one_sphere(radius=-0.005).finalize("cpu")
+        one_sphere(radius=-0.005).finalize(DEVICE)
 
 
 def test_zero_density_is_named():
@@ -34,7 +34,7 @@ def test_poisson_ratio_outside_range_is_named(nu):
 
 
 def test_time_step_above_rayleigh_fraction_is_refused_with_the_bound():
-    model = one_sphere().finalize("cpu")
+    model = one_sphere().finalize(DEVICE)
     with pytest.raises(TimeStepError, match=r"dt = 0.0001 s is 50.7% of the critical time 0.000197.* s "
                                             r"\(Rayleigh time of 'm' at r = 0.005 m\); the limit is 40%"):
         Simulation(model, dt=1e-4)
@@ -48,7 +48,7 @@ def test_particle_outside_the_box_is_named():
     b.add_particle((0.05, 0.15, 0.05), 0.005, m)
     b.add_box_walls((0, 0, 0), (0.1, 0.1, 0.1), m)
     with pytest.raises(ModelError, match=r"particle 1 at \(0.05, 0.15, 0.05\) m lies outside the box"):
-        b.finalize("cpu")
+        b.finalize(DEVICE)
 
 
 def test_all_problems_are_listed_at_once():
@@ -56,7 +56,7 @@ def test_all_problems_are_listed_at_once():
     m = b.add_material(material())
     b.add_particles([(0.05, 0.05, 0.05), (np.nan, 0, 0)], [-1.0, 0.005], m)
     with pytest.raises(ModelError) as info:
-        b.finalize("cpu")
+        b.finalize(DEVICE)
     assert len(info.value.problems) == 2
     assert "non-finite position" in str(info.value) and "radius -1.0 m" in str(info.value)
 
@@ -68,9 +68,9 @@ def test_unlike_materials_need_a_pair_entry():
     b.add_particle((0.05, 0.05, 0.05), 0.005, soil)
     b.add_wall((0, 0, 0), (0, 0, 1), steel)
     with pytest.raises(ModelError, match=r"set it with set_pair\('soil', 'steel', ...\)"):
-        b.finalize("cpu")
+        b.finalize(DEVICE)
     b.set_pair("soil", "steel", friction=0.4, restitution=0.5)
-    b.finalize("cpu")
+    b.finalize(DEVICE)
 
 
 def test_unknown_contact_part_is_named():
@@ -84,7 +84,7 @@ def test_overlap_past_its_bound_stops_the_run_naming_step_and_particle():
     m = b.add_material(material())
     b.add_particle((0.0, 0, 0), 0.005, m)
     b.add_particle((0.004, 0, 0), 0.005, m)
-    sim = Simulation(b.finalize("cpu"), dt=1e-5)
+    sim = Simulation(b.finalize(DEVICE), dt=1e-5)
     with pytest.raises(SimulationError, match=r"overlap of 1.2 radii \(limit 0.5\) at step 0 .*particle 0: .*created overlapping"):
         sim.step(10)
 
@@ -94,7 +94,7 @@ def test_non_finite_state_stops_the_run_naming_step_and_particle():
     b = ModelBuilder(gravity=(0, 0, -9.81))
     m = b.add_material(material())
     b.add_particles([(0.0, 0, 0), (0.1, 0, 0), (0.2, 0, 0)], 0.005, m)
-    sim = Simulation(b.finalize("cpu"), dt=1e-5)
+    sim = Simulation(b.finalize(DEVICE), dt=1e-5)
     sim.step(7)
     v = sim.velocities()
     v[2, 0] = np.nan
@@ -114,7 +114,7 @@ def test_neighbour_slots_grow_instead_of_dropping_contacts():
         m = b.add_material(material())
         b.add_particles(positions, radii, m)
         b.add_box_walls((0, 0, 0), (0.0612, 0.0612, 0.08), m)
-        sim = Simulation(b.finalize("cpu"), dt=2e-5, neighbor_capacity=capacity, check_interval=200)
+        sim = Simulation(b.finalize(DEVICE), dt=2e-5, neighbor_capacity=capacity, check_interval=200)
         sim.step(3000)
         return sim
 

@@ -30,10 +30,11 @@ class TimeStepError(ValueError):
 class ContactOverflow(Exception):
     """A neighbour list needed more slots than allocated (handled by growing the capacity)."""
 
-    def __init__(self, needed: int, particle: int):
+    def __init__(self, needed: int, particle: int, kind: str = "neighbors"):
         self.needed = needed
         self.particle = particle
-        super().__init__(f"particle {particle} has {needed} neighbours")
+        self.kind = kind
+        super().__init__(f"{kind}: {needed} entries needed (particle {particle})")
 
 
 def critical_time_step(model: Model, normal: str) -> tuple[float, str]:
@@ -82,6 +83,8 @@ def check_time_step(model: Model, dt: float, normal: str, fraction: float, allow
 
 def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:
     """Raise the error that the status flags describe (the overflow first, since it is recoverable)."""
+    if status[7] > 0:
+        raise ContactOverflow(int(status[7]), -1, kind="bucket")
     if status[0] > 0:
         raise ContactOverflow(int(status[0]), int(status[1]))
     if status[2] != INT_MAX:

@@ -30,6 +30,7 @@ from .kernels.forces import contact_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
 from .kernels.neighbors import build_neighbor_list
 from .model import Model
+from .neighbor_search import CellGrid
 from .state import STATUS_CLEAR, State
 
 __all__ = ["Simulation", "Interaction"]
@@ -103,9 +104,8 @@ class Simulation:
         self.interactions = list(interactions)
 
         n = model.particle_count
-        self.grid = wp.HashGrid(*self._grid_dims(), device=self.device)
-        self.grid.reserve(n)
         self.cell_size = 2.0 * model.particle_radius_max + self.skin
+        self.grid = CellGrid(n, self.cell_size, self.device)
         capacity = neighbor_capacity or self._measure_capacity()
         self.state = State(model, capacity)
         self._previous = self._contact_scratch(capacity)
@@ -119,21 +119,16 @@ class Simulation:
         self.steps_run = 0
 
     # set-up --------------------------------------------------------------------
-    def _grid_dims(self) -> tuple[int, int, int]:
-        pos = self.model.host["position"]
-        cell = 2.0 * self.model.particle_radius_max + (self.skin if hasattr(self, "skin") else 0.0)
-        extent = pos.max(axis=0) - pos.min(axis=0) if len(pos) else np.ones(3)
-        dims = np.clip(np.ceil(extent / max(cell, 1e-12)) + 1, 1, 128).astype(int)
-        return int(dims[0]), int(dims[1]), int(dims[2])
-
     def _measure_capacity(self) -> int:
         """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow anyway)."""
-        pos = wp.array(self.model.host["position"], dtype=wp.vec3, device=self.device)
-        self.grid.build(pos, self.cell_size)
         probe = State(self.model, 1)
-        probe.particle_position = pos
         self._previous = self._contact_scratch(1)
         self._launch_rebuild(probe, notify=False)
+        status = probe.status.numpy()
+        if status[7] > 0:
+            self.grid.allocate(int(status[7]) * 2)
+            probe = State(self.model, 1)
+            self._launch_rebuild(probe, notify=False)
         needed = max(int(probe.status.numpy()[0]), int(probe.neighbor_count.numpy().max(initial=0)))
         return int(max(8, 4 * math.ceil(1.5 * needed / 4)))
 
@@ -153,11 +148,12 @@ class Simulation:
         wp.copy(prev["index"], state.neighbor_index)
         wp.copy(prev["tangential"], state.contact_tangential)
         wp.copy(prev["rolling"], state.contact_rolling)
-        self.grid.build(state.particle_position, self.cell_size)
+        self.grid.build(state.particle_position, state.status)
         m = self.model
         wp.launch(build_neighbor_list, dim=m.particle_count, device=self.device, inputs=[
-            self.grid.id, m.particle_radius, m.particle_radius_max, self.skin, state.neighbor_capacity,
-            m.wall_count, m.wall_point, m.wall_normal, state.particle_position, prev["count"], prev["index"], prev["tangential"], prev["rolling"],
+            *self.grid.query_arguments(), m.particle_radius, self.skin, state.neighbor_capacity,
+            m.wall_count, m.wall_point, m.wall_normal, state.particle_position,
+            self.grid.bucket_fill, self.grid.bucket_items, prev["count"], prev["index"], prev["tangential"], prev["rolling"],
         ], outputs=[
             state.neighbor_count, state.neighbor_index, state.contact_tangential, state.contact_rolling,
             state.position_at_rebuild, state.wall_near, state.status,
@@ -226,13 +222,25 @@ class Simulation:
                     read_status(self.state.status.numpy(), self.dt, self.overlap_limit)
                     break
                 except ContactOverflow as overflow:
-                    self._grow_capacity(overflow.needed)
+                    if overflow.kind == "bucket":
+                        self._grow_buckets(overflow.needed)
+                    else:
+                        self._grow_capacity(overflow.needed)
             done += chunk
             self.steps_run += chunk
             if progress is not None:
                 progress(self, done)
         wp.synchronize_device(self.device)
         self.wall_seconds += time.perf_counter() - start
+
+    def _grow_buckets(self, needed: int) -> None:
+        """Roll back to the snapshot and give the cell grid's buckets room for ``needed`` entries (x2)."""
+        self.grid.allocate(2 * needed)
+        self.state.assign(self._snapshot)
+        self.state.status.assign(STATUS_CLEAR)
+        self.state.rebuild_flag.fill_(1)
+        self._graph = None
+        self.capacity_growths += 1
 
     def _grow_capacity(self, needed: int) -> None:
         """Roll back to the snapshot and re-allocate contact slots for ``needed`` neighbours (+25 %)."""

@@ -1,4 +1,4 @@
-"""Warp kernels of the neighbour list: built from a wp.HashGrid, with contact history carried over.
+"""Warp kernel of the neighbour list: built from the hashed cell grid, with contact history carried over.
 
 Layout: slot-major 2-D arrays of shape (capacity, particle_count), so that the
 threads of neighbouring particles read neighbouring memory for the same slot.
@@ -10,15 +10,18 @@ particle, the walls within reach (a bit mask, so at most 32 walls).
 
 import warp as wp
 
+from .cell_grid import bucket_of, cell_coordinate
+
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
 def build_neighbor_list(
     # Model:
-    grid: wp.uint64,
+    inverse_cell_size: float,
+    bucket_mask: int,
+    bucket_capacity: int,
     particle_radius: wp.array(dtype=float),
-    radius_max: float,
     skin: float,
     capacity: int,
     wall_count: int,
@@ -26,6 +29,8 @@ def build_neighbor_list(
     wall_normal: wp.array(dtype=wp.vec3),
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
+    bucket_fill: wp.array(dtype=wp.int32),
+    bucket_items: wp.array2d(dtype=wp.int32),
     previous_count: wp.array(dtype=wp.int32),
     previous_index: wp.array2d(dtype=wp.int32),
     previous_tangential: wp.array2d(dtype=wp.vec3),
@@ -42,26 +47,35 @@ def build_neighbor_list(
     i = wp.tid()
     x = particle_position[i]
     r = particle_radius[i]
-    query = wp.hash_grid_query(grid, x, r + radius_max + skin)
     count = int(0)
     old_count = wp.min(previous_count[i], capacity)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j != i:
-            cutoff = r + particle_radius[j] + skin
-            d = x - particle_position[j]
-            if wp.dot(d, d) < cutoff * cutoff:
-                if count < capacity:
-                    neighbor_index[count, i] = j
-                    xi = wp.vec3(0.0)
-                    roll = wp.vec3(0.0)
-                    for s in range(old_count):
-                        if previous_index[s, i] == j:
-                            xi = previous_tangential[s, i]
-                            roll = previous_rolling[s, i]
-                    contact_tangential[count, i] = xi
-                    contact_rolling[count, i] = roll
-                count += 1
+    cx = cell_coordinate(x[0], inverse_cell_size)
+    cy = cell_coordinate(x[1], inverse_cell_size)
+    cz = cell_coordinate(x[2], inverse_cell_size)
+    # the cell edge is 2 r_max + skin, so every partner lies in the 27 cells around x
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                b = bucket_of(cx + dx, cy + dy, cz + dz, bucket_mask)
+                for k in range(wp.min(bucket_fill[b], bucket_capacity)):
+                    j = bucket_items[b, k]
+                    xj = particle_position[j]
+                    # buckets are shared by hashed cells: take j only in its own cell
+                    if j != i and cell_coordinate(xj[0], inverse_cell_size) == cx + dx and cell_coordinate(xj[1], inverse_cell_size) == cy + dy and cell_coordinate(xj[2], inverse_cell_size) == cz + dz:
+                        cutoff = r + particle_radius[j] + skin
+                        d = x - xj
+                        if wp.dot(d, d) < cutoff * cutoff:
+                            if count < capacity:
+                                neighbor_index[count, i] = j
+                                xi = wp.vec3(0.0)
+                                roll = wp.vec3(0.0)
+                                for s in range(old_count):
+                                    if previous_index[s, i] == j:
+                                        xi = previous_tangential[s, i]
+                                        roll = previous_rolling[s, i]
+                                contact_tangential[count, i] = xi
+                                contact_rolling[count, i] = roll
+                            count += 1
     if count > capacity:
         wp.atomic_max(status, 0, count)
         wp.atomic_min(status, 1, i)

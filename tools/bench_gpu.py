@@ -1,0 +1,130 @@
+"""GPU benchmarks (../shared/BENCHMARKS.md, "GPU"): case S at growing N, determinism, bytes moved.
+
+    PYTHONPATH=$PWD python3 tools/bench_gpu.py [--sizes 100000 1000000 4000000 16000000] [--steps 2000]
+
+For each size: build case S (poly radii), warm up 50 steps (compiles and captures the
+CUDA graph), then time --steps steps with wp.synchronize() around them. Also runs the
+100k case twice to check that results are bitwise identical run to run, and estimates
+the bytes each particle-step moves (from the measured neighbour and contact counts)
+against the card's bandwidth. Prints a table and one JSON line per case.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench import build_case_s  # noqa: E402
+
+PEAK_BANDWIDTH = {"H100": 3.35e12, "H200": 4.8e12}  # [B/s], HBM3 / HBM3e
+
+
+def card_name(device) -> str:
+    name = device.name
+    for key in PEAK_BANDWIDTH:
+        if key in name:
+            return key
+    return name
+
+
+def bytes_per_particle_step(neighbors: float, contacts: float) -> float:
+    """Memory traffic of one step per particle [B], counted from the kernels' loads and stores.
+
+    contact_forces: own position, radius, wall mask, count (32 B); per list entry the
+    index, the other radius and position, history probe (4 + 4 + 12 + 12 B); per
+    contact a and b velocities, spins, masses, inertias, materials (2 x 36 B) and the
+    history write (12 B); force and torque out (24 B). integrate_particles: mass,
+    inertia, flag, force, torque, position, velocity, spin, reference position in
+    (84 B), position, velocity, spin out (36 B).
+    """
+    return 32 + neighbors * 32 + contacts * 84 + 24 + 84 + 36
+
+
+def run_size(n: int, steps: int, device) -> dict:
+    t0 = time.perf_counter()
+    sim = build_case_s(n, "poly", device)
+    sim.step(50)
+    wp.synchronize_device(device)
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.step(steps)
+    wp.synchronize_device(device)
+    wall = time.perf_counter() - t0
+    n = sim.model.particle_count
+    counts = sim.state.neighbor_count.numpy()
+    contacts = sim.contact_count() if n <= 4_000_000 else None
+    per_particle = 2.0 * contacts / n if contacts is not None else float("nan")
+    rate = n * steps / wall
+    traffic = bytes_per_particle_step(float(counts.mean()), per_particle) if contacts is not None else None
+    card = card_name(device)
+    result = {
+        "case": "S", "variant": "poly", "n": n, "steps": steps, "device": str(device), "card": card,
+        "wall_s": round(wall, 4), "setup_s": round(setup, 2),
+        "particle_steps_per_s": float(f"{rate:.4g}"), "ns_per_particle_step": round(1e9 / rate, 4),
+        "rebuilds": sim.state.rebuild_count, "neighbor_capacity": sim.state.neighbor_capacity,
+        "neighbors_per_particle": round(float(counts.mean()), 3),
+        "contacts_per_particle": None if contacts is None else round(per_particle, 3),
+    }
+    if traffic is not None:
+        result["bytes_per_particle_step"] = round(traffic, 1)
+        if card in PEAK_BANDWIDTH:
+            result["bandwidth_floor_particle_steps_per_s"] = float(f"{PEAK_BANDWIDTH[card] / traffic:.4g}")
+            result["fraction_of_floor"] = round(rate * traffic / PEAK_BANDWIDTH[card], 3)
+    return result
+
+
+def determinism(device, n=100_000, steps=500) -> dict:
+    first = build_case_s(n, "poly", device)
+    first.step(steps)
+    second = build_case_s(n, "poly", device)
+    second.step(steps)
+    same = bool(np.array_equal(first.positions(), second.positions())
+                and np.array_equal(first.velocities(), second.velocities()))
+    return {"check": "determinism", "n": first.model.particle_count, "steps": steps, "identical": same}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000, 4_000_000, 16_000_000])
+    p.add_argument("--steps", type=int, default=2000)
+    p.add_argument("--device", default="cuda:0")
+    p.add_argument("--tests", action="store_true", help="also run the physics tests on this device")
+    args = p.parse_args(argv)
+    wp.config.quiet = True
+    wp.init()
+    device = wp.get_device(args.device)
+    print(f"device {device} ({device.name})", file=sys.stderr)
+    rows = []
+    for n in args.sizes:
+        try:
+            row = run_size(n, args.steps, device)
+        except Exception as exc:  # out of memory on the card: report it and go on
+            row = {"case": "S", "n": n, "error": f"{type(exc).__name__}: {exc}"}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    print(json.dumps(determinism(device)), flush=True)
+    print("\n| N | steps | wall s | particle-steps/s | ns/p-step | B/p-step | of floor |", file=sys.stderr)
+    for r in rows:
+        if "error" in r:
+            print(f"| {r['n']:,} | - | - | {r['error']} | | | |", file=sys.stderr)
+            continue
+        print(f"| {r['n']:,} | {r['steps']} | {r['wall_s']} | {r['particle_steps_per_s']:.3g} | "
+              f"{r['ns_per_particle_step']} | {r.get('bytes_per_particle_step', '-')} | "
+              f"{r.get('fraction_of_floor', '-')} |", file=sys.stderr)
+    if args.tests:
+        env = dict(__import__("os").environ, WARPDEM_TEST_DEVICE=str(device))
+        code = subprocess.call([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests"], env=env)
+        print(json.dumps({"check": "physics tests on " + str(device), "exit_code": code}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

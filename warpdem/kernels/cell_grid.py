@@ -1,0 +1,70 @@
+"""Warp kernels of a hashed cell grid built from kernels alone (capturable inside a graph branch).
+
+Space is cut into cubic cells of edge ``cell_size``; cell (ix, iy, iz) hashes to one
+of ``bucket_count`` buckets (a power of two), each with ``bucket_capacity`` slots.
+A build clears the buckets, inserts every particle with an integer atomic (which
+only decides slot order) and then sorts each bucket by particle index, so that the
+grid, and every neighbour list built from it, is the same run to run.
+
+Why not ``wp.HashGrid``: its build sorts with CUB, which cannot run inside the
+conditional branch (``wp.capture_if``) of a CUDA graph in Warp 1.19 (graph
+instantiation fails), and the rebuild must be decided on the device.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+STATUS_BUCKET_OVERFLOW = wp.constant(7)
+
+
+@wp.func
+def cell_coordinate(x: float, inverse_cell_size: float):
+    return int(wp.floor(x * inverse_cell_size))
+
+
+@wp.func
+def bucket_of(ix: int, iy: int, iz: int, bucket_mask: int):
+    """Teschner et al. (2003) spatial hash of a cell, masked to the bucket table."""
+    h = (wp.uint32(ix) * wp.uint32(73856093)) ^ (wp.uint32(iy) * wp.uint32(19349663)) ^ (wp.uint32(iz) * wp.uint32(83492791))
+    return int(h & wp.uint32(bucket_mask))
+
+
+@wp.kernel
+def clear_buckets(bucket_fill: wp.array(dtype=wp.int32)):
+    bucket_fill[wp.tid()] = 0
+
+
+@wp.kernel
+def insert_particles(
+    particle_position: wp.array(dtype=wp.vec3),
+    inverse_cell_size: float,
+    bucket_mask: int,
+    bucket_capacity: int,
+    bucket_fill: wp.array(dtype=wp.int32),
+    bucket_items: wp.array2d(dtype=wp.int32),
+    status: wp.array(dtype=wp.int32),
+):
+    i = wp.tid()
+    x = particle_position[i]
+    b = bucket_of(cell_coordinate(x[0], inverse_cell_size), cell_coordinate(x[1], inverse_cell_size),
+                  cell_coordinate(x[2], inverse_cell_size), bucket_mask)
+    slot = wp.atomic_add(bucket_fill, b, 1)
+    if slot < bucket_capacity:
+        bucket_items[b, slot] = i
+    else:
+        wp.atomic_max(status, STATUS_BUCKET_OVERFLOW, slot + 1)
+
+
+@wp.kernel
+def sort_buckets(bucket_capacity: int, bucket_fill: wp.array(dtype=wp.int32), bucket_items: wp.array2d(dtype=wp.int32)):
+    """Insertion sort of each bucket by particle index (buckets hold a handful of entries)."""
+    b = wp.tid()
+    count = wp.min(bucket_fill[b], bucket_capacity)
+    for k in range(1, count):
+        item = bucket_items[b, k]
+        m = k - 1
+        while m >= 0 and bucket_items[b, m] > item:
+            bucket_items[b, m + 1] = bucket_items[b, m]
+            m -= 1
+        bucket_items[b, m + 1] = item
