@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
 from .kernels.cell_grid import clear_buckets, insert_particles, sort_buckets
@@ -17,17 +18,16 @@ class CellGrid:
         cell_size: Cell edge [m], at least the largest neighbour cutoff (2 r_max + skin).
         device: Warp device.
         bucket_capacity: Slots per bucket (grows when a build overflows it).
+        extent: Size [m] of the region the particles occupy, (3,); shapes the bucket table.
     """
 
-    def __init__(self, particle_count: int, cell_size: float, device, bucket_capacity: int = 16):
+    def __init__(self, particle_count: int, cell_size: float, device, bucket_capacity: int = 16, extent=None):
         self.cell_size = float(cell_size)
         self.inverse_cell_size = 1.0 / self.cell_size
         self.device = device
-        buckets = 1
-        while buckets < 2 * max(particle_count, 1):
-            buckets *= 2
-        self.bucket_count = buckets
-        self.bucket_mask = buckets - 1
+        self.table_dims = table_dimensions(extent, self.cell_size, particle_count)
+        self.bucket_count = int(np.prod(self.table_dims))
+        self.particle_cell = wp.zeros(particle_count, dtype=wp.vec3i, device=device)
         self.allocate(bucket_capacity)
 
     def allocate(self, bucket_capacity: int) -> None:
@@ -39,15 +39,25 @@ class CellGrid:
         """Bin the particles; a bucket overflow is flagged in ``status`` (slot 7)."""
         wp.launch(clear_buckets, dim=self.bucket_count, inputs=[self.bucket_fill], device=self.device)
         wp.launch(insert_particles, dim=particle_position.shape[0], device=self.device, inputs=[
-            particle_position, self.inverse_cell_size, self.bucket_mask, self.bucket_capacity,
-            self.bucket_fill, self.bucket_items, status])
+            particle_position, self.inverse_cell_size, wp.vec3i(*self.table_dims), self.bucket_capacity,
+            self.bucket_fill, self.bucket_items, self.particle_cell, status])
         wp.launch(sort_buckets, dim=self.bucket_count, device=self.device,
                   inputs=[self.bucket_capacity, self.bucket_fill, self.bucket_items])
 
     def query_arguments(self) -> list:
-        """The grid's leading arguments of kernels.neighbors.build_neighbor_list."""
-        return [self.inverse_cell_size, self.bucket_mask, self.bucket_capacity]
+        """The grid's scalar arguments of a query kernel: inverse cell size [1/m], bucket mask, capacity."""
+        return [self.inverse_cell_size, wp.vec3i(*self.table_dims), self.bucket_capacity]
 
     @property
     def nbytes(self) -> int:
         return self.bucket_count * (self.bucket_capacity + 1) * 4
+
+
+def table_dimensions(extent, cell_size: float, particle_count: int) -> tuple[int, int, int]:
+    """Buckets per axis: one per cell of ``extent`` [m] (plus a margin), at most about 4 N in all."""
+    extent = np.ones(3) * cell_size * max(1.0, np.cbrt(max(particle_count, 1))) if extent is None else np.asarray(extent, float)
+    dims = np.maximum(1, np.ceil(1.2 * np.maximum(extent, cell_size) / cell_size) + 2)
+    limit = 4.0 * max(particle_count, 64)
+    if dims.prod() > limit:
+        dims = np.maximum(1, np.floor(dims * (limit / dims.prod()) ** (1.0 / 3.0)))
+    return int(dims[0]), int(dims[1]), int(dims[2])

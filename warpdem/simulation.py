@@ -105,7 +105,9 @@ class Simulation:
 
         n = model.particle_count
         self.cell_size = 2.0 * model.particle_radius_max + self.skin
-        self.grid = CellGrid(n, self.cell_size, self.device)
+        pos = model.host["position"]
+        extent = pos.max(axis=0) - pos.min(axis=0) if n else None
+        self.grid = CellGrid(n, self.cell_size, self.device, extent=extent)
         capacity = neighbor_capacity or self._measure_capacity()
         self.state = State(model, capacity)
         self._previous = self._contact_scratch(capacity)
@@ -151,9 +153,9 @@ class Simulation:
         self.grid.build(state.particle_position, state.status)
         m = self.model
         wp.launch(build_neighbor_list, dim=m.particle_count, device=self.device, inputs=[
-            *self.grid.query_arguments(), m.particle_radius, self.skin, state.neighbor_capacity,
-            m.wall_count, m.wall_point, m.wall_normal, state.particle_position,
-            self.grid.bucket_fill, self.grid.bucket_items, prev["count"], prev["index"], prev["tangential"], prev["rolling"],
+            *self.grid.query_arguments(), self.grid.bucket_fill, self.grid.bucket_items, self.grid.particle_cell,
+            m.particle_radius, self.skin, state.neighbor_capacity,
+            m.wall_count, m.wall_point, m.wall_normal, state.particle_position, prev["count"], prev["index"], prev["tangential"], prev["rolling"],
         ], outputs=[
             state.neighbor_count, state.neighbor_index, state.contact_tangential, state.contact_rolling,
             state.position_at_rebuild, state.wall_near, state.status,

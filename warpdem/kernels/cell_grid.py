@@ -1,7 +1,10 @@
 """Warp kernels of a hashed cell grid built from kernels alone (capturable inside a graph branch).
 
-Space is cut into cubic cells of edge ``cell_size``; cell (ix, iy, iz) hashes to one
-of ``bucket_count`` buckets (a power of two), each with ``bucket_capacity`` slots.
+Space is cut into cubic cells of edge ``cell_size``; cell (ix, iy, iz) maps to bucket
+(ix mod nx, iy mod ny, iz mod nz) of a table of nx x ny x nz buckets, each with
+``bucket_capacity`` slots. The table wraps around (cells far apart may share a
+bucket; queries check a particle's own cell), and neighbouring cells map to
+neighbouring buckets, which keeps queries cache-friendly.
 A build clears the buckets, inserts every particle with an integer atomic (which
 only decides slot order) and then sorts each bucket by particle index, so that the
 grid, and every neighbour list built from it, is the same run to run.
@@ -24,10 +27,17 @@ def cell_coordinate(x: float, inverse_cell_size: float):
 
 
 @wp.func
-def bucket_of(ix: int, iy: int, iz: int, bucket_mask: int):
-    """Teschner et al. (2003) spatial hash of a cell, masked to the bucket table."""
-    h = (wp.uint32(ix) * wp.uint32(73856093)) ^ (wp.uint32(iy) * wp.uint32(19349663)) ^ (wp.uint32(iz) * wp.uint32(83492791))
-    return int(h & wp.uint32(bucket_mask))
+def wrap(i: int, n: int):
+    r = i % n
+    if r < 0:
+        r += n
+    return r
+
+
+@wp.func
+def bucket_of(ix: int, iy: int, iz: int, table_dims: wp.vec3i):
+    """Bucket of cell (ix, iy, iz) in the wrapped nx x ny x nz table (x fastest)."""
+    return wrap(ix, table_dims[0]) + table_dims[0] * (wrap(iy, table_dims[1]) + table_dims[1] * wrap(iz, table_dims[2]))
 
 
 @wp.kernel
@@ -39,16 +49,19 @@ def clear_buckets(bucket_fill: wp.array(dtype=wp.int32)):
 def insert_particles(
     particle_position: wp.array(dtype=wp.vec3),
     inverse_cell_size: float,
-    bucket_mask: int,
+    table_dims: wp.vec3i,
     bucket_capacity: int,
     bucket_fill: wp.array(dtype=wp.int32),
     bucket_items: wp.array2d(dtype=wp.int32),
+    particle_cell: wp.array(dtype=wp.vec3i),
     status: wp.array(dtype=wp.int32),
 ):
     i = wp.tid()
     x = particle_position[i]
-    b = bucket_of(cell_coordinate(x[0], inverse_cell_size), cell_coordinate(x[1], inverse_cell_size),
-                  cell_coordinate(x[2], inverse_cell_size), bucket_mask)
+    cell = wp.vec3i(cell_coordinate(x[0], inverse_cell_size), cell_coordinate(x[1], inverse_cell_size),
+                    cell_coordinate(x[2], inverse_cell_size))
+    particle_cell[i] = cell
+    b = bucket_of(cell[0], cell[1], cell[2], table_dims)
     slot = wp.atomic_add(bucket_fill, b, 1)
     if slot < bucket_capacity:
         bucket_items[b, slot] = i

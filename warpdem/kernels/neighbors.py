@@ -10,17 +10,21 @@ particle, the walls within reach (a bit mask, so at most 32 walls).
 
 import warp as wp
 
-from .cell_grid import bucket_of, cell_coordinate
+from .cell_grid import bucket_of
 
 wp.set_module_options({"enable_backward": False})
 
 
 @wp.kernel
 def build_neighbor_list(
-    # Model:
+    # Cell grid:
     inverse_cell_size: float,
-    bucket_mask: int,
+    table_dims: wp.vec3i,
     bucket_capacity: int,
+    bucket_fill: wp.array(dtype=wp.int32),
+    bucket_items: wp.array2d(dtype=wp.int32),
+    particle_cell: wp.array(dtype=wp.vec3i),
+    # Model:
     particle_radius: wp.array(dtype=float),
     skin: float,
     capacity: int,
@@ -29,8 +33,6 @@ def build_neighbor_list(
     wall_normal: wp.array(dtype=wp.vec3),
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
-    bucket_fill: wp.array(dtype=wp.int32),
-    bucket_items: wp.array2d(dtype=wp.int32),
     previous_count: wp.array(dtype=wp.int32),
     previous_index: wp.array2d(dtype=wp.int32),
     previous_tangential: wp.array2d(dtype=wp.vec3),
@@ -49,19 +51,18 @@ def build_neighbor_list(
     r = particle_radius[i]
     count = int(0)
     old_count = wp.min(previous_count[i], capacity)
-    cx = cell_coordinate(x[0], inverse_cell_size)
-    cy = cell_coordinate(x[1], inverse_cell_size)
-    cz = cell_coordinate(x[2], inverse_cell_size)
+    home = particle_cell[i]
     # the cell edge is 2 r_max + skin, so every partner lies in the 27 cells around x
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             for dx in range(-1, 2):
-                b = bucket_of(cx + dx, cy + dy, cz + dz, bucket_mask)
+                cell = home + wp.vec3i(dx, dy, dz)
+                b = bucket_of(cell[0], cell[1], cell[2], table_dims)
                 for k in range(wp.min(bucket_fill[b], bucket_capacity)):
                     j = bucket_items[b, k]
-                    xj = particle_position[j]
                     # buckets are shared by hashed cells: take j only in its own cell
-                    if j != i and cell_coordinate(xj[0], inverse_cell_size) == cx + dx and cell_coordinate(xj[1], inverse_cell_size) == cy + dy and cell_coordinate(xj[2], inverse_cell_size) == cz + dz:
+                    if j != i and particle_cell[j] == cell:
+                        xj = particle_position[j]
                         cutoff = r + particle_radius[j] + skin
                         d = x - xj
                         if wp.dot(d, d) < cutoff * cutoff:
