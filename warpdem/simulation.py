@@ -43,7 +43,9 @@ class Interaction(Protocol):
     the state object can be replaced); ``apply`` launches kernels that add to
     ``sim.state.particle_force`` / ``particle_torque`` (each thread its own particle);
     ``on_rebuild`` runs when the neighbour list is rebuilt; ``parts`` names what runs.
-    No method may synchronise with the host: they are captured in CUDA graphs.
+    No method may synchronise with the host: they are captured in CUDA graphs. An optional
+    ``after_interval(sim)`` runs on the host after each checked interval of :meth:`Simulation.step`
+    (outside the graph), e.g. to copy a device history buffer to the host.
     """
 
     name: str
@@ -227,6 +229,10 @@ class Simulation:
                     break
                 except ContactOverflow as overflow:
                     self._grow_capacity(overflow.needed)
+            for interaction in self.interactions:
+                after = getattr(interaction, "after_interval", None)
+                if after is not None:
+                    after(self)
             done += chunk
             self.steps_run += chunk
             if progress is not None:

@@ -1,0 +1,70 @@
+"""Case T / T_narrow of ../shared/BENCHMARKS.md: the peers' exact start state, bin walls and blade.
+
+Reads ../shared/peers/data/<case>.txt.xz (x y z r per line [m]), <case>.json (bin size,
+surface, blade placement) and <case>.stl (the 12-triangle blade, in metres), and builds the
+set-up of shared/peers/liggghts/in.tool: plane walls at x = 0, lx, y = 0, ly and z = 0 (top
+open), particles, walls and tool of the case-S material (rho 2600 kg/m^3, E 5e7 Pa, nu 0.3,
+e 0.3, mu 0.5), the blade moving +x at 1.0 m/s, dt = 2e-5 s, Hertz-Mindlin with history.
+"""
+
+from __future__ import annotations
+
+import json
+import lzma
+import os
+
+import numpy as np
+
+from warpdem import ContactLaw, Material, ModelBuilder, Simulation
+from warpdem.mesh_io import load_tool_mesh
+from warpdem.tool import Tool, ToolMotion
+from warpdem.tool_shapes import flat_blade
+
+PEERS = os.environ.get("WARPDEM_PEERS", os.path.join(os.path.dirname(__file__), "..", "..", "shared", "peers"))
+CASE_T_DT = 2e-5  # [s]
+CASE_T_SPEED = 1.0  # blade speed along +x [m/s]
+# the peers' figures (mean force of the particles on the tool over t = 0.15-0.30 s) [N]
+PEER_T_NARROW = {"liggghts": {"Fx": -78.1, "Fz": -29.5}, "yade": {"Fx": -78.7, "Fz": -29.8}}
+CASE_FILES = {"T": "T_full", "T_full": "T_full", "T_narrow": "T_narrow"}
+
+
+def case_t_material() -> Material:
+    """Particles, walls and tool of case T: the case-S material."""
+    return Material("caseS", density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3, friction=0.5, restitution=0.3)
+
+
+def load_case_t(case: str, peers: str = PEERS):
+    """(positions (N, 3) [m], radii (N,) [m], meta dict, blade vertices [m], blade triangles)."""
+    stem = os.path.join(peers, "data", CASE_FILES[case])
+    with lzma.open(stem + ".txt.xz", "rt") as f:
+        data = np.loadtxt(f, comments="#")
+    with open(stem + ".json") as f:
+        meta = json.load(f)
+    vertices, triangles = load_tool_mesh(stem + ".stl", units="m")
+    return data[:, :3], data[:, 3], meta, vertices, triangles
+
+
+def fine_blade(meta: dict, resolution: float):
+    """The case-T blade (50 x 300 x 10 mm, rake 45 deg) as a fine mesh, placed as the peers' STL."""
+    v, t = flat_blade(0.05, 0.30, 0.01, 45.0, resolution=resolution)
+    return v + np.array([meta["xedge"], meta["ly"] / 2.0, meta["tool_zlow"]]), t
+
+
+def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolution: float | None = None,
+                 skin: float | None = None, check_interval: int = 500):
+    """The simulation and the blade of case T (``"T"``) or T_narrow; returns (sim, tool, meta)."""
+    positions, radii, meta, vertices, triangles = load_case_t(case)
+    if tool_resolution is not None:
+        vertices, triangles = fine_blade(meta, tool_resolution)
+    builder = ModelBuilder(gravity=(0.0, 0.0, -9.81))
+    mat = builder.add_material(case_t_material())
+    builder.add_particles(positions, radii, mat)
+    builder.add_box_walls((0.0, 0.0, 0.0), (meta["lx"], meta["ly"], meta["lz"]), mat, open_top=True)
+    model = builder.finalize(device=device)
+    # torque about the cutting edge's midpoint at t = 0
+    edge = (meta["xedge"], meta["ly"] / 2.0, float(vertices[:, 2].min()))
+    tool = Tool("blade", vertices, triangles, mat, motion=ToolMotion(velocity=(CASE_T_SPEED, 0.0, 0.0)),
+                reference_point=edge, record_every=record_every)
+    sim = Simulation(model, dt=CASE_T_DT, contact=ContactLaw(normal="hertz", tangential="history"),
+                     skin=skin, check_interval=check_interval, interactions=[tool])
+    return sim, tool, meta

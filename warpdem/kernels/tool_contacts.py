@@ -1,0 +1,278 @@
+"""Warp kernels of particle-triangle-mesh (tool) contacts. No I/O; launched by warpdem.tool.
+
+A tool is a ``wp.Mesh`` built once in its own frame (the vertices as given, at t = 0)
+and moved by a rigid pose, so its BVH is never refitted. At step k (t = k dt, read
+from ``counters[0]`` on the device) a point x0 of the tool is at
+
+    x(t) = R(t) (x0 - pivot) + pivot + v t,    R(t) = rotation by |omega| t about omega,
+
+i.e. the tool translates at v and spins at omega about the pivot, which travels with it.
+Particle centres are taken into the tool frame for the BVH query.
+
+Contact (../shared/PHYSICS.md, "Tool (triangle mesh) contacts"): one contact per
+(particle, tool), at the closest point of the whole mesh to the centre
+(``wp.mesh_query_point_no_sign``). That point lies on a face, an edge or a vertex; a
+particle over an edge or vertex shared by several triangles gets that one point, so seams
+count once, and the normal is the closest-feature normal (centre minus closest point),
+which turns smoothly over edges and corners. The winding of the triangles is not used,
+so a thin or open tool pushes a particle back to the side it is on. The side the particle
+approached from is remembered (the last contact normal, in the tool frame): should its
+centre ever cross the surface (overlap above its radius), it is pushed back to that side,
+never through. A particle in a concave corner that touches two faces at once feels only
+the closer one (documented limitation: LIGGGHTS-style per-triangle contacts with
+edge/corner de-duplication would be needed there).
+
+The contact law is :func:`contact_pair` with body a = the particle and body b = the
+tool (infinite mass, R* = r), exactly as for the plane walls in :mod:`.forces`.
+
+Gather style: each thread writes only its own particle's force, torque and history.
+The per-tool total is a fixed-order reduction (:func:`tool_partial_sums`, then
+:func:`tool_record`), so it is reproducible. The per-triangle load map is accumulated
+with int64 fixed-point atomics (quantum ``LOAD_QUANTUM`` N s): integer addition is
+associative, so the map too is exact and independent of thread order.
+"""
+
+import warp as wp
+
+from .contact_laws import ContactLawParts, PairTable, contact_pair
+from .forces import flag_overlap
+
+wp.set_module_options({"enable_backward": False})
+
+LOAD_QUANTUM = 1.0e-12
+"""Impulse quantum of the per-triangle load map [N s]."""
+LOAD_SCALE = wp.constant(1.0e12)  # 1 / LOAD_QUANTUM [1/(N s)]
+
+
+@wp.struct
+class ToolMotionParams:
+    """Prescribed rigid motion of a tool (see the module docstring)."""
+
+    velocity: wp.vec3  # translation velocity v [m/s]
+    angular_velocity: wp.vec3  # omega [rad/s]
+    pivot: wp.vec3  # centre of the rotation at t = 0 [m]
+    reference_point: wp.vec3  # point (at t = 0) about which the torque is reported [m]
+
+
+@wp.func
+def tool_rotation(motion: ToolMotionParams, t: float):
+    """R(t) as a quaternion: rotation by |omega| t about omega (identity for omega = 0)."""
+    rate = wp.length(motion.angular_velocity)
+    if rate > 0.0:
+        return wp.quat_from_axis_angle(motion.angular_velocity / rate, rate * t)
+    return wp.quat_identity()
+
+
+@wp.func
+def tool_translation(motion: ToolMotionParams, q: wp.quat, t: float):
+    """T(t) with x(t) = R(t) x0 + T(t) [m]."""
+    return motion.pivot + motion.velocity * t - wp.quat_rotate(q, motion.pivot)
+
+
+@wp.kernel
+def tool_candidates(
+    # Model:
+    mesh: wp.uint64,
+    motion: ToolMotionParams,
+    dt: float,
+    reach: float,
+    particle_radius: wp.array(dtype=float),
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    # Out:
+    near: wp.array(dtype=wp.int32),
+):
+    """near[i] = 1 if particle i's centre is within r + reach [m] of the tool now."""
+    i = wp.tid()
+    t = float(counters[0]) * dt
+    q = tool_rotation(motion, t)
+    x_local = wp.quat_rotate_inv(q, particle_position[i] - tool_translation(motion, q, t))
+    query = wp.mesh_query_point_no_sign(mesh, x_local, particle_radius[i] + reach)
+    if query.result:
+        near[i] = 1
+    else:
+        near[i] = 0
+
+
+@wp.kernel
+def tool_mark_built(counters: wp.array(dtype=wp.int32), built_step: wp.array(dtype=wp.int32),
+                    rebuild: wp.array(dtype=wp.int32)):
+    """Remember the step of the candidate build and clear the tool's rebuild flag."""
+    built_step[0] = counters[0]
+    rebuild[0] = 0
+
+
+@wp.kernel
+def tool_check_travel(counters: wp.array(dtype=wp.int32), built_step: wp.array(dtype=wp.int32), dt: float,
+                      speed_bound: float, margin: float, rebuild: wp.array(dtype=wp.int32)):
+    """Ask for a candidate rebuild once the tool may have moved ``margin`` [m] since the last one.
+
+    ``speed_bound`` [m/s] bounds the speed of every tool point (|v| + |omega| max |x0 - pivot|).
+    """
+    if float(counters[0] - built_step[0]) * dt * speed_bound > margin:
+        rebuild[0] = 1
+
+
+@wp.kernel
+def tool_contact_forces(
+    # Model:
+    parts: ContactLawParts,
+    table: PairTable,
+    mesh: wp.uint64,
+    motion: ToolMotionParams,
+    tool_material: int,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    near: wp.array(dtype=wp.int32),
+    # State in/out:
+    tool_tangential: wp.array(dtype=wp.vec3),
+    tool_rolling: wp.array(dtype=wp.vec3),
+    tool_normal: wp.array(dtype=wp.vec3),
+    triangle_load: wp.array2d(dtype=wp.int64),
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    # Out:
+    force_on_tool: wp.array(dtype=wp.vec3),
+    torque_on_tool: wp.array(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+):
+    """Adds each particle's tool contact to its force and torque; writes the reaction on the tool.
+
+    tool_tangential: xi [m] (world frame); tool_rolling: EPSD torque [N m]; tool_normal:
+    last contact normal in the tool frame [-] (zero when apart); triangle_load: impulse on
+    each triangle in the tool frame, in units of LOAD_QUANTUM [N s]; force_on_tool [N] and
+    torque_on_tool [N m] (about the moving reference point): this particle's reaction.
+    """
+    i = wp.tid()
+    in_contact = int(0)
+    if near[i] != 0:
+        step = counters[0]
+        t = float(step) * dt
+        q = tool_rotation(motion, t)
+        shift = tool_translation(motion, q, t)
+        x = particle_position[i]
+        r = particle_radius[i]
+        x_local = wp.quat_rotate_inv(q, x - shift)
+        query = wp.mesh_query_point_no_sign(mesh, x_local, r)
+        if query.result:
+            c_local = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
+            d_local = x_local - c_local
+            dist = wp.length(d_local)
+            n_prev = tool_normal[i]
+            overlap = r - dist
+            n_local = wp.vec3(0.0)
+            if dist > 1.0e-6 * r:
+                n_local = d_local / dist
+                if wp.dot(n_local, n_prev) < 0.0:
+                    # the centre has crossed the surface: push it back to the side it came from
+                    n_local = -n_local
+                    overlap = r + dist
+            else:
+                n_local = wp.mesh_eval_face_normal(mesh, query.face)
+                if wp.dot(n_local, n_prev) < 0.0:
+                    n_local = -n_local
+            if overlap > 0.0:
+                in_contact = 1
+                n = wp.quat_rotate(q, n_local)
+                contact = wp.quat_rotate(q, c_local) + shift
+                arm = wp.max(r - overlap, 0.0)
+                omega = particle_angular_velocity[i]
+                # velocity of the tool surface at the contact point
+                centre = motion.pivot + motion.velocity * t
+                v_tool = motion.velocity + wp.cross(motion.angular_velocity, contact - centre)
+                v_rel = particle_velocity[i] + wp.cross(omega, -arm * n) - v_tool
+                m = particle_mass[i]
+                pair = particle_material[i] * table.material_count + tool_material
+                f, ta, tb, xi, roll = contact_pair(
+                    parts, table, pair, n, overlap, v_rel, omega - motion.angular_velocity,
+                    r, m, particle_inertia[i] + m * r * r, arm, 0.0,
+                    tool_tangential[i], tool_rolling[i], dt,
+                )
+                particle_force[i] = particle_force[i] + f
+                particle_torque[i] = particle_torque[i] + ta
+                tool_tangential[i] = xi
+                tool_rolling[i] = roll
+                tool_normal[i] = n_local
+                reference = wp.quat_rotate(q, motion.reference_point) + shift
+                force_on_tool[i] = -f
+                torque_on_tool[i] = wp.cross(contact - reference, -f) + tb
+                impulse = wp.quat_rotate_inv(q, -f) * (dt * LOAD_SCALE)
+                for k in range(3):
+                    wp.atomic_add(triangle_load, query.face, k, wp.int64(wp.round(impulse[k])))
+                if overlap > overlap_limit * r:
+                    flag_overlap(status, step, i, overlap / r)
+    if in_contact == 0:
+        force_on_tool[i] = wp.vec3(0.0)
+        torque_on_tool[i] = wp.vec3(0.0)
+        if wp.length_sq(tool_normal[i]) > 0.0:
+            tool_tangential[i] = wp.vec3(0.0)
+            tool_rolling[i] = wp.vec3(0.0)
+            tool_normal[i] = wp.vec3(0.0)
+
+
+@wp.kernel
+def tool_partial_sums(
+    count: int,
+    chunk: int,
+    force_on_tool: wp.array(dtype=wp.vec3),
+    torque_on_tool: wp.array(dtype=wp.vec3),
+    partial_force: wp.array(dtype=wp.vec3),
+    partial_torque: wp.array(dtype=wp.vec3),
+):
+    """Thread k sums particles [k chunk, (k+1) chunk) in index order (first stage of a fixed-order sum)."""
+    k = wp.tid()
+    start = k * chunk
+    end = wp.min(start + chunk, count)
+    f = wp.vec3(0.0)
+    g = wp.vec3(0.0)
+    for i in range(start, end):
+        f += force_on_tool[i]
+        g += torque_on_tool[i]
+    partial_force[k] = f
+    partial_torque[k] = g
+
+
+@wp.kernel
+def tool_record(
+    partial_count: int,
+    record_every: int,
+    ring_rows: int,
+    counters: wp.array(dtype=wp.int32),
+    partial_force: wp.array(dtype=wp.vec3),
+    partial_torque: wp.array(dtype=wp.vec3),
+    block_sum: wp.array(dtype=wp.vec3),
+    ring: wp.array2d(dtype=wp.vec3),
+):
+    """Adds this step's total (partials in order) to the block sum; at a block's end writes its mean.
+
+    block_sum: [sum of force [N], sum of torque [N m]] over the steps of the current block.
+    ring: (rows, 2) block means, row q of the run in slot q % rows; block q ends after
+    step (q + 1) record_every - 1.
+    """
+    f = wp.vec3(0.0)
+    g = wp.vec3(0.0)
+    for k in range(partial_count):
+        f += partial_force[k]
+        g += partial_torque[k]
+    f_sum = block_sum[0] + f
+    g_sum = block_sum[1] + g
+    done = counters[0] + 1
+    if done % record_every == 0:
+        row = (done / record_every - 1) % ring_rows
+        scale = 1.0 / float(record_every)
+        ring[row, 0] = f_sum * scale
+        ring[row, 1] = g_sum * scale
+        f_sum = wp.vec3(0.0)
+        g_sum = wp.vec3(0.0)
+    block_sum[0] = f_sum
+    block_sum[1] = g_sum

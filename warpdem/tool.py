@@ -1,0 +1,335 @@
+"""Tools (and mesh walls) as triangle meshes with a prescribed rigid motion.
+
+::
+
+    builder.add_material(steel)
+    builder.set_pair("soil", "steel", friction=0.5, restitution=0.3)
+    vertices, triangles = load_tool_mesh("blade.stl", units="mm")
+    blade = Tool("blade", vertices, triangles, "steel", motion=ToolMotion(velocity=(1.0, 0, 0)),
+                 reference_point=(0.25, 0.06, 0.10))
+    sim = Simulation(model, dt=2e-5, interactions=[blade])
+    sim.step(15000)
+    h = blade.force_history()          # time [s], force [N], torque [N m] of the particles ON the tool
+    draught = blade.draught()          # -F . (travel direction) [N]
+
+The contact physics and its choices are in :mod:`warpdem.kernels.tool_contacts`. This
+module owns the launches: candidate search at each neighbour rebuild (particles within
+r + skin + margin of the tool) and again whenever the tool may have moved ``margin``
+since; one contact kernel and a fixed-order reduction per step; the force history goes
+into a device ring buffer that is copied to the host after each checked interval of the
+run (``after_interval``), never inside a step.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from .kernels.tool_contacts import (
+    LOAD_QUANTUM,
+    ToolMotionParams,
+    tool_candidates,
+    tool_check_travel,
+    tool_contact_forces,
+    tool_mark_built,
+    tool_partial_sums,
+    tool_record,
+)
+from .materials import Material
+from .mesh_io import MeshError, triangle_areas, validate_mesh
+
+__all__ = ["Tool", "ToolMotion", "ToolError", "rotation_matrix", "place_mesh"]
+
+PARTIAL_SUMS = 256  # first-stage chunks of the fixed-order force reduction
+
+
+class ToolError(ValueError):
+    """A tool that cannot be bound to a simulation; the message names the tool and what to do."""
+
+
+def rotation_matrix(axis, angle: float) -> np.ndarray:
+    """Rotation by ``angle`` [rad] about ``axis`` (right hand), (3, 3)."""
+    axis = np.asarray(axis, dtype=np.float64)
+    length = np.linalg.norm(axis)
+    if length == 0.0 or angle == 0.0:
+        return np.eye(3)
+    k = axis / length
+    cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(angle) * cross + (1.0 - math.cos(angle)) * cross @ cross
+
+
+@dataclass(frozen=True)
+class ToolMotion:
+    """Prescribed rigid motion: translation at ``velocity`` and spin ``angular_velocity`` about ``pivot``.
+
+    A point x0 of the tool (as given, at t = 0) is at
+    x(t) = R(t) (x0 - pivot) + pivot + velocity t, with R(t) the rotation by
+    |angular_velocity| t about angular_velocity: the pivot travels with the tool (a disc's hub).
+
+    Attributes:
+        velocity: Translation velocity [m/s].
+        angular_velocity: Angular velocity [rad/s] (a rotating disc; zero for a blade).
+        pivot: Centre of the rotation at t = 0 [m].
+    """
+
+    velocity: tuple = (0.0, 0.0, 0.0)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
+    pivot: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self):
+        for name in ("velocity", "angular_velocity", "pivot"):
+            value = np.asarray(getattr(self, name), dtype=np.float64)
+            if value.shape != (3,) or not np.isfinite(value).all():
+                raise ToolError(f"ToolMotion.{name} = {getattr(self, name)!r} must be three finite numbers")
+            object.__setattr__(self, name, tuple(float(c) for c in value))
+
+    def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, T) with x(t) = R x0 + T: rotation (3, 3) and translation [m] at time t [s]."""
+        omega = np.asarray(self.angular_velocity)
+        rot = rotation_matrix(omega, float(np.linalg.norm(omega)) * t)
+        pivot = np.asarray(self.pivot)
+        return rot, pivot + np.asarray(self.velocity) * t - rot @ pivot
+
+    def speed_bound(self, vertices: np.ndarray) -> float:
+        """Largest speed of any tool point [m/s]: |v| + |omega| max |x0 - pivot|."""
+        reach = float(np.linalg.norm(vertices - np.asarray(self.pivot), axis=1).max()) if len(vertices) else 0.0
+        return float(np.linalg.norm(self.velocity)) + float(np.linalg.norm(self.angular_velocity)) * reach
+
+    def params(self, reference_point) -> ToolMotionParams:
+        p = ToolMotionParams()
+        p.velocity = wp.vec3(*self.velocity)
+        p.angular_velocity = wp.vec3(*self.angular_velocity)
+        p.pivot = wp.vec3(*self.pivot)
+        p.reference_point = wp.vec3(*reference_point)
+        return p
+
+
+def place_mesh(vertices, *, lowest_z: float | None = None, front_x: float | None = None,
+               center_y: float | None = None) -> np.ndarray:
+    """Translate a mesh: lowest point at ``lowest_z``, foremost (largest x) point at ``front_x``,
+    y-centre of its bounding box at ``center_y`` [m]; None leaves that axis alone.
+
+    For a depth d below a soil surface at z_s, pass ``lowest_z = z_s - d``.
+    """
+    v = np.array(vertices, dtype=np.float64)
+    if lowest_z is not None:
+        v[:, 2] += lowest_z - v[:, 2].min()
+    if front_x is not None:
+        v[:, 0] += front_x - v[:, 0].max()
+    if center_y is not None:
+        v[:, 1] += center_y - 0.5 * (v[:, 1].min() + v[:, 1].max())
+    return v
+
+
+class Tool:
+    """A rigid triangle-mesh tool moved by prescription; implements :class:`warpdem.simulation.Interaction`.
+
+    Args:
+        name: Name of the tool (in messages, reports and state arrays); unique per simulation.
+        vertices: (V, 3) [m] at t = 0.
+        triangles: (T, 3) vertex indices.
+        material: The tool's Material, or its name/index in the model's pair table (the
+            builder must have it: ``builder.add_material`` and ``set_pair`` with the soil).
+        motion: The prescribed :class:`ToolMotion` (default: at rest).
+        reference_point: Point [m] (at t = 0, moving with the tool) about which the torque is reported.
+        record_every: Each history row is the mean over this many steps.
+        margin: Tool travel [m] allowed between candidate searches (default: the skin).
+    """
+
+    def __init__(self, name: str, vertices, triangles, material, *, motion: ToolMotion | None = None,
+                 reference_point=(0.0, 0.0, 0.0), record_every: int = 1, margin: float | None = None):
+        self.name = str(name)
+        self.vertices, self.triangles = validate_mesh(vertices, triangles, name=f"tool '{self.name}'")
+        self.material = material
+        self.motion = motion or ToolMotion()
+        if not isinstance(self.motion, ToolMotion):
+            raise ToolError(f"tool '{self.name}': motion must be a ToolMotion, got {type(motion).__name__}")
+        self.reference_point = tuple(float(c) for c in np.asarray(reference_point, dtype=np.float64).reshape(3))
+        if int(record_every) < 1:
+            raise ToolError(f"tool '{self.name}': record_every = {record_every} must be >= 1")
+        self.record_every = int(record_every)
+        if margin is not None and not (margin > 0):
+            raise ToolError(f"tool '{self.name}': margin = {margin} m must be > 0")
+        self._margin = margin
+        self._sim = None
+        self._rows: list[np.ndarray] = []
+
+    # Interaction protocol ----------------------------------------------------------------
+    def bind(self, sim) -> None:
+        """Resolve the material, build the BVH and allocate the arrays (history into ``sim.state.extra``)."""
+        model = sim.model
+        self.material_index = self._resolve_material(model, sim.contact.normal)
+        device = sim.device
+        self._sim = sim
+        n = model.particle_count
+        self.mesh = wp.Mesh(points=wp.array(self.vertices.astype(np.float32), dtype=wp.vec3, device=device),
+                            indices=wp.array(self.triangles.reshape(-1), dtype=wp.int32, device=device))
+        self._motion = self.motion.params(self.reference_point)
+        self.margin = float(self._margin if self._margin is not None else sim.skin)
+        self.reach = sim.skin + self.margin
+        self.speed_bound = self.motion.speed_bound(self.vertices)
+        extra = sim.state.extra
+        keys = {k: f"tool/{self.name}/{k}" for k in ("tangential", "rolling", "normal", "block_sum", "triangle_load")}
+        if any(key in extra for key in keys.values()):
+            raise ToolError(f"two tools are named '{self.name}': give each tool of a simulation its own name")
+        self._keys = keys
+        extra[keys["tangential"]] = wp.zeros(n, dtype=wp.vec3, device=device)
+        extra[keys["rolling"]] = wp.zeros(n, dtype=wp.vec3, device=device)
+        extra[keys["normal"]] = wp.zeros(n, dtype=wp.vec3, device=device)
+        extra[keys["block_sum"]] = wp.zeros(2, dtype=wp.vec3, device=device)
+        extra[keys["triangle_load"]] = wp.zeros((len(self.triangles), 3), dtype=wp.int64, device=device)
+        self._near = wp.zeros(n, dtype=wp.int32, device=device)
+        self._force = wp.zeros(n, dtype=wp.vec3, device=device)
+        self._torque = wp.zeros(n, dtype=wp.vec3, device=device)
+        self._partials = min(PARTIAL_SUMS, max(n, 1))
+        self._chunk = max(1, math.ceil(n / self._partials))
+        self._partial_force = wp.zeros(self._partials, dtype=wp.vec3, device=device)
+        self._partial_torque = wp.zeros(self._partials, dtype=wp.vec3, device=device)
+        self._rebuild = wp.ones(1, dtype=wp.int32, device=device)
+        self._built_step = wp.zeros(1, dtype=wp.int32, device=device)
+        self._ring_rows = sim.check_interval // self.record_every + 2
+        self._ring = wp.zeros((self._ring_rows, 2), dtype=wp.vec3, device=device)
+        self._rows = []
+        self._rows_flushed = 0
+
+    def on_rebuild(self, sim) -> None:
+        """Find the particles within r + skin + margin of the tool (launches only)."""
+        self._launch_candidates(sim)
+
+    def apply(self, sim) -> None:
+        """Tool contact forces of this step and the reaction on the tool (launches only)."""
+        s, m = sim.state, sim.model
+        wp.launch(tool_check_travel, dim=1, device=sim.device, inputs=[
+            s.counters, self._built_step, sim.dt, self.speed_bound, self.margin], outputs=[self._rebuild])
+        wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
+        x = s.extra
+        wp.launch(tool_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
+            sim.parts, m.pair_table_device, self.mesh.id, self._motion, self.material_index,
+            m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
+            sim.dt, sim.overlap_limit,
+            s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
+            x[self._keys["tangential"]], x[self._keys["rolling"]], x[self._keys["normal"]],
+            x[self._keys["triangle_load"]], s.particle_force, s.particle_torque,
+        ], outputs=[self._force, self._torque, s.status])
+        wp.launch(tool_partial_sums, dim=self._partials, device=sim.device, inputs=[
+            m.particle_count, self._chunk, self._force, self._torque],
+            outputs=[self._partial_force, self._partial_torque])
+        wp.launch(tool_record, dim=1, device=sim.device, inputs=[
+            self._partials, self.record_every, self._ring_rows, s.counters, self._partial_force,
+            self._partial_torque], outputs=[x[self._keys["block_sum"]], self._ring])
+
+    def after_interval(self, sim) -> None:
+        """Copy the history rows completed so far from the device ring to the host (outside any step)."""
+        done = sim.state.step_count // self.record_every
+        if done <= self._rows_flushed:
+            return
+        ring = self._ring.numpy()
+        slots = np.arange(self._rows_flushed, done) % self._ring_rows
+        self._rows.append(ring[slots].reshape(-1, 6).astype(np.float64))
+        self._rows_flushed = done
+
+    def parts(self) -> dict[str, str]:
+        return {f"tool:{self.name}": f"mesh(triangles={len(self.triangles)}, contact=closest-point, "
+                                     f"material={self._material_name()})"}
+
+    def _launch_candidates(self, sim) -> None:
+        s = sim.state
+        wp.launch(tool_candidates, dim=sim.model.particle_count, device=sim.device, inputs=[
+            self.mesh.id, self._motion, sim.dt, self.reach, sim.model.particle_radius,
+            s.particle_position, s.counters], outputs=[self._near])
+        wp.launch(tool_mark_built, dim=1, device=sim.device, inputs=[s.counters, self._built_step, self._rebuild])
+
+    # results (host) ----------------------------------------------------------------------
+    def force_history(self) -> dict[str, np.ndarray]:
+        """The tool's load history.
+
+        Returns:
+            "time" (S,) [s]: the end of each block of ``record_every`` steps;
+            "force" (S, 3) [N]: mean force of the particles ON the tool over the block
+            (so the draught is -Fx for travel along +x);
+            "torque" (S, 3) [N m]: mean torque of those forces about the reference point,
+            which moves with the tool.
+        """
+        self._require_bound()
+        rows = np.concatenate(self._rows) if self._rows else np.zeros((0, 6))
+        time = (np.arange(len(rows)) + 1) * self.record_every * self._sim.dt
+        return {"time": time, "force": rows[:, :3], "torque": rows[:, 3:]}
+
+    def draught(self, *, direction=None) -> np.ndarray:
+        """Draught history [N]: the force component opposing the travel, -F . u (positive when it resists).
+
+        ``direction`` defaults to the direction of ``motion.velocity``; give it for a tool at rest.
+        """
+        u = np.asarray(self.motion.velocity if direction is None else direction, dtype=np.float64)
+        length = np.linalg.norm(u)
+        if length == 0.0:
+            raise ToolError(f"tool '{self.name}' does not translate: pass direction=(ux, uy, uz) to draught()")
+        return -self.force_history()["force"] @ (u / length)
+
+    def mean_force(self, t_start: float = 0.0, t_end: float = math.inf) -> np.ndarray:
+        """Mean force of the particles on the tool [N] over history rows with t_start < time <= t_end [s]."""
+        h = self.force_history()
+        sel = (h["time"] > t_start) & (h["time"] <= t_end)
+        if not sel.any():
+            raise ToolError(f"tool '{self.name}': no force history between t = {t_start} and {t_end} s")
+        return h["force"][sel].mean(axis=0)
+
+    def triangle_load(self) -> np.ndarray:
+        """Impulse of the particles on each triangle since the start [N s], (T, 3), in the tool's own frame.
+
+        Divided by the elapsed time and the triangle areas (:meth:`triangle_areas`) it is the
+        mean traction; its normal part is a pressure map, its tangential part a wear indicator.
+        A contact at an edge or vertex is booked to one of the triangles that share it.
+        """
+        self._require_bound()
+        load = self._sim.state.extra[self._keys["triangle_load"]].numpy()
+        return load.astype(np.float64) * LOAD_QUANTUM
+
+    def triangle_areas(self) -> np.ndarray:
+        """Area of each triangle [m^2], (T,)."""
+        return triangle_areas(self.vertices, self.triangles)
+
+    def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(R, T) [-, m] with x(t) = R x0 + T at time t [s]."""
+        return self.motion.pose(t)
+
+    def vertices_at(self, t: float) -> np.ndarray:
+        """Vertex positions [m] at time t [s], (V, 3)."""
+        rot, shift = self.pose(t)
+        return self.vertices @ rot.T + shift
+
+    # helpers ------------------------------------------------------------------------------
+    def _require_bound(self):
+        if self._sim is None:
+            raise ToolError(f"tool '{self.name}' has not run: pass it to Simulation(..., interactions=[tool])")
+
+    def _material_name(self) -> str:
+        m = self.material
+        return m.name if isinstance(m, Material) else str(m)
+
+    def _resolve_material(self, model, normal: str) -> int:
+        table = model.pair_table
+        names = ", ".join(m.name for m in table.materials)
+        wanted = self._material_name()
+        index = None
+        for k, m in enumerate(table.materials):
+            if (isinstance(self.material, (int, np.integer)) and k == int(self.material)) or m.name == wanted:
+                if isinstance(self.material, Material) and m != self.material:
+                    raise ToolError(f"tool '{self.name}': its material '{wanted}' differs from the model's material "
+                                    "of that name: pass the name, or the same Material object")
+                index = k
+        if index is None:
+            raise ToolError(f"tool '{self.name}': material '{wanted}' is not in the model's pair table "
+                            f"(known: {names}): add it with builder.add_material(...) and set its pairs with "
+                            "builder.set_pair(soil, tool_material, ...) before finalize()")
+        material = table.materials[index]
+        if normal == "linear" and not (material.normal_stiffness and material.shear_stiffness):
+            raise ToolError(f"tool '{self.name}': the linear contact law needs normal_stiffness and shear_stiffness "
+                            f"[N/m] on the tool material '{material.name}'")
+        return index
+
+
+__all__ += ["MeshError"]
