@@ -229,3 +229,50 @@ def test_draught_resists_travel_either_way(direction):
     assert draught[cutting].mean() > 0.5  # [N]
     assert np.sign(h["force"][cutting, 0].mean()) == -np.sign(direction)
     assert np.abs(h["force"][cutting, 2]).mean() > 0.0  # a vertical force is reported too
+
+
+# --- state handling and motion ---------------------------------------------------------------------
+
+def test_history_survives_a_roll_back():
+    """A neighbour list that overflows rolls the interval back (tool history is in state.extra):
+    the tool's force history equals that of a run that never overflowed."""
+    histories = []
+    for capacity in (None, 1):
+        b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+        b.add_material(material("soil"))
+        grid = np.stack(np.meshgrid(*[np.arange(3)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        b.add_particles(0.0102 * grid + np.array([0.006, -0.0105, 0.0]), RADIUS, "soil")
+        tool = Tool("plate", *box((-0.01, -0.03, -0.03), (0.0, 0.03, 0.05)), "soil",
+                    motion=ToolMotion(velocity=(0.5, 0.0, 0.0)))
+        sim = Simulation(b.finalize("cpu"), dt=2e-5, neighbor_capacity=capacity, check_interval=100,
+                         interactions=[tool])
+        sim.step(600)
+        histories.append(tool.force_history()["force"])
+        if capacity == 1:
+            assert sim.capacity_growths >= 1
+    assert np.abs(histories[0]).max() > 0.1
+    np.testing.assert_array_equal(histories[0], histories[1])
+
+
+def test_rotating_paddle_meets_the_sphere_when_the_pose_says():
+    """A paddle (a plate through the z axis) spinning at omega about z reaches a sphere at distance
+    R0 when R0 sin(theta(t)) = -r, theta(t) = theta0 + omega t; the angular impulse of the reaction
+    about the pivot opposes the spin, and the sphere leaves along the paddle's motion (+y at (R0, 0))."""
+    r0, omega, theta0 = 0.05, 10.0, -0.3
+    v, t = box((0.0, -0.002, -0.01), (0.1, 0.0, 0.01))  # front face y = 0, the paddle behind it
+    v = v @ rotation_matrix((0, 0, 1), theta0).T
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(material("soil"))
+    b.add_particle((r0, 0.0, 0.0), RADIUS, "soil")
+    tool = Tool("paddle", v, t, "soil", motion=ToolMotion(angular_velocity=(0.0, 0.0, omega)))
+    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[tool])
+    sim.step(1500)
+    h = tool.force_history()
+    first = h["time"][np.flatnonzero(np.linalg.norm(h["force"], axis=1) > 0)[0]]
+    t_contact = (-math.asin(RADIUS / r0) - theta0) / omega
+    assert first == pytest.approx(t_contact, abs=2 * sim.dt)
+    assert h["torque"][:, 2].sum() < 0
+    velocity = sim.velocities()[0]
+    assert velocity[1] > 0 and abs(velocity[1]) > abs(velocity[0])
+    rot, shift = tool.pose(0.01)
+    assert np.allclose(rot, rotation_matrix((0, 0, 1), 0.1)) and np.allclose(shift, 0.0)

@@ -1,10 +1,14 @@
 """Benchmarks of ../shared/BENCHMARKS.md on the CPU or a GPU.
 
     python tools/bench.py --case S --n 30000 --steps 2000 --device cpu
+    python tools/bench.py --case T --steps 2000 --device cpu          # 181,704 spheres, moving blade
+    python tools/bench.py --case T_narrow --steps 2000 --tool-resolution 0.0013   # a 56k-triangle blade
 
 Only the stepping loop is timed (set-up, kernel compilation and one warm-up step
 are excluded, as in the peers' figures). The last line printed is one JSON object
-with case, n, steps, device, wall_s, ns_per_particle_step and the run report.
+with case, n, steps, device, wall_s, ns_per_particle_step and the run report; case T and
+T_narrow add the tool's triangle count, its mean force over the run (after the first 5 ms)
+and LIGGGHTS's figure for the same case (ns per particle-step, shared/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -20,10 +24,14 @@ import warp as wp
 from warpdem import ContactLaw, Material, ModelBuilder, Simulation
 from warpdem.packing import box_for_lattice, lattice_bed
 
+from case_t import build_case_t
+
 # case S lattices of shared/peers (spacing 10.5 mm): N -> (nx, ny, nz)
 CASE_S_LATTICES = {10_000: (20, 20, 25), 30_000: (30, 40, 25), 100_000: (40, 50, 50)}
 CASE_S_SPACING = 0.0105  # [m]
 CASE_S_DT = 2e-5  # [s]
+# LIGGGHTS 3.8.0 on the peers' 2-core machine, ns per particle-step (shared/BENCHMARKS.md)
+LIGGGHTS_NS = {"T": {"1 core": 269, "2 ranks": 130}, "T_narrow": {"2 ranks": 142}}
 
 
 def case_s_material() -> Material:
@@ -55,39 +63,71 @@ def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | N
 def run_case_s(args) -> dict:
     t0 = time.perf_counter()
     sim = build_case_s(args.n, args.variant, args.device, skin=args.skin)
-    sim.step(1)  # compiles the kernels
-    setup = time.perf_counter() - t0
-    wp.synchronize_device(sim.device)
+    build = time.perf_counter() - t0
+    setup, wall = timed_steps(sim, args.steps)
+    return {"case": "S", "variant": args.variant, **common_figures("S", sim, args.steps, wall, build + setup)}
+
+
+def timed_steps(sim: Simulation, steps: int) -> tuple[float, float]:
+    """(set-up seconds of the first step, which compiles the kernels; wall seconds of ``steps`` more)."""
     t0 = time.perf_counter()
-    sim.step(args.steps)
+    sim.step(1)
     wp.synchronize_device(sim.device)
-    wall = time.perf_counter() - t0
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.step(steps)
+    wp.synchronize_device(sim.device)
+    return setup, time.perf_counter() - t0
+
+
+def common_figures(case: str, sim: Simulation, steps: int, wall: float, setup: float) -> dict:
     n = sim.model.particle_count
     report = sim.report()
     return {
-        "case": "S", "variant": args.variant, "n": n, "steps": args.steps, "device": str(sim.device),
+        "case": case, "n": n, "steps": steps, "device": str(sim.device),
         "wall_s": round(wall, 4), "setup_s": round(setup, 2),
-        "ns_per_particle_step": round(1e9 * wall / (n * args.steps), 2),
-        "particle_steps_per_s": round(n * args.steps / wall, 1),
+        "ns_per_particle_step": round(1e9 * wall / (n * steps), 2),
+        "particle_steps_per_s": round(n * steps / wall, 1),
         "rebuilds": report["rebuilds"], "skin_m": report["skin"], "neighbor_capacity": report["neighbor_capacity"],
         "contacts_end": sim.contact_count(), "kinetic_energy_end_J": sim.kinetic_energy(),
         "parts": report["parts"],
     }
 
 
+def run_case_t(args) -> dict:
+    """Case T or T_narrow: the peers' start state and blade (tools/case_t.py)."""
+    t0 = time.perf_counter()
+    sim, tool, _ = build_case_t(args.case, args.device, tool_resolution=args.tool_resolution, skin=args.skin)
+    build = time.perf_counter() - t0
+    setup, wall = timed_steps(sim, args.steps)
+    result = common_figures(args.case, sim, args.steps, wall, setup + build)
+    history = tool.force_history()
+    late = history["time"] > 0.005
+    mean = history["force"][late].mean(axis=0) if late.any() else np.full(3, np.nan)
+    result.update({
+        "triangles": len(tool.triangles),
+        "force_window_s": [0.005, round(float(history["time"][-1]), 4)],
+        "mean_force_N": [round(float(c), 2) for c in mean], "mean_draught_N": round(float(-mean[0]), 2),
+        "liggghts_ns_per_particle_step": LIGGGHTS_NS["T_narrow" if args.case == "T_narrow" else "T"],
+    })
+    return result
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--case", default="S", choices=["S"])
+    p.add_argument("--case", default="S", choices=["S", "T", "T_narrow"])
     p.add_argument("--n", type=int, default=30_000, help="particles (case S: 10000, 30000, 100000 match the peers)")
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--device", default="cpu")
     p.add_argument("--variant", default="poly", choices=["poly", "mono"], help="radii in [4, 5] mm or 5 mm")
     p.add_argument("--skin", type=float, default=None, help="neighbour skin [m] (default 0.2 x largest radius)")
+    p.add_argument("--tool-resolution", type=float, default=None,
+                   help="case T: replace the 12-triangle blade by the same blade meshed at this edge length [m]")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
-    result = run_case_s(args)
-    print(f"case {result['case']} ({result['variant']}) N={result['n']} steps={result['steps']} on "
+    result = run_case_s(args) if args.case == "S" else run_case_t(args)
+    print(f"case {result['case']} ({result.get('variant', 'peers start state')}) N={result['n']} steps={result['steps']} on "
           f"{result['device']}: {result['wall_s']} s, {result['ns_per_particle_step']} ns/particle-step",
           file=sys.stderr)
     print(json.dumps(result))

@@ -6,8 +6,10 @@ Runs the peers' exact start state (28,757 settled spheres, 0.70 x 0.12 m bin, th
 blade at rake 45 deg, 150 mm deep, +x at 1 m/s) for 15,000 steps of 2e-5 s, records the
 force of the particles on the blade in 50-step block means (as the peers' CSVs), and prints
 the mean Fx and Fz over t = 0.15-0.30 s beside the peers' (LIGGGHTS -78.1 / -29.5 N, Yade
--78.7 / -29.8 N); acceptance: within 5 % of their mean. Shorter runs also print the
-0.005-0.03 s window, which the peers report too (LIGGGHTS -65.6 / -31.7 N, Yade -66.8 / -30.9 N).
+-78.7 / -29.8 N); acceptance: within 5 % of their mean. It also prints the build-up window
+0.005-0.029 s. Windows are inclusive, [t0, t1], as in shared/peers/tools/summarize.py, and the
+peers' means are recomputed from their CSVs in shared/peers/results with the same rule.
+``--evaluate CSV`` re-evaluates a force CSV of an earlier run without running.
 The last line is one JSON object.
 """
 
@@ -23,14 +25,50 @@ import numpy as np
 import warp as wp
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from case_t import PEER_T_NARROW, build_case_t  # noqa: E402
+from case_t import PEER_T_NARROW, PEERS, build_case_t  # noqa: E402
 
-PEER_EARLY = {"liggghts": {"Fx": -65.6, "Fz": -31.7}, "yade": {"Fx": -66.8, "Fz": -30.9}}
+WINDOWS = {"early": (0.005, 0.029), "steady": (0.15, 0.30)}  # [s], as shared/peers/tools/summarize.py
+PEER_CSV = {"liggghts": "force_T_narrow_lig_np2.csv", "yade": "force_T_narrow_yade_j2.csv"}
 
 
-def window_mean(history, t0, t1):
-    sel = (history["time"] > t0 + 1e-12) & (history["time"] <= t1 + 1e-12)
-    return history["force"][sel].mean(axis=0) if sel.any() else None
+def window_mean(time, force, t0, t1):
+    """Mean of the rows with t0 <= time <= t1 [s] (None if the run ends before t1 - one block)."""
+    if time[-1] < t1 - 0.0015:
+        return None
+    sel = (time >= t0 - 1e-12) & (time <= t1 + 1e-12)
+    return force[sel].mean(axis=0) if sel.any() else None
+
+
+def read_csv(path):
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return data[:, 0], data[:, 1:4]
+
+
+def compare(time, force) -> dict:
+    """Window means of warpdem and the peers (from their CSVs), and the relative deviations."""
+    out = {}
+    for label, (a, b) in WINDOWS.items():
+        mean = window_mean(time, force, a, b)
+        if mean is None:
+            continue
+        peers = {}
+        for code, name in PEER_CSV.items():
+            path = os.path.join(PEERS, "results", name)
+            if os.path.exists(path):
+                m = window_mean(*read_csv(path), a, b)
+                peers[code] = {"Fx": round(float(m[0]), 2), "Fz": round(float(m[2]), 2)}
+            elif label == "steady":
+                peers[code] = PEER_T_NARROW[code]
+        ref = {k: 0.5 * (peers["liggghts"][k] + peers["yade"][k]) for k in ("Fx", "Fz")}
+        dev = {k: (float(mean[i]) - ref[k]) / abs(ref[k]) for k, i in (("Fx", 0), ("Fz", 2))}
+        out[label] = {"window_s": [a, b], "Fx": round(float(mean[0]), 2), "Fy": round(float(mean[1]), 2),
+                      "Fz": round(float(mean[2]), 2), "peers": peers, "peers_mean": ref,
+                      "rel_dev": {k: round(v, 4) for k, v in dev.items()},
+                      "within_5pct": bool(all(abs(v) <= 0.05 for v in dev.values()))}
+        print(f"{label} t = {a}-{b} s: warpdem Fx = {mean[0]:.1f} N, Fz = {mean[2]:.1f} N; peers' mean "
+              f"Fx = {ref['Fx']:.1f} N, Fz = {ref['Fz']:.2f} N ({peers}); deviation Fx {dev['Fx']:+.1%}, "
+              f"Fz {dev['Fz']:+.1%}", file=sys.stderr)
+    return out
 
 
 def main(argv=None) -> int:
@@ -39,7 +77,11 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="cpu")
     p.add_argument("--csv", default=os.path.join(os.path.dirname(__file__), "out", "T_narrow_force.csv"))
     p.add_argument("--tool-resolution", type=float, default=None, help="use a fine parametric blade [m edge]")
+    p.add_argument("--evaluate", default=None, help="only compare this force CSV (time,Fx,Fy,Fz) with the peers")
     args = p.parse_args(argv)
+    if args.evaluate:
+        print(json.dumps({"case": "T_narrow", "csv": args.evaluate, **compare(*read_csv(args.evaluate))}))
+        return 0
     wp.config.quiet = True
     wp.init()
     t0 = time.perf_counter()
@@ -62,19 +104,7 @@ def main(argv=None) -> int:
     result = {"case": "T_narrow", "n": n, "steps": args.steps, "device": str(sim.device),
               "triangles": len(tool.triangles), "wall_s": round(wall, 2), "setup_s": round(setup, 2),
               "ns_per_particle_step": round(1e9 * wall / (n * (args.steps - 1)), 1), "csv": args.csv}
-    for label, (a, b), peers in (("early", (0.005, 0.03), PEER_EARLY), ("steady", (0.15, 0.30), PEER_T_NARROW)):
-        mean = window_mean(h, a, b) if h["time"][-1] >= b - 1e-9 else None
-        if mean is None:
-            continue
-        ref = {k: 0.5 * (peers["liggghts"][k] + peers["yade"][k]) for k in ("Fx", "Fz")}
-        dev = {k: (float(mean[i]) - ref[k]) / abs(ref[k]) for k, i in (("Fx", 0), ("Fz", 2))}
-        result[label] = {"window_s": [a, b], "Fx": round(float(mean[0]), 2), "Fy": round(float(mean[1]), 2),
-                         "Fz": round(float(mean[2]), 2), "peers_mean": ref,
-                         "rel_dev": {k: round(v, 4) for k, v in dev.items()},
-                         "within_5pct": bool(all(abs(v) <= 0.05 for v in dev.values()))}
-        print(f"{label} t = {a}-{b} s: warpdem Fx = {mean[0]:.1f} N, Fz = {mean[2]:.1f} N; peers' mean "
-              f"Fx = {ref['Fx']:.1f} N, Fz = {ref['Fz']:.2f} N (LIGGGHTS {peers['liggghts']}, Yade "
-              f"{peers['yade']}); deviation Fx {dev['Fx']:+.1%}, Fz {dev['Fz']:+.1%}", file=sys.stderr)
+    result.update(compare(h["time"], h["force"]))
     print(json.dumps(result))
     return 0
 
