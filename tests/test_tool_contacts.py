@@ -276,3 +276,20 @@ def test_rotating_paddle_meets_the_sphere_when_the_pose_says():
     assert velocity[1] > 0 and abs(velocity[1]) > abs(velocity[0])
     rot, shift = tool.pose(0.01)
     assert np.allclose(rot, rotation_matrix((0, 0, 1), 0.1)) and np.allclose(shift, 0.0)
+
+
+def test_triangle_load_adds_up_to_the_impulse():
+    """The per-triangle load map of a sphere resting on a face for 1000 steps: its sum is the
+    impulse m g (1000 dt) pushing down, all of it on the one triangle under the sphere."""
+    v, t = rectangle(0.1, 0.1, divisions=(10, 10))
+    mass = 4 / 3 * math.pi * RADIUS**3 * SOIL["density"]
+    sim, tool, m = one_sphere((0.007, 0.002, RADIUS - static_overlap(mass * G)), (v, t))
+    sim.step(1000)
+    load = tool.triangle_load()
+    loaded = np.flatnonzero(np.abs(load).sum(1) > 0)
+    assert len(loaded) == 1
+    centroid = v[t[loaded[0]]].mean(0)
+    assert np.linalg.norm(centroid[:2] - (0.007, 0.002)) < 0.01  # the triangle under the sphere
+    impulse = tool.force_history()["force"].sum(0) * sim.dt
+    np.testing.assert_allclose(load.sum(0), impulse, atol=1e-6 * m * G * 1000 * sim.dt)
+    assert impulse[2] == pytest.approx(-m * G * 1000 * sim.dt, rel=0.01)

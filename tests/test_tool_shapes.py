@@ -39,6 +39,9 @@ def test_flat_blade(resolution):
     front = mesh.face_normals[np.argmax(mesh.face_normals[:, 0] + mesh.face_normals[:, 2])]  # working face
     assert math.degrees(math.atan2(front[0], front[2])) == pytest.approx(rake, abs=1e-6)
     assert v[:, 2].min() == pytest.approx(0.0) and np.ptp(v[:, 1]) == pytest.approx(w)
+    edge = v[np.isclose(v[:, 0], v[:, 0].max())]  # the cutting edge: front of the working face, at x = 0
+    assert v[:, 0].max() == pytest.approx(0.0, abs=1e-12)
+    assert edge[:, 2] == pytest.approx(th * math.cos(math.radians(rake)))  # above the back face's lowest corner
 
 
 def test_box_and_rectangle():

@@ -7,8 +7,8 @@
 Only the stepping loop is timed (set-up, kernel compilation and one warm-up step
 are excluded, as in the peers' figures). The last line printed is one JSON object
 with case, n, steps, device, wall_s, ns_per_particle_step and the run report; case T and
-T_narrow add the tool's triangle count, its mean force over the run (after the first 5 ms)
-and LIGGGHTS's figure for the same case (ns per particle-step, shared/BENCHMARKS.md).
+T_narrow add the tool's triangle count, its mean force over the peers' window (from 0.15 s
+to the end if the run reaches 0.2 s, else 0.005-0.029 s) and LIGGGHTS's figure for the same case (ns per particle-step, shared/BENCHMARKS.md).
 """
 
 from __future__ import annotations
@@ -102,11 +102,14 @@ def run_case_t(args) -> dict:
     setup, wall = timed_steps(sim, args.steps)
     result = common_figures(args.case, sim, args.steps, wall, setup + build)
     history = tool.force_history()
-    late = history["time"] > 0.005
-    mean = history["force"][late].mean(axis=0) if late.any() else np.full(3, np.nan)
+    end = float(history["time"][-1])
+    # the peers' windows (shared/peers/results/summary.md): steady from 0.15 s if reached, else the build-up
+    window = (0.15, end) if end >= 0.2 else (0.005, min(end, 0.029))
+    sel = (history["time"] >= window[0] - 1e-12) & (history["time"] <= window[1] + 1e-12)
+    mean = history["force"][sel].mean(axis=0) if sel.any() else np.full(3, np.nan)
     result.update({
         "triangles": len(tool.triangles),
-        "force_window_s": [0.005, round(float(history["time"][-1]), 4)],
+        "force_window_s": [window[0], round(window[1], 4)],
         "mean_force_N": [round(float(c), 2) for c in mean], "mean_draught_N": round(float(-mean[0]), 2),
         "liggghts_ns_per_particle_step": LIGGGHTS_NS["T_narrow" if args.case == "T_narrow" else "T"],
     })

@@ -115,7 +115,7 @@ def flat_blade(width: float, height: float, thickness: float, rake_deg: float, *
     up = np.array([-math.cos(a), 0.0, math.sin(a)])  # along the plate, edge -> top
     across = np.array([0.0, width, 0.0])
     ns, nw = _divisions(height, resolution), _divisions(width, resolution)
-    face = _grid((0.0, -width / 2, 0.0), height * up, across, ns, nw)  # normal up x across = (sin a, 0, cos a)
+    face = _grid((0.0, -width / 2, 0.0), across, height * up, nw, ns)  # normal across x up = (sin a, 0, cos a)
     v, t = thick_sheet(face, thickness)
     v[:, 2] -= v[:, 2].min()
     return v, t
