@@ -293,3 +293,12 @@ def test_triangle_load_adds_up_to_the_impulse():
     impulse = tool.force_history()["force"].sum(0) * sim.dt
     np.testing.assert_allclose(load.sum(0), impulse, atol=1e-6 * m * G * 1000 * sim.dt)
     assert impulse[2] == pytest.approx(-m * G * 1000 * sim.dt, rel=0.01)
+
+
+def test_run_report_names_the_tool():
+    """The run report says which tool ran, with its triangle count and material (given by index here)."""
+    b = ModelBuilder()
+    b.add_material(material("soil"))
+    b.add_particle((0.0, 0.0, 0.1), RADIUS, "soil")
+    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[Tool("blade", *flat_blade(0.05, 0.3, 0.01, 45.0), 0)])
+    assert "tool:blade=mesh(triangles=12, contact=closest-point, material=soil)" in sim.describe()

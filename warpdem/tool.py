@@ -232,8 +232,9 @@ class Tool:
         self._rows_flushed = done
 
     def parts(self) -> dict[str, str]:
+        material = self._sim.model.materials[self.material_index].name if self._sim else self._material_name()
         return {f"tool:{self.name}": f"mesh(triangles={len(self.triangles)}, contact=closest-point, "
-                                     f"material={self._material_name()})"}
+                                     f"material={material})"}
 
     def _launch_candidates(self, sim) -> None:
         s = sim.state
