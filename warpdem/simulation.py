@@ -252,6 +252,24 @@ class Simulation:
         self._graph = None
         self.capacity_growths += 1
 
+    def load_state(self, arrays: dict) -> None:
+        """Restore every state array from host copies of ``state.arrays()`` (e.g. to resume a stopped run).
+
+        The contact slots take the saved capacity; a captured graph is dropped. Stepping on from a
+        loaded state gives the same numbers as stepping on from the state that was saved.
+        """
+        capacity = int(arrays["neighbor_index"].shape[0])
+        if capacity != self.state.neighbor_capacity:
+            self.state.allocate_contacts(capacity)
+            self._previous = self._contact_scratch(capacity)
+        mine = self.state.arrays()
+        if set(mine) != set(arrays):
+            raise ValueError(f"saved state has arrays {sorted(arrays)}, this run has {sorted(mine)}")
+        for name, array in mine.items():
+            array.assign(arrays[name])
+        self._graph = None
+        self._snapshot = None
+
     # reading results (each a host synchronisation) ---------------------------------------
     @property
     def time(self) -> float:

@@ -1,0 +1,176 @@
+"""From a :class:`~warpdem.scene.Scene` to a run: the bed (placed, then settled), the model, the tools.
+
+::
+
+    bed = make_bed(scene, device="cpu", cache_dir="out/default")   # settled once, cached by its inputs
+    sim, tools = build_simulation(scene, bed, device="cpu")
+
+The bed settles in a run of its own (bin walls, gravity, the scene's contact law) for
+``bed.settle_time``; the tool run then starts from the settled positions and velocities
+(contact history starts afresh). Tools are placed on the settled surface: their lowest
+point ``depth`` below it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .files import atomic_save_npz
+from .model import ModelBuilder
+from .packing import lattice_bed
+from .scene import Scene, SceneError, ToolSpec, validate
+
+__all__ = ["Bed", "bed_placement", "make_bed", "model_builder", "build_simulation", "tool_mesh", "place_tool",
+           "bed_surface"]
+
+
+@dataclasses.dataclass
+class Bed:
+    """A particle bed: centres [m] (N, 3), radii [m] (N,), velocities [m/s] and angular velocities [rad/s] (N, 3)."""
+
+    positions: np.ndarray
+    radii: np.ndarray
+    velocities: np.ndarray
+    angular_velocities: np.ndarray
+    settled_for: float = 0.0  # [s]
+
+    @property
+    def surface(self) -> float:
+        return bed_surface(self.positions, self.radii)
+
+
+def bed_surface(positions: np.ndarray, radii: np.ndarray) -> float:
+    """Height of the bed surface [m]: the 99th percentile of the particles' tops (robust to a few strays)."""
+    return float(np.percentile(positions[:, 2] + radii, 99.0))
+
+
+def bed_placement(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Initial centres (N, 3) [m] and radii (N,) [m] of the bed, before settling."""
+    bed, b = scene.bed, scene.bin
+    if bed.kind == "lattice":
+        spacing = bed.lattice_spacing()
+        counts = (int(b.length // spacing), int(b.width // spacing), max(1, int(bed.fill_height // spacing)))
+        count = None
+    else:
+        spacing = 2.0 * bed.radius_max * 1.1  # loose: the pour settles it
+        count = int(round((1.0 - bed.target_porosity) * b.length * b.width * bed.fill_height / bed.mean_sphere_volume()))
+        nx, ny = int(b.length // spacing), int(b.width // spacing)
+        counts = (nx, ny, max(1, math.ceil(count / max(nx * ny, 1))))
+    if min(counts) < 1:
+        raise SceneError([f"bin.width: the bin ({b.length} x {b.width} m) is narrower than one particle spacing "
+                          f"({spacing:.4g} m)"])
+    origin = ((b.length - counts[0] * spacing) / 2.0, (b.width - counts[1] * spacing) / 2.0, 0.0)
+    positions, radii = lattice_bed(counts, spacing, bed.radius_min, bed.radius_max, seed=bed.seed, origin=origin)
+    if count is not None:  # the lowest layers first (lattice order is x fastest, z slowest)
+        positions, radii = positions[:count], radii[:count]
+    return positions, radii
+
+
+def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_velocities=None) -> ModelBuilder:
+    """A ModelBuilder with the scene's materials, pairs, gravity, bin walls and the given particles."""
+    builder = ModelBuilder(gravity=scene.run.gravity)
+    for m in scene.materials():
+        builder.add_material(m)
+    for pair in scene.pairs:
+        builder.set_pair(pair.a, pair.b, friction=pair.friction, restitution=pair.restitution,
+                         rolling_friction=pair.rolling_friction)
+    builder.add_particles(positions, radii, scene.soil.name, velocities=velocities,
+                          angular_velocities=angular_velocities)
+    top = max(scene.bin.height, float((positions[:, 2] + radii).max()) + 1e-9)  # a pour may start above the walls
+    builder.add_box_walls((0.0, 0.0, 0.0), (scene.bin.length, scene.bin.width, top), scene.wall_material.name,
+                          open_top=True)
+    return builder
+
+
+def _bed_key(scene: Scene) -> str:
+    """A digest of everything the settled bed depends on."""
+    parts = (scene.bed, scene.bin, scene.soil, scene.wall_material, scene.pairs, scene.contact, scene.run.dt,
+             tuple(scene.run.gravity), scene.run.allow_large_dt)
+    return hashlib.sha256(repr(parts).encode()).hexdigest()[:16]
+
+
+def make_bed(scene: Scene, *, device=None, cache_dir=None, progress=None) -> Bed:
+    """The settled bed of a scene; with ``cache_dir`` it is saved there and reused while its inputs are the same.
+
+    ``progress(sim, steps_done, steps_total)`` is called while settling.
+    """
+    from .simulation import Simulation
+
+    validate(scene)
+    cache = Path(cache_dir) / f"bed-{_bed_key(scene)}.npz" if cache_dir is not None else None
+    if cache is not None and cache.exists():
+        with np.load(cache) as data:
+            return Bed(*(data[k] for k in ("positions", "radii", "velocities", "angular_velocities")),
+                       settled_for=float(data["settled_for"]))
+    positions, radii = bed_placement(scene)
+    n = len(positions)
+    zeros = np.zeros((n, 3), dtype=np.float32)
+    bed = Bed(positions.astype(np.float32), radii.astype(np.float32), zeros, zeros.copy())
+    steps = int(round(scene.bed.settle_time / scene.run.dt))
+    if steps > 0:
+        model = model_builder(scene, positions, radii).finalize(device)
+        sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt)
+        sim.step(steps, progress=None if progress is None else (lambda s, done: progress(s, done, steps)))
+        bed = Bed(sim.positions(), model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
+                  settled_for=steps * scene.run.dt)
+    if cache is not None:
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        atomic_save_npz(cache, {**dataclasses.asdict(bed), "settled_for": np.float64(bed.settled_for)})
+    return bed
+
+
+def tool_mesh(tool: ToolSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The tool's mesh in its own frame: vertices (V, 3) [m], triangles (T, 3) int32."""
+    if tool.shape == "mesh":
+        return np.asarray(tool.mesh_vertices, dtype=np.float64), np.asarray(tool.mesh_triangles, dtype=np.int32)
+    from . import tool_shapes
+
+    vertices, triangles = getattr(tool_shapes, tool.shape)(**tool.geometry)
+    return np.asarray(vertices, dtype=np.float64), np.asarray(triangles, dtype=np.int32)
+
+
+def place_tool(vertices: np.ndarray, tool: ToolSpec, surface: float, bin_width: float) -> tuple[np.ndarray, np.ndarray]:
+    """Shift a mesh so its lowest point is ``depth`` below ``surface`` [m], its largest x at ``start_x`` and its
+    centre across at the bin's centreline + ``lateral_offset``; returns the vertices and the reference point
+    (leading x, centre y, lowest z) [m]."""
+    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+    reference = np.array([tool.start_x, 0.5 * bin_width + tool.lateral_offset, surface - tool.depth])
+    anchor = np.array([hi[0], 0.5 * (lo[1] + hi[1]), lo[2]])
+    return vertices + (reference - anchor), reference
+
+
+def build_simulation(scene: Scene, bed: Bed, *, device=None, **simulation_options):
+    """The Simulation of the tool run, starting from ``bed``, and its tools (in scene order)."""
+    from .simulation import Simulation
+
+    validate(scene)
+    if scene.bonds is not None:
+        raise SceneError(["bonds: this warpdem has no bond model yet; remove the Bonds prim to run without bonds"])
+    builder = model_builder(scene, bed.positions, bed.radii, velocities=bed.velocities,
+                            angular_velocities=bed.angular_velocities)
+    model = builder.finalize(device)
+    tools = [make_tool(tool, bed.surface, scene.bin.width) for tool in scene.tools]
+    sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
+                     interactions=tools, **simulation_options)
+    return sim, tools
+
+
+def make_tool(tool: ToolSpec, surface: float, bin_width: float):
+    """A warpdem.tool.Tool placed on the bed (see :func:`place_tool`)."""
+    try:
+        from .tool import Tool, ToolMotion
+    except ImportError:
+        raise SceneError([f"tools.{tool.name}: this warpdem has no tool-mesh contact yet (warpdem/tool.py); "
+                          "remove the tools to run the bed alone"]) from None
+    vertices, triangles = tool_mesh(tool)
+    vertices, reference = place_tool(vertices, tool, surface, bin_width)
+    velocity = tuple(float(tool.speed * c) for c in tool.direction)
+    motion = ToolMotion(velocity=velocity, angular_velocity=tuple(tool.angular_velocity),
+                        pivot=tuple(float(c) for c in reference + np.asarray(tool.pivot)))
+    return Tool(tool.name, vertices, triangles, tool.material, motion=motion,
+                reference_point=tuple(float(c) for c in reference), record_every=int(tool.record_every))

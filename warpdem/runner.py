@@ -1,0 +1,255 @@
+"""Run a scene end to end: settle the bed, step the tools through it, write frames, checkpoints and plots.
+
+::
+
+    result = run_scene(load_scene("scenes/default.usda"), "out/default")
+    result = run_scene(scene, "out/default", resume=True)   # after a stop: from the last complete chunk
+
+The loop steps ``steps_per_frame`` steps per frame (``sim.step`` reads the guard flags
+once per call), hands each frame to the :class:`~warpdem.results.ResultsWriter`, and after
+every complete chunk saves the whole state (``checkpoint.npz``, atomically) so that
+``resume=True`` continues from there and gives the same numbers as an uninterrupted run
+on the same device.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .build import build_simulation, make_bed
+from .files import atomic_save_npz, atomic_write_text
+from .measures import porosity
+from .results import ResultsWriter, ToolTrack
+from .scene import Scene, SceneError, validate
+from .usd_scene import save_scene, scene_text
+
+__all__ = ["run_scene", "RunResult", "Progress", "motion_pose"]
+
+CHECKPOINT = "checkpoint.npz"
+
+
+@dataclasses.dataclass
+class RunResult:
+    """Where a run's outputs went, and its report."""
+
+    folder: Path
+    usd: Path
+    csv: Path
+    png: list
+    report: dict
+
+
+class Progress:
+    """A one-line progress bar on stderr: steps/s, simulated time, ETA and the current draught."""
+
+    def __init__(self, stream=None, enabled: bool = True):
+        self.stream = stream or sys.stderr
+        self.enabled = enabled
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self._last = 0.0
+        self._start = time.perf_counter()
+        self._phase = None
+
+    def update(self, phase: str, done: int, total: int, sim_time: float, draught: float | None = None) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if phase != self._phase:  # the rate is measured from here
+            self._phase, self._start, self._first, self._last = phase, now, done, now
+        final = done >= total
+        if not final and now - self._last < (0.2 if self.tty else 10.0):
+            return
+        self._last = now
+        rate = (done - self._first) / max(now - self._start, 1e-9)
+        eta = (total - done) / rate if rate > 0 else float("inf")
+        width = 24
+        filled = int(width * done / max(total, 1))
+        line = (f"{phase:>6} [{'#' * filled}{'.' * (width - filled)}] {done}/{total} steps  {rate:,.0f} steps/s  "
+                f"t = {sim_time:.4f} s  ETA {eta:,.0f} s")
+        if draught is not None:
+            line += f"  draught {draught:,.1f} N"
+        if self.tty:
+            self.stream.write("\r" + line + ("\n" if final else ""))
+        else:
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def motion_pose(velocity, angular_velocity, pivot, t: float) -> np.ndarray:
+    """The 4x4 transform (USD row-vector convention, x' = x M) of a body moved from its t = 0 pose by a
+    constant velocity [m/s] and a constant angular velocity [rad/s] about ``pivot`` (at t = 0) [m]."""
+    w = np.asarray(angular_velocity, dtype=np.float64)
+    angle = float(np.linalg.norm(w)) * t
+    rotation = np.eye(3)
+    if angle > 0:
+        k = w / np.linalg.norm(w)
+        cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+        rotation = np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross  # Rodrigues
+    pivot = np.asarray(pivot, dtype=np.float64)
+    m = np.eye(4)
+    m[:3, :3] = rotation.T  # row vectors: x' = x R^T
+    m[3, :3] = pivot - pivot @ rotation.T + np.asarray(velocity, dtype=np.float64) * t
+    return m
+
+
+def _digest(scene: Scene) -> str:
+    """Digest of the scene as written, duration excluded (a stopped run may be resumed for longer)."""
+    probe = dataclasses.replace(scene, run=dataclasses.replace(scene.run, duration=1.0))
+    return hashlib.sha256(scene_text(probe).encode()).hexdigest()
+
+
+def _frame_loads(tool, seen: int):
+    """Mean force [N] and torque [N m] of the samples after ``seen``, and the new samples themselves."""
+    history = tool.force_history()
+    new = {k: np.asarray(v)[seen:] for k, v in history.items()}
+    if len(new["time"]) == 0:
+        return (np.zeros(3), np.zeros(3)), new
+    return (new["force"].mean(axis=0), new["torque"].mean(axis=0)), new
+
+
+def _tool_tracks(scene: Scene, tools) -> list[ToolTrack]:
+    return [ToolTrack(spec.name, tool.vertices, tool.triangles, spec.direction) for spec, tool in zip(scene.tools, tools)]
+
+
+def _tool_pose(spec, tool, t: float) -> np.ndarray:
+    return motion_pose(np.asarray(spec.direction) * spec.speed, spec.angular_velocity, tool.motion.pivot, t)
+
+
+def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progress: Progress | None = None,
+              on_frame=None, previews: bool = True) -> RunResult:
+    """Run ``scene`` into ``folder`` and return where the outputs went.
+
+    Args:
+        scene: The scene (validated here).
+        folder: Output folder (created).
+        device: Warp device ("cpu", "cuda:0"); default Warp's default.
+        resume: Continue the stopped run in ``folder`` from its last complete chunk.
+        progress: Progress bar (default: one on stderr).
+        on_frame: Called as ``on_frame(frame)`` after each frame is added (tests use it to stop a run).
+        previews: Write the PNG previews at the end.
+
+    Raises:
+        SceneError: invalid scene, or a resume that does not match the stopped run.
+        SimulationError: the run blew up (the complete chunks so far stay readable).
+    """
+    import warp as wp
+
+    validate(scene)
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    progress = progress or Progress()
+    device = str(wp.get_device(device))
+    digest = _digest(scene)
+    checkpoint_path = folder / CHECKPOINT
+    meta = None
+    if resume:
+        if not checkpoint_path.exists():
+            raise SceneError([f"{folder}: no {CHECKPOINT} to resume from (run without --resume)"])
+        with np.load(checkpoint_path) as data:
+            meta = json.loads(str(data["meta"]))
+            saved_state = {k[len("state."):]: data[k] for k in data.files if k.startswith("state.")}
+        if meta["scene_digest"] != digest:
+            raise SceneError([f"{folder}: the scene differs from the one of the stopped run (only run.duration may "
+                              "change on resume); run without --resume to start afresh"])
+        if meta["device"] != device:
+            raise SceneError([f"{folder}: the stopped run ran on {meta['device']}; resume it on the same device "
+                              f"(--device {meta['device'].split(':')[0]})"])
+    else:
+        checkpoint_path.unlink(missing_ok=True)
+    scene_file = folder / "scene.usda"
+    save_scene(scene, scene_file)
+
+    started = time.perf_counter()
+    bed = make_bed(scene, device=device, cache_dir=folder,
+                   progress=lambda s, done, total: progress.update("settle", done, total, s.time))
+    settle_seconds = time.perf_counter() - started
+    sim, tools = build_simulation(scene, bed, device=device)
+    run = scene.run
+    spf, frames = run.steps_per_frame, run.frame_count
+    writer = ResultsWriter(folder, scene_file, bed.radii, bed.positions, _tool_tracks(scene, tools),
+                           frame_interval=spf * run.dt, frames_per_chunk=run.frames_per_chunk, dt=run.dt,
+                           steps_per_frame=spf)
+    seen = [0] * len(tools)
+    if meta is not None:
+        sim.load_state(saved_state)
+        writer.resume(meta["chunk_files"], meta["frame"], meta["csv_bytes"])
+        first = meta["frame"] + 1
+    else:
+        writer.start()
+        writer.add_frame(0, sim.positions(), sim.velocities(), [_tool_pose(s, t, 0.0) for s, t in zip(scene.tools, tools)],
+                         [(np.zeros(3), np.zeros(3))] * len(tools))
+        first = 1
+    total_steps = frames * spf
+    step_seconds = 0.0
+    draught = None
+
+    def save_checkpoint(frame: int, done: bool) -> None:
+        arrays = {f"state.{k}": v.numpy() for k, v in sim.state.arrays().items()}
+        meta_now = {"scene_digest": digest, "device": device, "frame": frame, "chunk_files": writer.chunk_files,
+                    "csv_bytes": writer.csv_bytes, "done": done}
+        atomic_save_npz(checkpoint_path, {**arrays, "meta": np.array(json.dumps(meta_now))})
+
+    if first == 1 and writer.chunk_full:
+        writer.finish_chunk()
+        save_checkpoint(0, False)
+    for frame in range(first, frames + 1):
+        t0 = time.perf_counter()
+        sim.step(spf, progress=lambda s, done: progress.update("run", (frame - 1) * spf + done, total_steps, s.time,
+                                                                draught))
+        step_seconds += time.perf_counter() - t0
+        loads = []
+        for i, (spec, tool) in enumerate(zip(scene.tools, tools)):
+            load, new = _frame_loads(tool, seen[i])
+            seen[i] += len(new["time"])
+            writer.add_force_rows(spec.name, new, spec.direction)
+            loads.append(load)
+        if loads:
+            draught = -float(np.dot(loads[0][0], scene.tools[0].direction))
+        t = sim.time
+        writer.add_frame(frame, sim.positions(), sim.velocities(),
+                         [_tool_pose(s, tool, t) for s, tool in zip(scene.tools, tools)], loads)
+        if writer.chunk_full or frame == frames:
+            writer.finish_chunk()
+            save_checkpoint(frame, frame == frames)
+        progress.update("run", frame * spf, total_steps, t, draught)
+        if on_frame is not None:
+            on_frame(frame)
+
+    report = sim.report()
+    report.update({
+        "scene": scene.name, "frames": frames, "steps_per_frame": spf, "settle_seconds": round(settle_seconds, 3),
+        "step_seconds_this_process": round(step_seconds, 3), "write_seconds_this_process": round(writer.seconds, 3),
+        "bed_surface_m": bed.surface, "bed_settled_for_s": bed.settled_for,
+    })
+    if "porosity" in run.measurements:
+        report.update(_porosity_report(scene, bed, sim))
+    writer.close(report)
+    atomic_write_text(folder / "report.json", json.dumps(report, indent=2, default=str))
+    pngs = []
+    if previews:
+        from .preview import write_previews
+
+        pngs = write_previews(folder, scene, bed, sim.positions(), sim.velocities(),
+                              [tool.vertices @ _tool_pose(s, tool, sim.time)[:3, :3] + _tool_pose(s, tool, sim.time)[3, :3]
+                               for s, tool in zip(scene.tools, tools)],
+                              [tool.triangles for tool in tools], writer.csv_path)
+    return RunResult(folder, writer.root_path, writer.csv_path, pngs, report)
+
+
+def _porosity_report(scene: Scene, bed, sim) -> dict:
+    """Porosity of a control volume in the middle of the bed, before and after the run [-]."""
+    b = scene.bin
+    margin = 2.0 * scene.bed.radius_max
+    lower = (b.length * 0.25, margin, margin)
+    upper = (b.length * 0.75, b.width - margin, max(bed.surface - 2 * margin, 2 * margin + 1e-3))
+    radii = bed.radii
+    return {"porosity_control_volume_m": [lower, upper],
+            "porosity_before": porosity(bed.positions, radii, lower, upper, resolution=0.25 * float(radii.min())),
+            "porosity_after": porosity(sim.positions(), radii, lower, upper, resolution=0.25 * float(radii.min()))}

@@ -1,0 +1,531 @@
+"""A run described as a tree of parameters: soil, bin, bed, tools, contact law, bonds, run settings.
+
+The same :class:`Scene` comes from a USD stage (:mod:`warpdem.usd_scene`) or from Python::
+
+    scene = Scene(soil=Material("soil", density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3))
+    scene.tools.append(ToolSpec("blade", shape="flat_blade", geometry={"width": 0.05, ...}))
+    set_parameter(scene, "tool.speed", 2.0)          # the first tool
+    set_parameter(scene, "soil.rolling_friction", 0.05)
+    get_parameter(scene, "run.dt")
+
+Every leaf has a dotted path (:func:`parameters` lists them). ``tool`` is the first tool,
+``tools.NAME`` (or ``tools[i]``) any tool, ``pairs.A_B`` a material pair; dictionaries
+(``tool.geometry.rake_deg``) are walked by key. Frozen parts (:class:`Material`,
+:class:`ContactLaw`) are replaced, never mutated, when a path below them is set.
+
+:func:`problems` checks every value and returns ``(path, message)`` pairs, so that a
+scene file's loader can name the prim and attribute of each path. Units are SI
+throughout (metres, kilograms, seconds; angles in degrees where the name says ``_deg``).
+The bin's frame: x along travel, y across, z up, the bin's lower corner at the origin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .contact_law import NORMAL_PARTS, ROLLING_ALIASES, ROLLING_PARTS, TANGENTIAL_PARTS, ContactLaw
+from .materials import Material
+
+__all__ = [
+    "Scene", "BinSpec", "BedSpec", "ToolSpec", "PairSpec", "BondSpec", "RunSpec", "Problem",
+    "SceneError", "get_parameter", "set_parameter", "parameters", "problems", "unvalidated", "validate",
+    "BED_KINDS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "MEASUREMENTS",
+]
+
+BED_KINDS = ("poured", "lattice")
+SIZE_DISTRIBUTIONS = ("uniform",)
+TOOL_SHAPES = ("flat_blade", "duck_foot_sweep", "mouldboard", "cutting_edge_wing", "mesh")
+MEASUREMENTS = ("forces", "displacement", "porosity")
+
+
+@dataclass
+class BinSpec:
+    """The soil bin: an open-topped box with its lower corner at the origin.
+
+    Attributes:
+        length: Inner length along x, the direction of travel [m].
+        width: Inner width along y [m].
+        height: Wall height along z [m].
+    """
+
+    length: float = 0.3
+    width: float = 0.1
+    height: float = 0.15
+
+
+@dataclass
+class BedSpec:
+    """How the particle bed is made before the tools start.
+
+    Attributes:
+        kind: ``"poured"`` (spheres dropped from a loose lattice and settled; the count
+            follows from target_porosity and fill_height) or ``"lattice"`` (a jittered
+            simple-cubic lattice up to fill_height, spacing from target_porosity).
+        fill_height: Height of the bed the count or spacing is computed for [m].
+        radius_min, radius_max: Sphere radii [m].
+        size_distribution: Distribution of radii in [radius_min, radius_max] (``"uniform"``).
+        target_porosity: Porosity n = 1 - V_s/V [-] that sets the count (poured) or spacing (lattice);
+            the porosity after settling is measured and reported.
+        seed: Random seed of radii and jitter.
+        settle_time: Time the bed settles under gravity before the tools start [s].
+    """
+
+    kind: str = "poured"
+    fill_height: float = 0.08
+    radius_min: float = 0.004
+    radius_max: float = 0.005
+    size_distribution: str = "uniform"
+    target_porosity: float = 0.45
+    seed: int = 1
+    settle_time: float = 0.3
+
+    def mean_sphere_volume(self) -> float:
+        """Mean sphere volume E[4/3 pi r^3] of the size distribution [m^3]."""
+        a, b = self.radius_min, self.radius_max
+        mean_r3 = a**3 if b <= a else (b**4 - a**4) / (4.0 * (b - a))  # uniform radii
+        return 4.0 / 3.0 * math.pi * mean_r3
+
+    def lattice_spacing(self) -> float:
+        """Spacing [m] of a simple-cubic lattice whose porosity is target_porosity (kind 'lattice')."""
+        return (self.mean_sphere_volume() / (1.0 - self.target_porosity)) ** (1.0 / 3.0)
+
+
+@dataclass
+class ToolSpec:
+    """A tool: a triangle mesh moved by prescription.
+
+    The mesh (a parametric shape of :mod:`warpdem.tool_shapes`, or the given mesh) is
+    placed so that its lowest point lies ``depth`` below the settled bed surface, its
+    leading point (largest coordinate along ``direction``... for +x travel, largest x) at
+    x = ``start_x`` and its centre across the bin at the bin's centreline plus ``lateral_offset``.
+
+    Attributes:
+        name: Name used in scene files, force tables and messages.
+        shape: One of TOOL_SHAPES; ``"mesh"`` takes ``mesh_vertices``/``mesh_triangles``.
+        geometry: Parameters of the parametric shape (lengths [m], angles [deg], e.g. ``rake_deg``).
+        material: The tool's material.
+        depth: Working depth: bed surface minus the tool's lowest point [m].
+        start_x: x of the tool's leading point at t = 0 [m].
+        lateral_offset: Offset of the tool's centre from the bin's centreline along y [m].
+        speed: Travel speed [m/s].
+        direction: Unit direction of travel [-].
+        angular_velocity: Angular velocity about ``pivot`` [rad/s].
+        pivot: Point the tool rotates about, at t = 0, relative to the placed tool's lowest
+            leading point [m].
+        record_every: Steps between force samples [-].
+        mesh_vertices: (V, 3) vertices [m] for shape ``"mesh"`` (else None).
+        mesh_triangles: (T, 3) int32 vertex indices for shape ``"mesh"`` (else None).
+    """
+
+    name: str = "tool"
+    shape: str = "flat_blade"
+    geometry: dict = field(default_factory=dict)
+    material: Material | None = None
+    depth: float = 0.05
+    start_x: float = 0.03
+    lateral_offset: float = 0.0
+    speed: float = 1.0
+    direction: tuple = (1.0, 0.0, 0.0)
+    angular_velocity: tuple = (0.0, 0.0, 0.0)
+    pivot: tuple = (0.0, 0.0, 0.0)
+    record_every: int = 10
+    mesh_vertices: np.ndarray | None = None
+    mesh_triangles: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.mesh_vertices is not None:  # float32, as USD stores points (so that scenes round-trip exactly)
+            self.mesh_vertices = np.asarray(self.mesh_vertices, dtype=np.float32).reshape(-1, 3)
+        if self.mesh_triangles is not None:
+            self.mesh_triangles = np.asarray(self.mesh_triangles, dtype=np.int32).reshape(-1, 3)
+
+    def __eq__(self, other):
+        if not isinstance(other, ToolSpec):
+            return NotImplemented
+        for f in dataclasses.fields(self):
+            a, b = getattr(self, f.name), getattr(other, f.name)
+            if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+                if a is None or b is None or not np.array_equal(a, b):
+                    return False
+            elif a != b:
+                return False
+        return True
+
+
+@dataclass
+class PairSpec:
+    """Friction, rolling friction and restitution of two unlike materials (never averaged).
+
+    Attributes:
+        a, b: Material names.
+        friction: Sliding friction mu_s [-].
+        rolling_friction: Rolling friction mu_r [-].
+        restitution: Coefficient of restitution e [-].
+    """
+
+    a: str
+    b: str
+    friction: float
+    restitution: float
+    rolling_friction: float = 0.0
+
+    @property
+    def name(self) -> str:
+        return f"{self.a}_{self.b}"
+
+
+@dataclass
+class BondSpec:
+    """Parallel bonds (Potyondy & Cundall 2004) made between particles after settling.
+
+    Attributes:
+        normal_stiffness: Normal stiffness per area S_n [Pa/m].
+        shear_stiffness: Shear stiffness per area S_t [Pa/m].
+        normal_strength: Tensile strength sigma_c [Pa].
+        shear_strength: Shear strength tau_c [Pa].
+        radius_multiplier: Bond radius R_B / min(R1, R2) [-].
+        bonding_gap: Largest surface gap of a bonded pair [m].
+    """
+
+    normal_stiffness: float
+    shear_stiffness: float
+    normal_strength: float
+    shear_strength: float
+    radius_multiplier: float = 1.0
+    bonding_gap: float = 0.0
+
+
+@dataclass
+class RunSpec:
+    """Time stepping and output.
+
+    Attributes:
+        dt: Time step [s].
+        duration: Simulated time after settling, while the tools move [s].
+        output_interval: Simulated time between result frames [s].
+        frames_per_chunk: Frames held in memory and written as one file (one value clip) [-].
+        gravity: Gravitational acceleration [m/s^2].
+        measurements: What to measure, a subset of MEASUREMENTS.
+        allow_large_dt: Run even if dt is above 40 % of the critical time step.
+    """
+
+    dt: float = 4e-5
+    duration: float = 0.2
+    output_interval: float = 0.01
+    frames_per_chunk: int = 10
+    gravity: tuple = (0.0, 0.0, -9.81)
+    measurements: tuple = ("forces", "displacement", "porosity")
+    allow_large_dt: bool = False
+
+    @property
+    def steps_per_frame(self) -> int:
+        """Steps between frames (output_interval / dt, rounded) [-]."""
+        return max(1, int(round(self.output_interval / self.dt)))
+
+    @property
+    def frame_count(self) -> int:
+        """Frames after the initial one (duration / output_interval, rounded up) [-]."""
+        return max(1, math.ceil(round(self.duration / (self.steps_per_frame * self.dt), 9)))
+
+
+def _default_soil() -> Material:
+    return Material("soil", density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3, friction=0.5,
+                    rolling_friction=0.05, restitution=0.3)
+
+
+@dataclass
+class Scene:
+    """Everything a run needs (see the module docstring for paths and frames).
+
+    Attributes:
+        name: Name of the scene (used for output folders).
+        description: What the scene is and where its values come from.
+        soil: Material of the bed particles.
+        wall: Material of the bin walls.
+        bin, bed, tools, pairs, contact, bonds, run: See their classes; ``bonds`` None = unbonded.
+    """
+
+    name: str = "scene"
+    description: str = ""
+    soil: Material = field(default_factory=_default_soil)
+    wall: Material | None = None
+    bin: BinSpec = field(default_factory=BinSpec)
+    bed: BedSpec = field(default_factory=BedSpec)
+    tools: list = field(default_factory=list)
+    pairs: list = field(default_factory=list)
+    contact: ContactLaw = field(default_factory=ContactLaw)
+    bonds: BondSpec | None = None
+    run: RunSpec = field(default_factory=RunSpec)
+
+    @property
+    def wall_material(self) -> Material:
+        """The walls' material (the soil's when none is set)."""
+        return self.wall if self.wall is not None else self.soil
+
+    def materials(self) -> list[Material]:
+        """Every distinct material: soil, walls, then the tools' (by name, first wins)."""
+        out: dict[str, Material] = {}
+        for m in [self.soil, self.wall_material] + [t.material for t in self.tools if t.material is not None]:
+            out.setdefault(m.name, m)
+        return list(out.values())
+
+
+class SceneError(ValueError):
+    """An invalid scene; ``problems`` lists every problem (each names where it is)."""
+
+    def __init__(self, problems: list[str], source: str = "scene"):
+        self.problems = list(problems)
+        super().__init__(f"invalid {source} ({len(self.problems)} problem{'s' * (len(self.problems) != 1)}):\n  - "
+                         + "\n  - ".join(self.problems))
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One invalid value: its dotted path in the scene and what is wrong."""
+
+    path: str
+    message: str
+
+
+# ---------------------------------------------------------------------------------------------
+# paths
+
+_TOKEN = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)|\[(\d+)\]")
+
+
+def _split(path: str) -> list:
+    keys: list = []
+    for part in path.split("."):
+        pos = 0
+        while pos < len(part):
+            m = _TOKEN.match(part, pos)
+            if not m:
+                raise KeyError(f"bad parameter path '{path}'")
+            keys.append(m.group(1) if m.group(1) is not None else int(m.group(2)))
+            pos = m.end()
+    if keys and keys[0] == "tool":
+        keys[0:1] = ["tools", 0]
+    return keys
+
+
+def _child(node, key, path):
+    if isinstance(node, dict):
+        if key not in node:
+            raise KeyError(f"'{path}': no key '{key}' (have: {', '.join(map(str, node)) or 'none'})")
+        return node[key]
+    if isinstance(node, list):
+        if isinstance(key, int):
+            if not 0 <= key < len(node):
+                raise KeyError(f"'{path}': index {key} out of range (have {len(node)})")
+            return node[key]
+        for item in node:
+            if getattr(item, "name", None) == key:
+                return item
+        raise KeyError(f"'{path}': no item named '{key}' (have: {', '.join(i.name for i in node) or 'none'})")
+    if isinstance(key, str) and dataclasses.is_dataclass(node) and key in {f.name for f in dataclasses.fields(node)}:
+        return getattr(node, key)
+    raise KeyError(f"'{path}': {type(node).__name__} has no parameter '{key}'")
+
+
+def get_parameter(scene: Scene, path: str):
+    """The value at a dotted path, e.g. ``get_parameter(scene, "tool.speed")``."""
+    node = scene
+    for key in _split(path):
+        node = _child(node, key, path)
+    return node
+
+
+def _with(node, key, value, path):
+    """``node`` with ``key`` set to ``value``: mutated in place, or replaced if frozen."""
+    if isinstance(node, dict):
+        node[key] = value
+        return node
+    if isinstance(node, list):
+        index = key if isinstance(key, int) else node.index(_child(node, key, path))
+        node[index] = value
+        return node
+    _child(node, key, path)  # the key must exist
+    if getattr(type(node), "__dataclass_params__").frozen:
+        return dataclasses.replace(node, **{key: value})
+    setattr(node, key, value)
+    return node
+
+
+def set_parameter(scene: Scene, path: str, value) -> None:
+    """Set the value at a dotted path (frozen parts on the way are replaced by updated copies)."""
+    keys = _split(path)
+    nodes = [scene]
+    for key in keys[:-1]:
+        nodes.append(_child(nodes[-1], key, path))
+    new = _with(nodes[-1], keys[-1], value, path)
+    for node, key in zip(reversed(nodes[:-1]), reversed(keys[:-1])):
+        if new is _child(node, key, path):
+            return
+        new = _with(node, key, new, path)
+
+
+def parameters(scene: Scene) -> dict:
+    """Every leaf parameter by dotted path (tools and pairs by name), e.g. {"tools.blade.speed": 1.0, ...}."""
+    out = {}
+
+    def walk(node, prefix):
+        if dataclasses.is_dataclass(node):
+            for f in dataclasses.fields(node):
+                walk(getattr(node, f.name), f"{prefix}.{f.name}" if prefix else f.name)
+        elif isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{prefix}.{k}")
+        elif isinstance(node, list) and node and dataclasses.is_dataclass(node[0]):
+            for item in node:
+                walk(item, f"{prefix}.{item.name}")
+        else:
+            out[prefix] = node
+
+    walk(scene, "")
+    return out
+
+
+# ---------------------------------------------------------------------------------------------
+# validation
+
+
+def unvalidated(cls, **values):
+    """An instance of the frozen dataclass ``cls`` that skips its own checks, so that :func:`problems`
+    can list every problem of it at once (rebuild it with ``cls(**fields)`` once it is valid)."""
+    instance = object.__new__(cls)
+    defaults = {f.name: f.default for f in dataclasses.fields(cls) if f.default is not dataclasses.MISSING}
+    for name in (f.name for f in dataclasses.fields(cls)):
+        object.__setattr__(instance, name, values.get(name, defaults.get(name)))
+    return instance
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _check(out, path, value, rule, text):
+    if not _number(value):
+        out.append(Problem(path, f"{value!r} is not a finite number"))
+    elif not rule(value):
+        out.append(Problem(path, f"{value!r} {text}"))
+
+
+def _material_problems(material, path) -> list[Problem]:
+    if material is None:
+        return [Problem(path, "no material is given")]
+    return [Problem(f"{path}.{msg.split(' = ')[0]}", msg) for msg in material.problems()]
+
+
+def problems(scene: Scene) -> list[Problem]:
+    """Every invalid value of the scene, each with its dotted path (empty when the scene is valid)."""
+    out: list[Problem] = []
+    positive = (lambda v: v > 0, "must be > 0")
+    non_negative = (lambda v: v >= 0, "must be >= 0")
+    out += _material_problems(scene.soil, "soil")
+    if scene.wall is not None:
+        out += _material_problems(scene.wall, "wall")
+    b = scene.bin
+    for name in ("length", "width", "height"):
+        _check(out, f"bin.{name}", getattr(b, name), *positive)
+    bed = scene.bed
+    if bed.kind not in BED_KINDS:
+        out.append(Problem("bed.kind", f"unknown bed kind '{bed.kind}' (choose one of: {', '.join(BED_KINDS)})"))
+    if bed.size_distribution not in SIZE_DISTRIBUTIONS:
+        out.append(Problem("bed.size_distribution", f"unknown size distribution '{bed.size_distribution}' "
+                                                    f"(choose one of: {', '.join(SIZE_DISTRIBUTIONS)})"))
+    _check(out, "bed.fill_height", bed.fill_height, *positive)
+    _check(out, "bed.radius_min", bed.radius_min, *positive)
+    _check(out, "bed.radius_max", bed.radius_max, lambda v: v >= bed.radius_min if _number(bed.radius_min) else True,
+           f"must be >= radius_min ({bed.radius_min})")
+    _check(out, "bed.target_porosity", bed.target_porosity, lambda v: 0 < v < 1, "must lie in (0, 1)")
+    _check(out, "bed.settle_time", bed.settle_time, *non_negative)
+    if not isinstance(bed.seed, (int, np.integer)) or isinstance(bed.seed, bool):
+        out.append(Problem("bed.seed", f"{bed.seed!r} is not an integer"))
+    if (bed.kind == "lattice" and not any(p.path.startswith("bed.") for p in out)
+            and bed.lattice_spacing() <= 2.0 * bed.radius_max):
+        densest = 1.0 - bed.mean_sphere_volume() / (2.0 * bed.radius_max) ** 3
+        out.append(Problem("bed.target_porosity", f"{bed.target_porosity} is below what a simple-cubic lattice of "
+                                                  f"these radii reaches ({densest:.3f}): use kind 'poured'"))
+    if _number(bed.fill_height) and _number(b.height) and bed.fill_height > b.height:
+        out.append(Problem("bed.fill_height", f"{bed.fill_height} m is above the bin's walls ({b.height} m)"))
+    names = [t.name for t in scene.tools]
+    for i, tool in enumerate(scene.tools):
+        p = f"tools.{tool.name}"
+        if names.count(tool.name) > 1 and names.index(tool.name) != i:
+            out.append(Problem(f"{p}.name", f"two tools are named '{tool.name}'"))
+        if tool.shape not in TOOL_SHAPES:
+            out.append(Problem(f"{p}.shape", f"unknown tool shape '{tool.shape}' (choose one of: {', '.join(TOOL_SHAPES)})"))
+        elif tool.shape == "mesh":
+            v, t = tool.mesh_vertices, tool.mesh_triangles
+            if v is None or t is None or len(t) == 0:
+                out.append(Problem(f"{p}.mesh_triangles", "a tool of shape 'mesh' needs vertices and triangles"))
+            elif t.min() < 0 or t.max() >= len(v):
+                out.append(Problem(f"{p}.mesh_triangles", f"vertex index {int(t.max())} is out of range ({len(v)} vertices)"))
+        for key, value in tool.geometry.items():
+            _check(out, f"{p}.geometry.{key}", value, lambda v: True, "")
+        out += _material_problems(tool.material, f"{p}.material")
+        _check(out, f"{p}.depth", tool.depth, *non_negative)
+        _check(out, f"{p}.start_x", tool.start_x, lambda v: True, "")
+        _check(out, f"{p}.lateral_offset", tool.lateral_offset, lambda v: True, "")
+        _check(out, f"{p}.speed", tool.speed, *non_negative)
+        _check(out, f"{p}.record_every", tool.record_every, lambda v: v >= 1 and int(v) == v, "must be an integer >= 1")
+        d = np.asarray(tool.direction, dtype=float)
+        if d.shape != (3,) or not np.isfinite(d).all() or abs(np.linalg.norm(d) - 1.0) > 1e-6:
+            out.append(Problem(f"{p}.direction", f"{tuple(tool.direction)} must be a unit 3-vector"))
+        for name in ("angular_velocity", "pivot"):
+            v = np.asarray(getattr(tool, name), dtype=float)
+            if v.shape != (3,) or not np.isfinite(v).all():
+                out.append(Problem(f"{p}.{name}", f"{tuple(getattr(tool, name))} must be a finite 3-vector"))
+    known = {m.name for m in scene.materials()}
+    for pair in scene.pairs:
+        p = f"pairs.{pair.name}"
+        for side in ("a", "b"):
+            if getattr(pair, side) not in known:
+                out.append(Problem(f"{p}.{side}", f"unknown material '{getattr(pair, side)}' "
+                                                  f"(known: {', '.join(sorted(known))})"))
+        _check(out, f"{p}.friction", pair.friction, *non_negative)
+        _check(out, f"{p}.rolling_friction", pair.rolling_friction, *non_negative)
+        _check(out, f"{p}.restitution", pair.restitution, lambda v: 0 < v <= 1, "must lie in (0, 1]")
+    c = scene.contact
+    for kind, table in (("normal", NORMAL_PARTS), ("tangential", TANGENTIAL_PARTS), ("rolling", ROLLING_PARTS)):
+        value = getattr(c, kind)
+        if kind == "rolling":
+            value = ROLLING_ALIASES.get(value, value)
+        if value not in table:
+            out.append(Problem(f"contact.{kind}", f"unknown {kind} contact part '{value}' (choose one of: {', '.join(table)})"))
+    _check(out, "contact.local_damping", c.local_damping, lambda v: 0 <= v < 1, "must lie in [0, 1)")
+    _check(out, "contact.rolling_damping_ratio", c.rolling_damping_ratio, *non_negative)
+    if c.normal == "linear":
+        for m in scene.materials():
+            if m.normal_stiffness is None or m.shear_stiffness is None:
+                where = "soil" if m is scene.soil else ("wall" if m is scene.wall else f"material '{m.name}'")
+                out.append(Problem(f"{where}.normal_stiffness",
+                                   f"the linear contact law needs normal_stiffness and shear_stiffness [N/m] on '{m.name}'"))
+    if scene.bonds is not None:
+        for f in dataclasses.fields(scene.bonds):
+            rule = non_negative if f.name == "bonding_gap" else positive
+            _check(out, f"bonds.{f.name}", getattr(scene.bonds, f.name), *rule)
+    r = scene.run
+    for name in ("dt", "duration", "output_interval"):
+        _check(out, f"run.{name}", getattr(r, name), *positive)
+    if _number(r.dt) and _number(r.output_interval) and r.output_interval < r.dt:
+        out.append(Problem("run.output_interval", f"{r.output_interval} s is shorter than the time step {r.dt} s"))
+    _check(out, "run.frames_per_chunk", r.frames_per_chunk, lambda v: v >= 1 and int(v) == v, "must be an integer >= 1")
+    g = np.asarray(r.gravity, dtype=float)
+    if g.shape != (3,) or not np.isfinite(g).all():
+        out.append(Problem("run.gravity", f"{tuple(r.gravity)} must be a finite 3-vector [m/s^2]"))
+    for m in r.measurements:
+        if m not in MEASUREMENTS:
+            out.append(Problem("run.measurements", f"unknown measurement '{m}' (choose from: {', '.join(MEASUREMENTS)})"))
+    return out
+
+
+def validate(scene: Scene) -> None:
+    """Raise :class:`SceneError` listing every problem of a scene built in Python (paths named)."""
+    found = problems(scene)
+    if found:
+        raise SceneError([f"{p.path}: {p.message}" for p in found])

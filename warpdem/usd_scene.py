@@ -1,0 +1,456 @@
+"""Scenes as OpenUSD stages: :func:`load_scene` (stage -> validated :class:`~warpdem.scene.Scene`) and
+:func:`save_scene` (Scene -> .usda). The format is described in docs/scene-format.md; every
+name comes from :mod:`warpdem.usd_schema`.
+
+Stage units are honoured: lengths scale by ``metersPerUnit``, masses by ``kilogramsPerUnit``
+(UsdPhysics), and a y-up stage is rotated into warpdem's z-up frame. Scenes are written in
+metres, kilograms and z up. The loader lists every problem at once, each naming the prim
+path and the attribute (missing, wrong type, out of range, unknown name).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
+
+from . import usd_schema as schema
+from .contact_law import ContactLaw
+from .files import atomic_write_text
+from .materials import Material
+from .scene import (BedSpec, BinSpec, BondSpec, PairSpec, RunSpec, Scene, SceneError, ToolSpec, problems,
+                    unvalidated)
+
+__all__ = ["load_scene", "save_scene", "scene_to_stage", "stage_to_scene", "mesh_from_prim", "write_tool_mesh",
+           "scene_text"]
+
+
+def _float32_value(v: float) -> float:
+    """The shortest decimal that reads back as the same float32 (so 0.6f reads as 0.6, not 0.6000000238)."""
+    return float(np.format_float_positional(np.float32(v), unique=True, trim="-"))
+
+
+_NUMBER_TYPES = {Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Double, Sdf.ValueTypeNames.Half, Sdf.ValueTypeNames.Int}
+_NAME_TYPES = {Sdf.ValueTypeNames.Token, Sdf.ValueTypeNames.String}
+_VECTOR_TYPES = {getattr(Sdf.ValueTypeNames, n) for n in ("Vector3d", "Vector3f", "Point3d", "Point3f", "Float3",
+                                                         "Double3", "Normal3f", "Normal3d")}
+
+
+def _type_family(t: Sdf.ValueTypeName):
+    if t in (Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Double):
+        return _NUMBER_TYPES
+    if t == Sdf.ValueTypeNames.Int:
+        return {Sdf.ValueTypeNames.Int, Sdf.ValueTypeNames.Int64, Sdf.ValueTypeNames.UInt}
+    if t in _NAME_TYPES:
+        return _NAME_TYPES
+    if t in _VECTOR_TYPES:
+        return _VECTOR_TYPES
+    if t == Sdf.ValueTypeNames.TokenArray:
+        return {Sdf.ValueTypeNames.TokenArray, Sdf.ValueTypeNames.StringArray}
+    return {t}
+
+
+class _Units:
+    """Conversion of stage values to SI in the z-up frame."""
+
+    def __init__(self, stage: Usd.Stage):
+        self.meters = UsdGeom.GetStageMetersPerUnit(stage)
+        self.kilograms = UsdPhysics.GetStageKilogramsPerUnit(stage)
+        self.y_up = UsdGeom.GetStageUpAxis(stage) == UsdGeom.Tokens.y
+
+    def factor(self, kind: str) -> float:
+        m, kg, _ = schema.UNIT_KINDS[kind]
+        return self.meters**m * self.kilograms**kg
+
+    def axes(self, v: np.ndarray) -> np.ndarray:
+        """Stage axes -> z-up axes (y-up: (x, y, z) -> (x, -z, y), a rotation of +90 deg about x)."""
+        v = np.asarray(v, dtype=np.float64)
+        if self.y_up:
+            v = np.stack([v[..., 0], -v[..., 2], v[..., 1]], axis=-1)
+        return v
+
+    def to_si(self, value, kind: str):
+        if schema.UNIT_KINDS[kind][2]:
+            return tuple(float(c) for c in self.axes(value) * self.factor(kind))
+        return value * self.factor(kind)
+
+
+class _Reader:
+    """Reads typed values from prims, collecting every problem with its prim path and attribute."""
+
+    def __init__(self, stage: Usd.Stage):
+        self.stage = stage
+        self.units = _Units(stage)
+        self.messages: list[str] = []
+        self.where: dict[str, tuple[str, str]] = {}  # scene path -> (prim path, attribute)
+
+    def problem(self, prim, attribute: str | None, message: str) -> None:
+        where = str(prim.GetPath() if hasattr(prim, "GetPath") else prim)
+        self.messages.append(f"{where}: {attribute}: {message}" if attribute else f"{where}: {message}")
+
+    def prim(self, path: str, what: str, required: bool = True):
+        prim = self.stage.GetPrimAtPath(path)
+        if not prim or not prim.IsActive():
+            if required:
+                self.problem(path, None, f"missing prim ({what})")
+            return None
+        return prim
+
+    def value(self, prim, attr: schema.Attr, scene_path: str, default=None):
+        self.where[scene_path] = (str(prim.GetPath()), attr.name)
+        a = prim.GetAttribute(attr.name)
+        if not a or not a.HasAuthoredValue():
+            if attr.required:
+                self.problem(prim, attr.name, f"missing (expected {attr.type} [{attr.unit}])")
+            return default
+        if a.GetTypeName() not in _type_family(attr.type):
+            self.problem(prim, attr.name, f"has type {a.GetTypeName()}, expected {attr.type}")
+            return default
+        v = a.Get()
+        if a.GetTypeName() in _NUMBER_TYPES and attr.type != Sdf.ValueTypeNames.Int:
+            v = _float32_value(v) if a.GetTypeName() in (Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Half) else float(v)
+            return self.units.to_si(v, attr.unit)
+        if a.GetTypeName() in _VECTOR_TYPES:
+            return self.units.to_si(np.array([float(c) for c in v]), attr.unit)
+        if attr.type == Sdf.ValueTypeNames.TokenArray:
+            return tuple(str(t) for t in v)
+        if attr.type in _NAME_TYPES:
+            return str(v)
+        return v
+
+    def fields(self, prim, table: dict, scene_path: str, defaults) -> dict:
+        out = {}
+        for name, attr in table.items():
+            out[name] = self.value(prim, attr, f"{scene_path}.{name}", getattr(defaults, name, None))
+        return out
+
+    def bound_material(self, prim, scene_path: str, materials: dict):
+        rel = UsdShade.MaterialBindingAPI(prim).GetDirectBindingRel(schema.BINDING_PURPOSE)
+        targets = rel.GetTargets() if rel else []
+        attribute = f"material:binding:{schema.BINDING_PURPOSE}"
+        self.where[scene_path] = (str(prim.GetPath()), attribute)
+        if not targets:
+            self.problem(prim, attribute, "missing: bind a physics material (UsdShade.MaterialBindingAPI, purpose "
+                                          "'physics')")
+            return None
+        target = str(targets[0])
+        if target not in materials:
+            self.problem(prim, attribute, f"targets {target}, which is not a material under "
+                                          f"{self.root}/{schema.PRIMS['materials']}")
+            return None
+        material, material_prim = materials[target]
+        for name, attr in schema.MATERIAL.items():
+            self.where[f"{scene_path}.{name}"] = (material_prim, attr.name)
+        return material
+
+
+def _read_materials(reader: _Reader, root: str) -> dict:
+    materials = {}
+    scope = reader.prim(f"{root}/{schema.PRIMS['materials']}", "the physics materials")
+    if scope is None:
+        return materials
+    defaults = {f.name: f.default for f in dataclasses.fields(Material)}
+    for prim in scope.GetChildren():
+        if not prim.HasAPI(UsdPhysics.MaterialAPI):
+            continue
+        values = {name: reader.value(prim, attr, f"materials.{prim.GetName()}.{name}", defaults.get(name))
+                  for name, attr in schema.MATERIAL.items()}
+        materials[str(prim.GetPath())] = (unvalidated(Material, name=prim.GetName(), **values), str(prim.GetPath()))
+    if not materials:
+        reader.problem(scope, None, "has no material (a UsdShade.Material with PhysicsMaterialAPI applied)")
+    return materials
+
+
+def mesh_from_prim(prim, units: "_Units") -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) [m, z up, world frame] and triangles (T, 3) int32 of a UsdGeom.Mesh (polygons fanned)."""
+    mesh = UsdGeom.Mesh(prim)
+    points = np.array(mesh.GetPointsAttr().Get() or [], dtype=np.float64).reshape(-1, 3)
+    counts = np.array(mesh.GetFaceVertexCountsAttr().Get() or [], dtype=np.int64)
+    indices = np.array(mesh.GetFaceVertexIndicesAttr().Get() or [], dtype=np.int64)
+    world = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(Usd.TimeCode.Default()), dtype=np.float64)
+    points = points @ world[:3, :3] + world[3, :3]  # USD row vectors
+    triangles = []
+    start = 0
+    for c in counts:
+        face = indices[start:start + c]
+        triangles += [(face[0], face[k], face[k + 1]) for k in range(1, c - 1)]
+        start += c
+    vertices = units.axes(points) * units.meters
+    return vertices, np.array(triangles, dtype=np.int32).reshape(-1, 3)
+
+
+def _read_tool(reader: _Reader, prim, materials: dict) -> ToolSpec:
+    path = f"tools.{prim.GetName()}"
+    values = reader.fields(prim, schema.TOOL, path, ToolSpec)
+    geometry = {}
+    for attr in prim.GetAttributes():
+        name = attr.GetName()
+        if name.startswith(schema.TOOL_GEOMETRY_PREFIX):
+            key = name[len(schema.TOOL_GEOMETRY_PREFIX):]
+            spec = schema.Attr(name, Sdf.ValueTypeNames.Double, schema.geometry_unit(key))
+            geometry[key] = reader.value(prim, spec, f"{path}.geometry.{key}")
+    tool = ToolSpec(name=prim.GetName(), geometry=geometry, **values)
+    tool.material = reader.bound_material(prim, f"{path}.material", materials)
+    if tool.shape == "mesh":
+        if not prim.IsA(UsdGeom.Mesh):
+            reader.problem(prim, schema.TOOL["shape"].name, "is 'mesh' but the prim is not a UsdGeom.Mesh")
+        else:
+            vertices, triangles = mesh_from_prim(prim, reader.units)
+            tool = dataclasses.replace(tool, mesh_vertices=vertices, mesh_triangles=triangles)
+            reader.where[f"{path}.mesh_triangles"] = (str(prim.GetPath()), "faceVertexIndices")
+    return tool
+
+
+def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
+    """The validated Scene of a stage; raises SceneError listing every problem (prim path and attribute)."""
+    reader = _Reader(stage)
+    root_prim = stage.GetDefaultPrim()
+    if not root_prim:
+        raise SceneError([f"{source}: the stage has no defaultPrim (warpdem scenes put everything under "
+                          f"{schema.SCENE_PRIM} and name it the defaultPrim)"], source)
+    root = str(root_prim.GetPath())
+    reader.root = root
+    scene = Scene()
+    scene.name = reader.value(root_prim, schema.SCENE_NAME, "name", root_prim.GetName())
+    scene.description = stage.GetRootLayer().documentation
+    materials = _read_materials(reader, root)
+
+    part = {key: reader.prim(f"{root}/{rel}", key, required=key in ("bin", "bed", "contact", "run"))
+            for key, rel in schema.PRIMS.items() if key not in ("materials", "pairs")}
+    for key, table, cls in (("bin", schema.BIN, BinSpec), ("bed", schema.BED, BedSpec), ("run", schema.RUN, RunSpec)):
+        if part[key] is not None:
+            setattr(scene, key, cls(**reader.fields(part[key], table, key, cls)))
+    if part["contact"] is not None:
+        scene.contact = unvalidated(ContactLaw, **reader.fields(part["contact"], schema.CONTACT, "contact", ContactLaw))
+    if part["bonds"] is not None:
+        scene.bonds = BondSpec(**reader.fields(part["bonds"], schema.BONDS, "bonds", BondSpec(0, 0, 0, 0)))
+    if part["bed"] is not None:
+        scene.soil = reader.bound_material(part["bed"], "soil", materials)
+    if part["bin"] is not None:
+        scene.wall = reader.bound_material(part["bin"], "wall", materials)
+    if part["tools"] is not None:
+        scene.tools = [_read_tool(reader, prim, materials) for prim in part["tools"].GetChildren()]
+    pairs = stage.GetPrimAtPath(f"{root}/{schema.PRIMS['pairs']}")
+    for prim in (pairs.GetChildren() if pairs else []):
+        targets = prim.GetRelationship(schema.PAIR_MATERIALS).GetTargets() if prim.GetRelationship(
+            schema.PAIR_MATERIALS) else []
+        if len(targets) != 2 or any(str(t) not in materials for t in targets):
+            reader.problem(prim, schema.PAIR_MATERIALS, f"must target two material prims (has {[str(t) for t in targets]})")
+            continue
+        a, b = (materials[str(t)][0].name for t in targets)
+        values = reader.fields(prim, schema.PAIR, f"pairs.{a}_{b}", PairSpec("", "", 0, 0))
+        scene.pairs.append(PairSpec(a, b, **values))
+    scene.run.gravity = _gravity(stage, reader)
+    if not reader.messages:
+        for p in problems(scene):
+            prim_path, attribute = _where(reader.where, p.path)
+            reader.messages.append(f"{prim_path}: {attribute}: {p.message}")
+    if reader.messages:
+        raise SceneError(reader.messages, source)
+    return _validated(scene)
+
+
+def _where(where: dict, path: str) -> tuple[str, str]:
+    """The prim and attribute a scene path was read from (the nearest recorded parent path)."""
+    while path not in where and "." in path:
+        path = path.rsplit(".", 1)[0]
+    return where.get(path, ("(scene)", path))
+
+
+def _validated(scene: Scene) -> Scene:
+    """Rebuild the parts made without checks (so that aliases are normalised, as in Python-built scenes)."""
+    rebuild = {}
+    for m in scene.materials():
+        rebuild[m.name] = Material(**{f.name: getattr(m, f.name) for f in dataclasses.fields(Material)})
+    scene.soil = rebuild[scene.soil.name]
+    scene.wall = rebuild[scene.wall.name] if scene.wall is not None else None
+    for tool in scene.tools:
+        tool.material = rebuild[tool.material.name]
+    scene.contact = ContactLaw(**{f.name: getattr(scene.contact, f.name) for f in dataclasses.fields(ContactLaw)})
+    return scene
+
+
+def _gravity(stage: Usd.Stage, reader: _Reader) -> tuple:
+    """Gravity [m/s^2] from the first UsdPhysics.Scene (9.81 m/s^2 down the up axis where it says 'default')."""
+    physics = next((p for p in stage.Traverse() if p.IsA(UsdPhysics.Scene)), None)
+    magnitude, direction = float("-inf"), Gf.Vec3f(0, 0, 0)
+    if physics is not None:
+        s = UsdPhysics.Scene(physics)
+        magnitude = s.GetGravityMagnitudeAttr().Get()
+        direction = s.GetGravityDirectionAttr().Get()
+    d = np.array([float(c) for c in direction])
+    if not np.isfinite(magnitude):
+        g = 9.81
+    else:
+        g = _float32_value(magnitude) * reader.units.meters
+    if np.linalg.norm(d) == 0:
+        return (0.0, 0.0, -g)
+    d = reader.units.axes(d / np.linalg.norm(d))
+    return tuple(float(g * _float32_value(c)) + 0.0 for c in d)
+
+
+def load_scene(path) -> Scene:
+    """Load and validate a scene file (.usda, .usdc, .usd); raises SceneError listing every problem."""
+    path = Path(path)
+    if not path.exists():
+        raise SceneError([f"{path}: no such file"], str(path))
+    try:
+        stage = Usd.Stage.Open(str(path))
+    except Exception as exc:  # pxr raises Tf.ErrorException with the parser's message
+        raise SceneError([f"{path}: not a readable USD stage: {str(exc).strip()}"], str(path)) from None
+    return stage_to_scene(stage, str(path))
+
+
+# ---------------------------------------------------------------------------------------------
+# writing
+
+
+def _set(prim, attr: schema.Attr, value) -> None:
+    if value is None:
+        return
+    if attr.type in (Sdf.ValueTypeNames.Vector3d, Sdf.ValueTypeNames.Point3d, Sdf.ValueTypeNames.Vector3f):
+        value = Gf.Vec3d(*[float(c) for c in value])
+    elif attr.type == Sdf.ValueTypeNames.TokenArray:
+        value = Vt.TokenArray(list(value))
+    prim.CreateAttribute(attr.name, attr.type, custom=not attr.name.startswith("physics:")).Set(value)
+
+
+def _set_fields(prim, table: dict, obj) -> None:
+    for name, attr in table.items():
+        _set(prim, attr, getattr(obj, name))
+
+
+def _bind(prim, material_prim) -> None:
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(UsdShade.Material(material_prim),
+                                                 UsdShade.Tokens.weakerThanDescendants, schema.BINDING_PURPOSE)
+
+
+def _display_mesh(tool: ToolSpec):
+    """The mesh to show for a tool: its own for shape 'mesh', else the parametric shape (if available)."""
+    if tool.shape == "mesh":
+        return tool.mesh_vertices, tool.mesh_triangles
+    try:
+        from .build import tool_mesh
+    except ImportError:
+        return None
+    try:
+        return tool_mesh(tool)
+    except (ImportError, TypeError, ValueError):
+        return None
+
+
+def _bin_display(stage, path: str, b: BinSpec) -> None:
+    """An open-topped box mesh of the bin walls, for viewers (the loader reads the warpdem:bin attributes)."""
+    L, W, H = b.length, b.width, b.height
+    points = [(0, 0, 0), (L, 0, 0), (L, W, 0), (0, W, 0), (0, 0, H), (L, 0, H), (L, W, H), (0, W, H)]
+    faces = [(0, 3, 2, 1), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.CreatePointsAttr([Gf.Vec3f(*p) for p in points])
+    mesh.CreateFaceVertexCountsAttr([4] * len(faces))
+    mesh.CreateFaceVertexIndicesAttr([i for f in faces for i in f])
+    mesh.CreateDoubleSidedAttr(True)
+    mesh.CreateDisplayOpacityAttr([0.25])
+
+
+def scene_to_stage(scene: Scene, stage: Usd.Stage | None = None) -> Usd.Stage:
+    """Write a Scene into a stage (in memory unless given), in metres, kilograms, z up."""
+    stage = stage or Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    stage.GetRootLayer().documentation = scene.description
+    root = UsdGeom.Xform.Define(stage, schema.SCENE_PRIM).GetPrim()
+    stage.SetDefaultPrim(root)
+    _set(root, schema.SCENE_NAME, scene.name)
+    at = lambda key: f"{schema.SCENE_PRIM}/{schema.PRIMS[key]}"  # noqa: E731
+
+    physics = UsdPhysics.Scene.Define(stage, at("physics_scene"))
+    g = np.asarray(scene.run.gravity, dtype=np.float64)
+    magnitude = float(np.linalg.norm(g))
+    physics.CreateGravityMagnitudeAttr(magnitude)
+    physics.CreateGravityDirectionAttr(Gf.Vec3f(*(g / magnitude if magnitude > 0 else (0.0, 0.0, -1.0))))
+
+    UsdGeom.Scope.Define(stage, at("materials"))
+    material_prims = {}
+    for m in scene.materials():
+        prim = UsdShade.Material.Define(stage, f"{at('materials')}/{m.name}").GetPrim()
+        UsdPhysics.MaterialAPI.Apply(prim)
+        _set_fields(prim, schema.MATERIAL, m)
+        prim.CreateAttribute(schema.MATERIAL_DYNAMIC_FRICTION, Sdf.ValueTypeNames.Float).Set(m.friction)
+        material_prims[m.name] = prim
+    if scene.pairs:
+        UsdGeom.Scope.Define(stage, at("pairs"))
+    for pair in scene.pairs:
+        prim = UsdGeom.Scope.Define(stage, f"{at('pairs')}/{pair.name}").GetPrim()
+        prim.CreateRelationship(schema.PAIR_MATERIALS, custom=True).SetTargets(
+            [material_prims[pair.a].GetPath(), material_prims[pair.b].GetPath()])
+        _set_fields(prim, schema.PAIR, pair)
+
+    bin_prim = UsdGeom.Xform.Define(stage, at("bin")).GetPrim()
+    _set_fields(bin_prim, schema.BIN, scene.bin)
+    _bind(bin_prim, material_prims[scene.wall_material.name])
+    _bin_display(stage, f"{at('bin')}/Walls", scene.bin)
+    bed = UsdGeom.Xform.Define(stage, at("bed")).GetPrim()
+    _set_fields(bed, schema.BED, scene.bed)
+    _bind(bed, material_prims[scene.soil.name])
+
+    UsdGeom.Scope.Define(stage, at("tools"))
+    for tool in scene.tools:
+        mesh = UsdGeom.Mesh.Define(stage, f"{at('tools')}/{tool.name}")
+        prim = mesh.GetPrim()
+        _set_fields(prim, schema.TOOL, tool)
+        for key, value in tool.geometry.items():
+            _set(prim, schema.Attr(schema.TOOL_GEOMETRY_PREFIX + key, Sdf.ValueTypeNames.Double), float(value))
+        _bind(prim, material_prims[tool.material.name])
+        shown = _display_mesh(tool)
+        if shown is not None:
+            _mesh_attributes(mesh, *shown)
+
+    contact = UsdGeom.Scope.Define(stage, at("contact")).GetPrim()
+    _set_fields(contact, schema.CONTACT, scene.contact)
+    if scene.bonds is not None:
+        _set_fields(UsdGeom.Scope.Define(stage, at("bonds")).GetPrim(), schema.BONDS, scene.bonds)
+    run = UsdGeom.Scope.Define(stage, at("run")).GetPrim()
+    _set_fields(run, schema.RUN, scene.run)
+    return stage
+
+
+def save_scene(scene: Scene, path) -> Path:
+    """Write a scene file (.usda) atomically; returns its path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(path, scene_text(scene))
+    return path
+
+
+def scene_text(scene: Scene) -> str:
+    """The .usda text of a scene."""
+    stage = scene_to_stage(scene)  # held: the layer lives only as long as its stage
+    return stage.GetRootLayer().ExportToString()
+
+
+def _mesh_attributes(mesh: UsdGeom.Mesh, vertices, triangles) -> None:
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.asarray(vertices, dtype=np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray([3] * len(triangles)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(triangles, dtype=np.int32).ravel()))
+
+
+def write_tool_mesh(path, vertices, triangles, *, name: str, source: str = "") -> Path:
+    """A .usda holding one UsdGeom.Mesh (the defaultPrim) of a tool, in metres, z up.
+
+    A scene uses it by referencing it from a tool prim whose ``warpdem:tool:shape`` is ``"mesh"``.
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    safe = "".join(c if c.isalnum() or c == "_" else "_" for c in name) or "tool"
+    mesh = UsdGeom.Mesh.Define(stage, f"/{safe if not safe[0].isdigit() else '_' + safe}")
+    _mesh_attributes(mesh, vertices, triangles)
+    stage.SetDefaultPrim(mesh.GetPrim())
+    stage.GetRootLayer().documentation = f"tool mesh imported by warpdem from {source}" if source else "tool mesh"
+    atomic_write_text(path, stage.GetRootLayer().ExportToString())
+    return path

@@ -1,0 +1,172 @@
+"""Every USD name warpdem reads or writes: prim paths, attribute names, types and units.
+
+This is the one module that spells them; :mod:`warpdem.usd_scene` (scenes) and
+:mod:`warpdem.results` (results stages) use these tables and nothing else.
+UsdPhysics names are used where UsdPhysics has the quantity (gravity, density,
+friction, restitution, physics material bindings); the rest are namespaced
+``warpdem:`` attributes. docs/scene-format.md is the user's description of the same.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from pxr import Sdf
+
+__all__ = ["Attr", "SCENE_PRIM", "PRIMS", "MATERIAL", "PAIR", "PAIR_MATERIALS", "BIN", "BED", "TOOL",
+           "TOOL_GEOMETRY_PREFIX", "CONTACT", "BONDS", "RUN", "SCENE_NAME", "BINDING_PURPOSE", "UNIT_KINDS",
+           "RESULTS", "geometry_unit"]
+
+
+@dataclass(frozen=True)
+class Attr:
+    """One attribute: its USD name, its value type and what unit kind converts it to SI.
+
+    ``unit`` is a key of UNIT_KINDS; vector kinds are also rotated into the z-up frame.
+    """
+
+    name: str
+    type: Sdf.ValueTypeName
+    unit: str = "-"
+    required: bool = True
+
+
+# unit kind -> (exponent of metersPerUnit, exponent of kilogramsPerUnit, rotates with the up axis)
+UNIT_KINDS = {
+    "-": (0, 0, False),
+    "time": (0, 0, False),
+    "angle": (0, 0, False),
+    "length": (1, 0, False),
+    "speed": (1, 0, False),
+    "density": (-3, 1, False),  # kg/m^3
+    "pressure": (-1, 1, False),  # Pa = kg / (m s^2)
+    "stiffness": (0, 1, False),  # N/m = kg / s^2
+    "stiffness_per_area": (-2, 1, False),  # Pa/m = kg / (m^2 s^2)
+    "direction": (0, 0, True),
+    "point": (1, 0, True),
+    "angular_velocity": (0, 0, True),
+    "acceleration": (1, 0, False),
+}
+
+SCENE_PRIM = "/Scene"  # the default prim of a scene stage written by warpdem
+# parts of the scene, as children of the default prim
+PRIMS = {
+    "physics_scene": "PhysicsScene",
+    "materials": "Materials",
+    "pairs": "Materials/Pairs",
+    "bin": "Bin",
+    "bed": "Bed",
+    "tools": "Tools",
+    "contact": "Contact",
+    "bonds": "Bonds",
+    "run": "Run",
+}
+BINDING_PURPOSE = "physics"  # material:binding:physics names a prim's material (UsdShade)
+SCENE_NAME = Attr("warpdem:sceneName", Sdf.ValueTypeNames.String, required=False)
+
+F, D, I, T = Sdf.ValueTypeNames.Float, Sdf.ValueTypeNames.Double, Sdf.ValueTypeNames.Int, Sdf.ValueTypeNames.Token
+
+# Material fields -> attributes (on a UsdShade.Material prim with PhysicsMaterialAPI applied)
+MATERIAL = {
+    "density": Attr("physics:density", F, "density"),
+    "friction": Attr("physics:staticFriction", F),  # also written as physics:dynamicFriction
+    "restitution": Attr("physics:restitution", F),
+    "youngs_modulus": Attr("warpdem:youngsModulus", D, "pressure"),
+    "poisson_ratio": Attr("warpdem:poissonRatio", D),
+    "rolling_friction": Attr("warpdem:rollingFriction", D, required=False),
+    "normal_stiffness": Attr("warpdem:normalStiffness", D, "stiffness", required=False),
+    "shear_stiffness": Attr("warpdem:shearStiffness", D, "stiffness", required=False),
+}
+MATERIAL_DYNAMIC_FRICTION = "physics:dynamicFriction"
+
+PAIR_MATERIALS = "warpdem:pair:materials"  # relationship to the two material prims
+PAIR = {
+    "friction": Attr("warpdem:pair:friction", D),
+    "restitution": Attr("warpdem:pair:restitution", D),
+    "rolling_friction": Attr("warpdem:pair:rollingFriction", D, required=False),
+}
+
+BIN = {
+    "length": Attr("warpdem:bin:length", D, "length"),
+    "width": Attr("warpdem:bin:width", D, "length"),
+    "height": Attr("warpdem:bin:height", D, "length"),
+}
+
+BED = {
+    "kind": Attr("warpdem:bed:kind", T),
+    "fill_height": Attr("warpdem:bed:fillHeight", D, "length"),
+    "radius_min": Attr("warpdem:bed:radiusMin", D, "length"),
+    "radius_max": Attr("warpdem:bed:radiusMax", D, "length"),
+    "size_distribution": Attr("warpdem:bed:sizeDistribution", T, required=False),
+    "target_porosity": Attr("warpdem:bed:targetPorosity", D),
+    "seed": Attr("warpdem:bed:seed", I),
+    "settle_time": Attr("warpdem:bed:settleTime", D, "time"),
+}
+
+# ToolSpec fields -> attributes (on a UsdGeom.Mesh prim under Tools)
+TOOL = {
+    "shape": Attr("warpdem:tool:shape", T),
+    "depth": Attr("warpdem:tool:depth", D, "length"),
+    "start_x": Attr("warpdem:tool:startX", D, "length"),
+    "lateral_offset": Attr("warpdem:tool:lateralOffset", D, "length", required=False),
+    "record_every": Attr("warpdem:tool:recordEvery", I, required=False),
+    "speed": Attr("warpdem:motion:speed", D, "speed"),
+    "direction": Attr("warpdem:motion:direction", Sdf.ValueTypeNames.Vector3d, "direction", required=False),
+    "angular_velocity": Attr("warpdem:motion:angularVelocity", Sdf.ValueTypeNames.Vector3d, "angular_velocity",
+                             required=False),
+    "pivot": Attr("warpdem:motion:pivot", Sdf.ValueTypeNames.Point3d, "point", required=False),
+}
+TOOL_GEOMETRY_PREFIX = "warpdem:tool:geometry:"  # + the shape parameter's name, e.g. ...:rake_deg
+
+
+def geometry_unit(key: str) -> str:
+    """The unit kind of a tool shape parameter: degrees for names ending in _deg, counts for n_*, else length."""
+    if key.endswith("_deg"):
+        return "angle"
+    if key.startswith("n_") or key.endswith("_count"):
+        return "-"
+    return "length"
+
+
+CONTACT = {
+    "normal": Attr("warpdem:contact:normal", T),
+    "tangential": Attr("warpdem:contact:tangential", T),
+    "rolling": Attr("warpdem:contact:rolling", T),
+    "rolling_damping_ratio": Attr("warpdem:contact:rollingDampingRatio", D, required=False),
+    "local_damping": Attr("warpdem:contact:localDamping", D, required=False),
+}
+
+BONDS = {
+    "normal_stiffness": Attr("warpdem:bond:normalStiffness", D, "stiffness_per_area"),
+    "shear_stiffness": Attr("warpdem:bond:shearStiffness", D, "stiffness_per_area"),
+    "normal_strength": Attr("warpdem:bond:normalStrength", D, "pressure"),
+    "shear_strength": Attr("warpdem:bond:shearStrength", D, "pressure"),
+    "radius_multiplier": Attr("warpdem:bond:radiusMultiplier", D, required=False),
+    "bonding_gap": Attr("warpdem:bond:bondingGap", D, "length", required=False),
+}
+
+RUN = {
+    "dt": Attr("warpdem:run:dt", D, "time"),
+    "duration": Attr("warpdem:run:duration", D, "time"),
+    "output_interval": Attr("warpdem:run:outputInterval", D, "time"),
+    "frames_per_chunk": Attr("warpdem:run:framesPerChunk", I, required=False),
+    "measurements": Attr("warpdem:run:measurements", Sdf.ValueTypeNames.TokenArray, required=False),
+    "allow_large_dt": Attr("warpdem:run:allowLargeDt", Sdf.ValueTypeNames.Bool, required=False),
+}
+
+# the results stage (always metres, kilograms, z up)
+RESULTS = {
+    "root": "/Results",
+    "input": "/Results/Input",  # references the scene that ran
+    "particles": "/Results/Particles",  # UsdGeom.Points
+    "tools": "/Results/Tools",  # one UsdGeom.Mesh per tool, transform animated
+    "displacement": "primvars:displacement",  # vector3f per point [m], from the frame-0 positions
+    "speed": "primvars:speed",  # float per point [m/s]
+    "force": "warpdem:force",  # vector3d [N] of the particles on the tool, mean over the frame interval
+    "torque": "warpdem:torque",  # vector3d [N m] about the tool's reference point, mean over the frame interval
+    "draught": "warpdem:draught",  # double [N], force component against the direction of travel
+    "pose": "xformOp:transform",
+    "steps_per_frame": "warpdem:stepsPerFrame",
+    "dt": "warpdem:dt",
+    "report": "warpdem:report",  # JSON of the run report
+}
