@@ -10,13 +10,14 @@ import json
 
 import numpy as np
 import pytest
-from pxr import Usd
+from pxr import Usd, UsdGeom
 
 from warpdem import cli
 from warpdem.build import build_simulation, make_bed
 from warpdem.results import ResultsWriter, read_frame
 from warpdem.runner import run_scene
-from warpdem.scene import BedSpec, BinSpec, RunSpec, Scene
+from warpdem import Material
+from warpdem.scene import BedSpec, BinSpec, PairSpec, RunSpec, Scene, ToolSpec
 from warpdem.usd_scene import save_scene
 
 
@@ -24,9 +25,16 @@ class Stop(RuntimeError):
     pass
 
 
+STEEL = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.3, restitution=0.5)
+
+
 def small_scene() -> Scene:
-    """~140 spheres poured into a 60 x 40 mm bin; 8 frames of 125 steps, 3 frames per chunk."""
-    return Scene(name="small", bin=BinSpec(0.06, 0.04, 0.08),
+    """~140 spheres poured into a 60 x 40 mm bin and a 20 mm blade at 0.5 m/s; 8 frames of 125 steps,
+    3 frames per chunk."""
+    blade = ToolSpec("blade", shape="flat_blade", material=STEEL, depth=0.015, start_x=0.02, speed=0.5,
+                     record_every=5, geometry={"width": 0.02, "height": 0.06, "thickness": 0.006, "rake_deg": 60.0})
+    return Scene(name="small", bin=BinSpec(0.06, 0.04, 0.08), wall=STEEL, tools=[blade],
+                 pairs=[PairSpec("soil", "steel", friction=0.4, restitution=0.4)],
                  bed=BedSpec(fill_height=0.04, settle_time=0.04, seed=3),
                  run=RunSpec(dt=4e-5, duration=0.04, output_interval=0.005, frames_per_chunk=3,
                              measurements=("forces", "displacement")))
@@ -48,7 +56,7 @@ def uninterrupted(tmp_path_factory):
 def test_frames_equal_the_simulation_state_bitwise(uninterrupted):
     scene = small_scene()
     bed = make_bed(scene, device="cpu", cache_dir=uninterrupted.folder)  # the cached bed of the run
-    sim, _ = build_simulation(scene, bed, device="cpu")
+    sim, _, bed = build_simulation(scene, bed, device="cpu")
     spf = scene.run.steps_per_frame
     stage = Usd.Stage.Open(str(uninterrupted.usd))
     assert stage.GetTimeCodesPerSecond() == pytest.approx(1.0 / scene.run.output_interval)
@@ -63,6 +71,27 @@ def test_frames_equal_the_simulation_state_bitwise(uninterrupted):
         assert np.array_equal(written["displacement"], sim.positions() - bed.positions), frame
     widths = np.array(stage.GetPrimAtPath("/Results/Particles").GetAttribute("widths").Get())
     assert np.array_equal(widths, 2 * bed.radii)
+
+
+def test_the_tool_moves_as_prescribed_and_its_forces_are_recorded(uninterrupted):
+    """USD's tool transform at frame k moves the t = 0 mesh by v t (no rotation), t = k x output interval;
+    the frame's draught is the mean of the CSV rows of that frame interval."""
+    scene = small_scene()
+    stage = Usd.Stage.Open(str(uninterrupted.usd))
+    prim = stage.GetPrimAtPath("/Results/Tools/blade")
+    mesh0 = np.array(prim.GetAttribute("points").Get(), dtype=np.float64)
+    rows = np.loadtxt(uninterrupted.csv, delimiter=",", skiprows=1, usecols=range(1, 9))
+    assert len(rows) == 8 * 125 // 5  # one row per record_every = 5 steps
+    for frame in (0, 3, 8):
+        t = frame * scene.run.output_interval
+        m = np.array(UsdGeom.Xformable(prim).ComputeLocalToWorldTransform(frame))
+        moved = mesh0 @ m[:3, :3] + m[3, :3]
+        assert np.allclose(moved, mesh0 + np.array([0.5 * t, 0.0, 0.0]), atol=1e-12), frame
+        if frame:
+            in_frame = (rows[:, 0] > t - scene.run.output_interval + 1e-12) & (rows[:, 0] <= t + 1e-12)
+            draught = prim.GetAttribute("warpdem:draught").Get(frame)
+            assert draught == pytest.approx(rows[in_frame, 7].mean(), rel=1e-6, abs=1e-9)
+    assert rows[:, 7].max() > 0.0  # the blade met the soil
 
 
 def test_one_layer_per_chunk_and_a_report(uninterrupted):

@@ -25,7 +25,7 @@ from .model import ModelBuilder
 from .packing import lattice_bed
 from .scene import Scene, SceneError, ToolSpec, validate
 
-__all__ = ["Bed", "bed_placement", "make_bed", "model_builder", "build_simulation", "tool_mesh", "place_tool",
+__all__ = ["Bed", "bed_placement", "make_bed", "model_builder", "build_simulation", "tool_mesh", "make_tool",
            "bed_surface"]
 
 
@@ -38,10 +38,13 @@ class Bed:
     velocities: np.ndarray
     angular_velocities: np.ndarray
     settled_for: float = 0.0  # [s]
+    surface: float = 0.0  # height of the settled surface [m] (bed_surface), kept when particles are carved out
 
-    @property
-    def surface(self) -> float:
-        return bed_surface(self.positions, self.radii)
+    def without(self, remove: np.ndarray) -> "Bed":
+        """The bed less the particles where ``remove`` (N,) is true."""
+        keep = ~np.asarray(remove, dtype=bool)
+        return Bed(self.positions[keep], self.radii[keep], self.velocities[keep], self.angular_velocities[keep],
+                   self.settled_for, self.surface)
 
 
 def bed_surface(positions: np.ndarray, radii: np.ndarray) -> float:
@@ -106,21 +109,24 @@ def make_bed(scene: Scene, *, device=None, cache_dir=None, progress=None) -> Bed
     if cache is not None and cache.exists():
         with np.load(cache) as data:
             return Bed(*(data[k] for k in ("positions", "radii", "velocities", "angular_velocities")),
-                       settled_for=float(data["settled_for"]))
+                       settled_for=float(data["settled_for"]), surface=float(data["surface"]))
     positions, radii = bed_placement(scene)
     n = len(positions)
     zeros = np.zeros((n, 3), dtype=np.float32)
-    bed = Bed(positions.astype(np.float32), radii.astype(np.float32), zeros, zeros.copy())
+    bed = Bed(positions.astype(np.float32), radii.astype(np.float32), zeros, zeros.copy(),
+              surface=bed_surface(positions, radii))
     steps = int(round(scene.bed.settle_time / scene.run.dt))
     if steps > 0:
         model = model_builder(scene, positions, radii).finalize(device)
         sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt)
         sim.step(steps, progress=None if progress is None else (lambda s, done: progress(s, done, steps)))
-        bed = Bed(sim.positions(), model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
-                  settled_for=steps * scene.run.dt)
+        settled = sim.positions()
+        bed = Bed(settled, model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
+                  settled_for=steps * scene.run.dt, surface=bed_surface(settled, model.host["radius"]))
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
-        atomic_save_npz(cache, {**dataclasses.asdict(bed), "settled_for": np.float64(bed.settled_for)})
+        atomic_save_npz(cache, {**dataclasses.asdict(bed), "settled_for": np.float64(bed.settled_for),
+                                "surface": np.float64(bed.surface)})
     return bed
 
 
@@ -134,43 +140,47 @@ def tool_mesh(tool: ToolSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(vertices, dtype=np.float64), np.asarray(triangles, dtype=np.int32)
 
 
-def place_tool(vertices: np.ndarray, tool: ToolSpec, surface: float, bin_width: float) -> tuple[np.ndarray, np.ndarray]:
-    """Shift a mesh so its lowest point is ``depth`` below ``surface`` [m], its largest x at ``start_x`` and its
-    centre across at the bin's centreline + ``lateral_offset``; returns the vertices and the reference point
-    (leading x, centre y, lowest z) [m]."""
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    reference = np.array([tool.start_x, 0.5 * bin_width + tool.lateral_offset, surface - tool.depth])
-    anchor = np.array([hi[0], 0.5 * (lo[1] + hi[1]), lo[2]])
-    return vertices + (reference - anchor), reference
-
-
 def build_simulation(scene: Scene, bed: Bed, *, device=None, **simulation_options):
-    """The Simulation of the tool run, starting from ``bed``, and its tools (in scene order)."""
+    """The Simulation of the tool run and its tools (in scene order), and the bed it starts from: ``bed``
+    less the particles that the tools overlap at their starting pose (as the peers' prep_bin.py does)."""
+    import warp as wp
+
+    from .kernels.carve import particles_overlapping_mesh
     from .simulation import Simulation
 
     validate(scene)
     if scene.bonds is not None:
         raise SceneError(["bonds: this warpdem has no bond model yet; remove the Bonds prim to run without bonds"])
+    tools = [make_tool(tool, bed.surface, scene.bin.width) for tool in scene.tools]
+    remove = np.zeros(len(bed.positions), dtype=bool)
+    for tool in tools:
+        device_ = wp.get_device(device)
+        mesh = wp.Mesh(points=wp.array(tool.vertices.astype(np.float32), dtype=wp.vec3, device=device_),
+                       indices=wp.array(tool.triangles.reshape(-1), dtype=wp.int32, device=device_))
+        hit = wp.zeros(len(bed.positions), dtype=wp.int32, device=device_)
+        wp.launch(particles_overlapping_mesh, dim=len(bed.positions), device=device_, inputs=[
+            mesh.id, wp.array(bed.radii, dtype=float, device=device_), 2.0 * float(bed.radii.max()),
+            wp.array(bed.positions, dtype=wp.vec3, device=device_)], outputs=[hit])
+        remove |= hit.numpy().astype(bool)
+    bed = bed.without(remove)
     builder = model_builder(scene, bed.positions, bed.radii, velocities=bed.velocities,
                             angular_velocities=bed.angular_velocities)
     model = builder.finalize(device)
-    tools = [make_tool(tool, bed.surface, scene.bin.width) for tool in scene.tools]
     sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
                      interactions=tools, **simulation_options)
-    return sim, tools
+    return sim, tools, bed
 
 
 def make_tool(tool: ToolSpec, surface: float, bin_width: float):
-    """A warpdem.tool.Tool placed on the bed (see :func:`place_tool`)."""
-    try:
-        from .tool import Tool, ToolMotion
-    except ImportError:
-        raise SceneError([f"tools.{tool.name}: this warpdem has no tool-mesh contact yet (warpdem/tool.py); "
-                          "remove the tools to run the bed alone"]) from None
+    """The :class:`warpdem.tool.Tool` of a ToolSpec, placed on the bed: lowest point ``depth`` below
+    ``surface`` [m], foremost (largest x) point at ``start_x``, centred across at the bin's centreline
+    plus ``lateral_offset``. Its reference point (for torques) is that lowest foremost centre point."""
+    from .tool import Tool, ToolMotion, place_mesh
+
     vertices, triangles = tool_mesh(tool)
-    vertices, reference = place_tool(vertices, tool, surface, bin_width)
-    velocity = tuple(float(tool.speed * c) for c in tool.direction)
-    motion = ToolMotion(velocity=velocity, angular_velocity=tuple(tool.angular_velocity),
-                        pivot=tuple(float(c) for c in reference + np.asarray(tool.pivot)))
-    return Tool(tool.name, vertices, triangles, tool.material, motion=motion,
-                reference_point=tuple(float(c) for c in reference), record_every=int(tool.record_every))
+    reference = np.array([tool.start_x, 0.5 * bin_width + tool.lateral_offset, surface - tool.depth])
+    vertices = place_mesh(vertices, lowest_z=reference[2], front_x=reference[0], center_y=reference[1])
+    motion = ToolMotion(velocity=tuple(float(tool.speed * c) for c in tool.direction),
+                        angular_velocity=tuple(tool.angular_velocity), pivot=tuple(reference + np.asarray(tool.pivot)))
+    return Tool(tool.name, vertices, triangles, tool.material, motion=motion, reference_point=tuple(reference),
+                record_every=int(tool.record_every))

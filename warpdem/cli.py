@@ -39,7 +39,7 @@ def _run(args) -> int:
     from .runner import run_scene
     from .scene import SceneError
 
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no greeting or module-load lines in the command's output
     scene = _load(args.scene)
     if args.duration is not None:
         scene.run = dataclasses.replace(scene.run, duration=args.duration)

@@ -30,7 +30,7 @@ from .results import ResultsWriter, ToolTrack
 from .scene import Scene, SceneError, validate
 from .usd_scene import save_scene, scene_text
 
-__all__ = ["run_scene", "RunResult", "Progress", "motion_pose"]
+__all__ = ["run_scene", "RunResult", "Progress", "pose_matrix"]
 
 CHECKPOINT = "checkpoint.npz"
 
@@ -56,16 +56,23 @@ class Progress:
         self._last = 0.0
         self._start = time.perf_counter()
         self._phase = None
+        self._final_shown = None
+
+    def begin(self, phase: str, done: int = 0) -> None:
+        """Start a phase ("settle", "run") at ``done`` steps: the rate is measured from here."""
+        self._phase, self._start, self._first, self._last = phase, time.perf_counter(), done, 0.0
 
     def update(self, phase: str, done: int, total: int, sim_time: float, draught: float | None = None) -> None:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if phase != self._phase:  # the rate is measured from here
-            self._phase, self._start, self._first, self._last = phase, now, done, now
+        if phase != self._phase:
+            self.begin(phase, done)
         final = done >= total
-        if not final and now - self._last < (0.2 if self.tty else 10.0):
+        if (final and self._final_shown == phase) or (not final and now - self._last < (0.2 if self.tty else 10.0)):
             return
+        if final:
+            self._final_shown = phase
         self._last = now
         rate = (done - self._first) / max(now - self._start, 1e-9)
         eta = (total - done) / rate if rate > 0 else float("inf")
@@ -80,23 +87,6 @@ class Progress:
         else:
             self.stream.write(line + "\n")
         self.stream.flush()
-
-
-def motion_pose(velocity, angular_velocity, pivot, t: float) -> np.ndarray:
-    """The 4x4 transform (USD row-vector convention, x' = x M) of a body moved from its t = 0 pose by a
-    constant velocity [m/s] and a constant angular velocity [rad/s] about ``pivot`` (at t = 0) [m]."""
-    w = np.asarray(angular_velocity, dtype=np.float64)
-    angle = float(np.linalg.norm(w)) * t
-    rotation = np.eye(3)
-    if angle > 0:
-        k = w / np.linalg.norm(w)
-        cross = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-        rotation = np.eye(3) + np.sin(angle) * cross + (1 - np.cos(angle)) * cross @ cross  # Rodrigues
-    pivot = np.asarray(pivot, dtype=np.float64)
-    m = np.eye(4)
-    m[:3, :3] = rotation.T  # row vectors: x' = x R^T
-    m[3, :3] = pivot - pivot @ rotation.T + np.asarray(velocity, dtype=np.float64) * t
-    return m
 
 
 def _digest(scene: Scene) -> str:
@@ -118,8 +108,20 @@ def _tool_tracks(scene: Scene, tools) -> list[ToolTrack]:
     return [ToolTrack(spec.name, tool.vertices, tool.triangles, spec.direction) for spec, tool in zip(scene.tools, tools)]
 
 
-def _tool_pose(spec, tool, t: float) -> np.ndarray:
-    return motion_pose(np.asarray(spec.direction) * spec.speed, spec.angular_velocity, tool.motion.pivot, t)
+def pose_matrix(tool, t: float) -> np.ndarray:
+    """The tool's transform at time t [s] as a 4x4 matrix in USD's row-vector convention (x' = x M)."""
+    rotation, translation = tool.pose(t)
+    m = np.eye(4)
+    m[:3, :3] = np.asarray(rotation).T
+    m[3, :3] = translation
+    return m
+
+
+def _restore_tool_history(tool, rows: np.ndarray) -> None:
+    """Give a freshly bound Tool the force history of the stopped run (rows of force, torque up to the
+    checkpoint, all flushed to the host since checkpoints fall after a completed ``sim.step``)."""
+    tool._rows = [rows]
+    tool._rows_flushed = len(rows)
 
 
 def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progress: Progress | None = None,
@@ -155,6 +157,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         with np.load(checkpoint_path) as data:
             meta = json.loads(str(data["meta"]))
             saved_state = {k[len("state."):]: data[k] for k in data.files if k.startswith("state.")}
+            saved_rows = [data[f"tool{i}.rows"] for i in range(len(scene.tools))]
         if meta["scene_digest"] != digest:
             raise SceneError([f"{folder}: the scene differs from the one of the stopped run (only run.duration may "
                               "change on resume); run without --resume to start afresh"])
@@ -167,10 +170,11 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     save_scene(scene, scene_file)
 
     started = time.perf_counter()
+    progress.begin("settle")
     bed = make_bed(scene, device=device, cache_dir=folder,
                    progress=lambda s, done, total: progress.update("settle", done, total, s.time))
     settle_seconds = time.perf_counter() - started
-    sim, tools = build_simulation(scene, bed, device=device)
+    sim, tools, bed = build_simulation(scene, bed, device=device)
     run = scene.run
     spf, frames = run.steps_per_frame, run.frame_count
     writer = ResultsWriter(folder, scene_file, bed.radii, bed.positions, _tool_tracks(scene, tools),
@@ -179,19 +183,26 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     seen = [0] * len(tools)
     if meta is not None:
         sim.load_state(saved_state)
+        for i, tool in enumerate(tools):
+            _restore_tool_history(tool, saved_rows[i])
+            seen[i] = len(saved_rows[i])
         writer.resume(meta["chunk_files"], meta["frame"], meta["csv_bytes"])
         first = meta["frame"] + 1
     else:
         writer.start()
-        writer.add_frame(0, sim.positions(), sim.velocities(), [_tool_pose(s, t, 0.0) for s, t in zip(scene.tools, tools)],
+        writer.add_frame(0, sim.positions(), sim.velocities(), [pose_matrix(tool, 0.0) for tool in tools],
                          [(np.zeros(3), np.zeros(3))] * len(tools))
         first = 1
     total_steps = frames * spf
+    progress.begin("run", (first - 1) * spf)
     step_seconds = 0.0
     draught = None
 
     def save_checkpoint(frame: int, done: bool) -> None:
         arrays = {f"state.{k}": v.numpy() for k, v in sim.state.arrays().items()}
+        for i, tool in enumerate(tools):
+            h = tool.force_history()
+            arrays[f"tool{i}.rows"] = np.column_stack([h["force"], h["torque"]])
         meta_now = {"scene_digest": digest, "device": device, "frame": frame, "chunk_files": writer.chunk_files,
                     "csv_bytes": writer.csv_bytes, "done": done}
         atomic_save_npz(checkpoint_path, {**arrays, "meta": np.array(json.dumps(meta_now))})
@@ -214,7 +225,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
             draught = -float(np.dot(loads[0][0], scene.tools[0].direction))
         t = sim.time
         writer.add_frame(frame, sim.positions(), sim.velocities(),
-                         [_tool_pose(s, tool, t) for s, tool in zip(scene.tools, tools)], loads)
+                         [pose_matrix(tool, t) for tool in tools], loads)
         if writer.chunk_full or frame == frames:
             writer.finish_chunk()
             save_checkpoint(frame, frame == frames)
@@ -237,8 +248,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         from .preview import write_previews
 
         pngs = write_previews(folder, scene, bed, sim.positions(), sim.velocities(),
-                              [tool.vertices @ _tool_pose(s, tool, sim.time)[:3, :3] + _tool_pose(s, tool, sim.time)[3, :3]
-                               for s, tool in zip(scene.tools, tools)],
+                              [tool.vertices_at(sim.time) for tool in tools],
                               [tool.triangles for tool in tools], writer.csv_path)
     return RunResult(folder, writer.root_path, writer.csv_path, pngs, report)
 

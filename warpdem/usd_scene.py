@@ -230,6 +230,8 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
         scene.soil = reader.bound_material(part["bed"], "soil", materials)
     if part["bin"] is not None:
         scene.wall = reader.bound_material(part["bin"], "wall", materials)
+        if scene.wall is scene.soil:  # walls of the soil's own material: Scene.wall None
+            scene.wall = None
     if part["tools"] is not None:
         scene.tools = [_read_tool(reader, prim, materials) for prim in part["tools"].GetChildren()]
     pairs = stage.GetPrimAtPath(f"{root}/{schema.PRIMS['pairs']}")
@@ -328,16 +330,15 @@ def _bind(prim, material_prim) -> None:
 
 
 def _display_mesh(tool: ToolSpec):
-    """The mesh to show for a tool: its own for shape 'mesh', else the parametric shape (if available)."""
+    """The mesh a viewer shows for a tool prim: its own for shape 'mesh', else the parametric shape at
+    its coarsest resolution (the loader reads the parameters, never these points)."""
     if tool.shape == "mesh":
         return tool.mesh_vertices, tool.mesh_triangles
+    from .build import tool_mesh
+
     try:
-        from .build import tool_mesh
-    except ImportError:
-        return None
-    try:
-        return tool_mesh(tool)
-    except (ImportError, TypeError, ValueError):
+        return tool_mesh(dataclasses.replace(tool, geometry={**tool.geometry, "resolution": None}))
+    except (TypeError, ValueError):  # parameters that the shape does not take: nothing to show
         return None
 
 

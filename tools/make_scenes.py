@@ -1,0 +1,165 @@
+"""Writes the bundled scenes (scenes/*.usda) from the Scene definitions below.
+
+    python tools/make_scenes.py            # rewrites scenes/*.usda
+
+The seed cases of ../shared/CASES.md at full size, with the papers' values; where a paper
+leaves a value out, the scene's description says what was chosen and why. tests/test_scenes.py
+checks that the committed files are what this script writes.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from warpdem import ContactLaw, Material
+from warpdem.scene import BedSpec, BinSpec, PairSpec, RunSpec, Scene, ToolSpec
+from warpdem.usd_scene import save_scene
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def default() -> Scene:
+    """A small bin and a 45-degree blade: about a minute on a CPU (the README's first command)."""
+    soil = Material("soil", density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3, friction=0.5,
+                    rolling_friction=0.05, restitution=0.3)
+    steel = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.3,
+                     restitution=0.5)
+    return Scene(
+        name="default",
+        description=("Small soil bin (0.3 x 0.1 m, about 3,400 spheres of 4-5 mm, the particles of benchmark case S)\n"
+                     "and a 50 mm flat blade at 45 deg rake, 40 mm deep, moving 0.18 m at 1 m/s.\n"
+                     "Sized to run end to end in about a minute on a CPU."),
+        soil=soil, wall=steel,
+        bin=BinSpec(length=0.3, width=0.1, height=0.15),
+        bed=BedSpec(kind="poured", fill_height=0.08, radius_min=0.004, radius_max=0.005, target_porosity=0.45,
+                    seed=1, settle_time=0.3),
+        tools=[ToolSpec("blade", shape="flat_blade", material=steel, depth=0.04, start_x=0.05, speed=1.0,
+                        geometry={"width": 0.05, "height": 0.15, "thickness": 0.01, "rake_deg": 45.0})],
+        pairs=[PairSpec("soil", "steel", friction=0.5, restitution=0.3, rolling_friction=0.05)],
+        contact=ContactLaw(normal="hertz", tangential="history", rolling="epsd"),
+        run=RunSpec(dt=4e-5, duration=0.18, output_interval=0.01, frames_per_chunk=5),
+    )
+
+
+def sweep() -> Scene:
+    """Case 1 (seed 000, Tamas, Jori & Mouazen 2013): duck-foot sweep, 30,000 spheres, linear contacts."""
+    soil = Material("soil", density=3190.0, youngs_modulus=1e6, poisson_ratio=0.38, friction=0.6,
+                    restitution=0.5, normal_stiffness=2e6, shear_stiffness=1e6)
+    steel = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.6,
+                     restitution=0.5, normal_stiffness=1e9, shear_stiffness=0.5e9)
+    return Scene(
+        name="sweep",
+        description=("Seed 000: duck-foot sweep (512 mm long, 220 mm wide, cutting angle 63 deg, rake 30 deg) in a\n"
+                     "1.0 x 0.5 x 0.3 m bin, 200 mm deep, 1 m/s (the validation rake at one of its speeds).\n"
+                     "Paper: 30,000 spheres, porosity 0.42, bulk density 1850 kg/m^3 (particle density\n"
+                     "1850 / (1 - 0.42) = 3190 kg/m^3), friction 0.6 (particle and wall), local damping 0.5,\n"
+                     "k_n 2e6 / k_s 1e6 N/m, tool 1e9 / 0.5e9 N/m, E 1e6 Pa, nu 0.38.\n"
+                     "Chosen: radii 7.5-9.5 mm filling 0.25 m (about 28,000 spheres: the paper gives no radii),\n"
+                     "restitution 0.5 (the linear model's viscous part; the paper damps locally), soil-steel\n"
+                     "friction 0.6 as particle-wall. The paper's parallel bonds (pb_kn 3e4, pb_ks 1e4 Pa/m,\n"
+                     "strengths 5e3 / 1e3 Pa) are left out until warpdem has a bond model."),
+        soil=soil, wall=None,
+        bin=BinSpec(length=1.0, width=0.5, height=0.3),
+        bed=BedSpec(kind="poured", fill_height=0.25, radius_min=0.0075, radius_max=0.0095, target_porosity=0.42,
+                    seed=1, settle_time=0.5),
+        tools=[ToolSpec("sweep", shape="duck_foot_sweep", material=steel, depth=0.2, start_x=0.55, speed=1.0,
+                        geometry={"length": 0.512, "width": 0.22, "cutting_angle_deg": 63.0, "rake_deg": 30.0})],
+        pairs=[PairSpec("soil", "steel", friction=0.6, restitution=0.5)],
+        contact=ContactLaw(normal="linear", tangential="history", rolling="none", local_damping=0.5),
+        run=RunSpec(dt=2e-5, duration=0.4, output_interval=0.01, frames_per_chunk=10),
+    )
+
+
+def narrow_blade() -> Scene:
+    """Case 2 (seed 001): narrow blade at 45 deg rake, 150 mm deep, linear contacts k_n = k_s = 1e8 N/m."""
+    soil = Material("soil", density=3000.0, youngs_modulus=1e8, poisson_ratio=0.3, friction=0.5, restitution=0.5,
+                    normal_stiffness=1e8, shear_stiffness=1e8)
+    steel = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.5,
+                     restitution=0.5, normal_stiffness=1e8, shear_stiffness=1e8)
+    return Scene(
+        name="narrow_blade",
+        description=("Seed 001: narrow blade (rake 45 deg, one of 22.5-112.5) at 150 mm depth in a 2 x 0.5 x 1 m\n"
+                     "box filled to 0.6 m with spheres of 10-15 mm, particle density 3000 kg/m^3,\n"
+                     "k_n = k_s = 1e8 N/m (linear), friction 0.5.\n"
+                     "Chosen: blade 50 mm wide (the paper's rake study does not state it), 1 m/s over 1 m,\n"
+                     "porosity 0.42 for the count (about 41,000 spheres), restitution 0.5, tool springs as soil."),
+        soil=soil,
+        bin=BinSpec(length=2.0, width=0.5, height=1.0),
+        bed=BedSpec(kind="poured", fill_height=0.6, radius_min=0.010, radius_max=0.015, target_porosity=0.42,
+                    seed=1, settle_time=0.6),
+        tools=[ToolSpec("blade", shape="flat_blade", material=steel, depth=0.15, start_x=0.3, speed=1.0,
+                        geometry={"width": 0.05, "height": 0.4, "thickness": 0.01, "rake_deg": 45.0})],
+        contact=ContactLaw(normal="linear", tangential="history"),
+        run=RunSpec(dt=8e-6, duration=1.0, output_interval=0.01, frames_per_chunk=10),
+    )
+
+
+def mouldboard() -> Scene:
+    """Case 3 (seed 002, Mari et al., EDEM): mouldboard plough, 50,000 spheres of 8-10 mm, Hertz-Mindlin."""
+    soil = Material("soil", density=1560.0, youngs_modulus=2.5e6, poisson_ratio=0.25, friction=0.63,
+                    rolling_friction=0.03, restitution=0.3)
+    steel = Material("steel", density=7850.0, youngs_modulus=2.6e10, poisson_ratio=0.3, friction=0.2,
+                     rolling_friction=0.01, restitution=0.7)
+    return Scene(
+        name="mouldboard",
+        description=("Seed 002: mouldboard plough (share, twisted board) 100 mm deep (of 5, 10, 15 cm).\n"
+                     "Paper: 50,000 spheres 8-10 mm; soil nu 0.25, G 1e6 Pa (E = 2G(1+nu) = 2.5e6 Pa), density\n"
+                     "1560 kg/m^3, restitution 0.3, friction 0.63, rolling friction 0.03; steel nu 0.3, G 1e10 Pa\n"
+                     "(E 2.6e10 Pa), 7850 kg/m^3; soil-steel restitution 0.7, friction 0.2, rolling 0.01.\n"
+                     "Chosen: a 1.5 x 0.8 x 0.4 m bin (the paper's is 6 x 2 x 0.75 m; CASES.md allows a shorter\n"
+                     "one) filled to 0.22 m so that 50,000 spheres fit at porosity 0.42; 1 m/s over 0.8 m;\n"
+                     "rolling resistance type A (constant torque, as EDEM). The paper's bonds (5e7 Pa/m,\n"
+                     "3e6 Pa) are left out until warpdem has a bond model."),
+        soil=soil, wall=steel,
+        bin=BinSpec(length=1.5, width=0.8, height=0.4),
+        bed=BedSpec(kind="poured", fill_height=0.22, radius_min=0.008, radius_max=0.010, target_porosity=0.42,
+                    seed=1, settle_time=0.6),
+        tools=[ToolSpec("mouldboard", shape="mouldboard", material=steel, depth=0.10, start_x=0.5, speed=1.0,
+                        geometry={"width": 0.30, "height": 0.30})],
+        pairs=[PairSpec("soil", "steel", friction=0.2, restitution=0.7, rolling_friction=0.01)],
+        contact=ContactLaw(normal="hertz", tangential="history", rolling="constant_torque"),
+        run=RunSpec(dt=1e-4, duration=0.8, output_interval=0.01, frames_per_chunk=10),
+    )
+
+
+def cutting_edge() -> Scene:
+    """Case 4 (seed 003, Ucgul et al. 2018): cutting edge of a low-rake sweep at 33 mm/s, 70 mm deep."""
+    soil = Material("soil", density=2780.0, youngs_modulus=1e7, poisson_ratio=0.3, friction=0.5,
+                    rolling_friction=0.1, restitution=0.3)
+    steel = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.4,
+                     restitution=0.5)
+    return Scene(
+        name="cutting_edge",
+        description=("Seed 003: wing section of a low-rake sweep with a 3 mm cutting edge, 70 mm deep, 33 mm/s, in\n"
+                     "a glass-sided bin 800 x 110 x 300 mm; sandy loam of bulk density 1670 kg/m^3.\n"
+                     "Chosen (the paper calibrates its own particles): spheres of 4-5 mm filling 0.2 m at\n"
+                     "porosity 0.4 (particle density 1670 / 0.6 = 2780 kg/m^3, about 27,000 spheres),\n"
+                     "E 1e7 Pa, nu 0.3, friction 0.5, rolling friction 0.1 (EPSD) for the sand's angularity,\n"
+                     "soil-steel friction 0.4; 150 mm of travel, where the paper reads the peak forces."),
+        soil=soil, wall=None,
+        bin=BinSpec(length=0.8, width=0.11, height=0.3),
+        bed=BedSpec(kind="poured", fill_height=0.2, radius_min=0.004, radius_max=0.005, target_porosity=0.4,
+                    seed=1, settle_time=0.5),
+        tools=[ToolSpec("wing", shape="cutting_edge_wing", material=steel, depth=0.07, start_x=0.2, speed=0.033,
+                        geometry={"width": 0.10, "chord": 0.08, "rake_deg": 10.0, "edge_height": 0.003,
+                                  "rub_length": 0.010, "clearance_deg": 5.0})],
+        pairs=[PairSpec("soil", "steel", friction=0.4, restitution=0.3, rolling_friction=0.05)],
+        contact=ContactLaw(normal="hertz", tangential="history", rolling="epsd"),
+        run=RunSpec(dt=5e-5, duration=0.15 / 0.033, output_interval=0.05, frames_per_chunk=10),
+    )
+
+
+ALL = {"default": default, "sweep": sweep, "narrow_blade": narrow_blade, "mouldboard": mouldboard,
+       "cutting_edge": cutting_edge}
+
+
+def main() -> int:
+    for name, make in ALL.items():
+        path = save_scene(make(), SCENES / f"{name}.usda")
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
