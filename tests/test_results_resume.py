@@ -165,3 +165,15 @@ def test_info_reports_count_time_step_and_memory(tmp_path, capsys):
     assert cli.main(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "particles N = " in out and "of the critical time" in out and "MiB" in out
+
+
+def test_resume_with_a_longer_duration_extends_a_finished_run(tmp_path, uninterrupted):
+    """7 frames (the last chunk partial), then --resume to 8 frames: the same frames as 8 in one go."""
+    scene = small_scene()
+    shorter = dataclasses.replace(scene, run=dataclasses.replace(scene.run, duration=0.035))
+    run_scene(shorter, tmp_path, device="cpu", previews=False)
+    run_scene(scene, tmp_path, device="cpu", resume=True, previews=False)
+    for frame in range(scene.run.frame_count + 1):
+        assert np.array_equal(read_frame(tmp_path / "result.usda", frame)["positions"],
+                              read_frame(uninterrupted.usd, frame)["positions"]), frame
+    assert (tmp_path / "forces.csv").read_text() == uninterrupted.csv.read_text()

@@ -211,3 +211,9 @@ def test_an_unreadable_file_is_a_scene_error(tmp_path):
         load_scene(bad)
     with pytest.raises(SceneError, match="no such file"):
         load_scene(tmp_path / "missing.usda")
+
+
+def test_a_missing_pair_names_the_pair_prim_to_add():
+    messages = problems_of(lambda stage: stage.RemovePrim("/Scene/Materials/Pairs/soil_steel"))
+    assert any(m.startswith("/Scene/Materials/Pairs/soil_steel: missing prim: materials 'soil' and 'steel' differ")
+               for m in messages), messages

@@ -49,6 +49,10 @@ def _run(args) -> int:
         result = run_scene(scene, out, device=device, resume=args.resume)
     except (SceneError, TimeStepError, ModelError) as exc:
         raise _BadInput(str(exc)) from None
+    except KeyboardInterrupt:
+        _error(f"stopped; complete frames so far: {out / 'result.usda'}\n"
+               f"  continue with: warpdem run {args.scene} -o {out} --resume")
+        return EXIT_FAILED
     except Exception as exc:  # noqa: BLE001 - any failure during the run is reported, exit 1
         kind = "" if isinstance(exc, SimulationError) else f"{type(exc).__name__}: "
         _error(f"the run failed: {kind}{exc}\n  complete frames so far: {out / 'result.usda'}\n"

@@ -5,7 +5,7 @@ Layout of an output folder::
     result.usda        root layer: time codes, the reference to the scene, the clip list (rewritten per chunk)
     static.usdc        what does not change: particle ids and widths, tool meshes at t = 0
     manifest.usda      the attributes the clips animate
-    chunks/chunk_NNNN.usdc   frames k F .. k F + F - 1 (F = frames per chunk), one value clip each
+    chunks/chunk_NNNN.usdc   F frames each (F = frames per chunk; a resumed run may start a chunk early), one value clip each
     forces.csv         every force sample of every tool
     scene.usda         the scene that ran (metres, z up), referenced by result.usda
 
@@ -102,6 +102,7 @@ class ResultsWriter:
         self.dt = dt
         self.steps_per_frame = steps_per_frame
         self.chunk_files: list[str] = []
+        self.chunk_starts: list[int] = []  # first frame of each chunk (its clip's active time)
         self.last_frame = -1
         self._chunk: Sdf.Layer | None = None
         self._chunk_first = 0
@@ -135,9 +136,10 @@ class ResultsWriter:
             f.write(CSV_HEADER)
         self._write_root()
 
-    def resume(self, chunk_files: list[str], last_frame: int, csv_bytes: int) -> None:
+    def resume(self, chunk_files: list[str], chunk_starts: list[int], last_frame: int, csv_bytes: int) -> None:
         """Continue after ``last_frame`` (the end of the last complete chunk): drop later chunks and CSV rows."""
         self.chunk_files = list(chunk_files)
+        self.chunk_starts = [int(k) for k in chunk_starts]
         self.last_frame = int(last_frame)
         for path in self.chunks_folder.glob("chunk_*.usdc"):
             if path.name not in {Path(c).name for c in self.chunk_files}:
@@ -211,6 +213,7 @@ class ResultsWriter:
         name = f"chunk_{len(self.chunk_files):04d}.usdc"
         atomic_export_layer(self._chunk, self.chunks_folder / name)
         self.chunk_files.append(f"chunks/{name}")
+        self.chunk_starts.append(self._chunk_first)
         self._chunk = None
         with open(self.csv_path, "a") as f:
             f.flush()
@@ -246,11 +249,10 @@ class ResultsWriter:
         tools_over.specifier = Sdf.SpecifierOver  # the animated tools live under /Results/Tools
         _attribute(tools_over, "visibility", Sdf.ValueTypeNames.Token, "invisible")
         if self.chunk_files:
-            per_chunk = self.frames_per_chunk
             clips = {
                 "assetPaths": Sdf.AssetPathArray(self.chunk_files),
                 "primPath": R["root"],
-                "active": Vt.Vec2dArray([Gf.Vec2d(k * per_chunk, k) for k in range(len(self.chunk_files))]),
+                "active": Vt.Vec2dArray([Gf.Vec2d(start, k) for k, start in enumerate(self.chunk_starts)]),
                 "times": Vt.Vec2dArray([Gf.Vec2d(0, 0), Gf.Vec2d(max(self.last_frame, 1), max(self.last_frame, 1))]),
                 "manifestAssetPath": Sdf.AssetPath("manifest.usda"),
             }

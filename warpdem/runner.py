@@ -186,7 +186,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         for i, tool in enumerate(tools):
             _restore_tool_history(tool, saved_rows[i])
             seen[i] = len(saved_rows[i])
-        writer.resume(meta["chunk_files"], meta["frame"], meta["csv_bytes"])
+        writer.resume(meta["chunk_files"], meta["chunk_starts"], meta["frame"], meta["csv_bytes"])
         first = meta["frame"] + 1
     else:
         writer.start()
@@ -204,12 +204,14 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
             h = tool.force_history()
             arrays[f"tool{i}.rows"] = np.column_stack([h["force"], h["torque"]])
         meta_now = {"scene_digest": digest, "device": device, "frame": frame, "chunk_files": writer.chunk_files,
+                    "chunk_starts": writer.chunk_starts,
                     "csv_bytes": writer.csv_bytes, "done": done}
         atomic_save_npz(checkpoint_path, {**arrays, "meta": np.array(json.dumps(meta_now))})
 
     if first == 1 and writer.chunk_full:
         writer.finish_chunk()
         save_checkpoint(0, False)
+    loop_start = time.perf_counter()
     for frame in range(first, frames + 1):
         t0 = time.perf_counter()
         sim.step(spf, progress=lambda s, done: progress.update("run", (frame - 1) * spf + done, total_steps, s.time,
@@ -233,10 +235,12 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         if on_frame is not None:
             on_frame(frame)
 
+    loop_seconds = time.perf_counter() - loop_start
     report = sim.report()
     report.update({
         "scene": scene.name, "frames": frames, "steps_per_frame": spf, "settle_seconds": round(settle_seconds, 3),
         "step_seconds_this_process": round(step_seconds, 3), "write_seconds_this_process": round(writer.seconds, 3),
+        "output_seconds_this_process": round(loop_seconds - step_seconds, 3),  # frames, CSV, checkpoints
         "bed_surface_m": bed.surface, "bed_settled_for_s": bed.settled_for,
     })
     if "porosity" in run.measurements:

@@ -101,8 +101,8 @@ class ToolSpec:
 
     The mesh (a parametric shape of :mod:`warpdem.tool_shapes`, or the given mesh) is
     placed so that its lowest point lies ``depth`` below the settled bed surface, its
-    leading point (largest coordinate along ``direction``... for +x travel, largest x) at
-    x = ``start_x`` and its centre across the bin at the bin's centreline plus ``lateral_offset``.
+    foremost (largest x) point at x = ``start_x`` and its centre across the bin at the bin's
+    centreline plus ``lateral_offset``; particles it overlaps there are removed before the run.
 
     Attributes:
         name: Name used in scene files, force tables and messages.
@@ -490,6 +490,14 @@ def problems(scene: Scene) -> list[Problem]:
         _check(out, f"{p}.friction", pair.friction, *non_negative)
         _check(out, f"{p}.rolling_friction", pair.rolling_friction, *non_negative)
         _check(out, f"{p}.restitution", pair.restitution, lambda v: 0 < v <= 1, "must lie in (0, 1]")
+    named = {frozenset((pair.a, pair.b)) for pair in scene.pairs}
+    touching = [(scene.soil, scene.wall_material)] + [(scene.soil, t.material) for t in scene.tools if t.material]
+    for a, b in touching:
+        own = lambda m: (m.friction, m.rolling_friction, m.restitution)  # noqa: E731
+        if a.name != b.name and own(a) != own(b) and frozenset((a.name, b.name)) not in named:
+            out.append(Problem(f"pairs.{a.name}_{b.name}", f"materials '{a.name}' and '{b.name}' differ in friction, "
+                                                          "rolling friction or restitution and have no pair entry "
+                                                          "(they are never averaged): add one"))
     c = scene.contact
     for kind, table in (("normal", NORMAL_PARTS), ("tangential", TANGENTIAL_PARTS), ("rolling", ROLLING_PARTS)):
         value = getattr(c, kind)

@@ -248,6 +248,8 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
     if not reader.messages:
         for p in problems(scene):
             prim_path, attribute = _where(reader.where, p.path)
+            if p.path.startswith("pairs.") and prim_path == "(scene)":  # a pair prim that is not there
+                prim_path, attribute = f"{root}/{schema.PRIMS['pairs']}/{p.path.split('.')[1]}", "missing prim"
             reader.messages.append(f"{prim_path}: {attribute}: {p.message}")
     if reader.messages:
         raise SceneError(reader.messages, source)
