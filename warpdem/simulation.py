@@ -44,7 +44,9 @@ class Interaction(Protocol):
     the state object can be replaced); ``apply`` launches kernels that add to
     ``sim.state.particle_force`` / ``particle_torque`` (each thread its own particle);
     ``on_rebuild`` runs when the neighbour list is rebuilt; ``parts`` names what runs.
-    No method may synchronise with the host: they are captured in CUDA graphs.
+    No method may synchronise with the host: they are captured in CUDA graphs. An
+    interaction may also have ``after_interval(sim)``, called on the host after each
+    checked interval (it may read the device and raise).
     """
 
     name: str
@@ -84,6 +86,8 @@ class Simulation:
         self.device = model.device
         self.contact = contact or ContactLaw()
         self.dt = float(dt)
+        self.dt_fraction_limit = float(dt_fraction_limit)
+        self.allow_large_dt = bool(allow_large_dt)
         self.critical_time, self.critical_time_basis = check_time_step(
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt)
         self.skin = 0.2 * model.particle_radius_max if skin is None else float(skin)
@@ -226,6 +230,9 @@ class Simulation:
                         self._grow_buckets(overflow.needed)
                     else:
                         self._grow_capacity(overflow.needed)
+            for interaction in self.interactions:
+                if hasattr(interaction, "after_interval"):
+                    interaction.after_interval(self)
             done += chunk
             self.steps_run += chunk
             if progress is not None:
@@ -241,6 +248,12 @@ class Simulation:
         self.state.rebuild_flag.fill_(1)
         self._graph = None
         self.capacity_growths += 1
+
+    def state_changed(self) -> None:
+        """Arrays of ``self.state`` were replaced between steps (an interaction grew its slots):
+        forget the captured graph and the roll-back snapshot, which point at the old arrays."""
+        self._graph = None
+        self._snapshot = None
 
     def _grow_capacity(self, needed: int) -> None:
         """Roll back to the snapshot and re-allocate contact slots for ``needed`` neighbours (+25 %)."""

@@ -1,0 +1,472 @@
+"""Bonded-particle soil: parallel bonds that form, carry load and break (../shared/PHYSICS.md, "Bonded particles").
+
+The model is Potyondy & Cundall's (2004) parallel bond, EDEM's "Hertz-Mindlin with bonding":
+bonds are made between particles whose surface gap is below a bonding gap at a chosen
+moment; a bond of radius R_B = lambda min(R_1, R_2), area A = pi R_B^2, I = pi R_B^4 / 4 and
+J = pi R_B^4 / 2 carries incremental normal and shear forces and twisting and bending
+moments (stiffness per area S_n, S_t [Pa/m]) and breaks for good when
+sigma_max = -F_n/A + |M_t| R_B / I >= sigma_c or tau_max = |F_t|/A + |M_n| R_B / J >= tau_c.
+The ordinary contact law still acts where a bonded pair overlaps. ::
+
+    bonds = Bonds(BondParameters(normal_stiffness=5e7, shear_stiffness=5e7,
+                                 normal_strength=3e6, shear_strength=3e6), gap=1e-3)
+    sim = Simulation(model, dt=2e-5, interactions=[bonds])
+    sim.step(20000)                  # settle
+    bonds.create(sim)                # bond pairs closer than 1 mm (or: Bonds(..., create_at_step=20000))
+    sim.step(50000)
+    bonds.report()["intact_fraction"], bonds.history()
+
+Per-run bond state lives in ``sim.state.extra`` (names ``bond_*``), so it is checkpointed
+and rolled back with the rest of the state. The kernels are in :mod:`warpdem.kernels.bonds`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, fields
+
+import numpy as np
+import warp as wp
+
+from .guards import SimulationError, TimeStepError
+from .kernels.bonds import (
+    BOND_BROKEN_SHEAR,
+    BOND_BROKEN_TENSION,
+    BOND_INTACT,
+    BOND_STATUS_BROKEN,
+    BOND_STATUS_CREATED,
+    BOND_STATUS_NEEDED,
+    BondTable,
+    bond_forces,
+    bond_section,
+    bonding_due,
+    create_bonds,
+)
+
+__all__ = ["BondParameters", "Bonds", "BOND_STATES", "bond_critical_time"]
+
+BOND_STATES = {int(BOND_INTACT): "intact", int(BOND_BROKEN_TENSION): "tension", int(BOND_BROKEN_SHEAR): "shear"}
+"""Names of the slot states: intact, or broken in tension or in shear."""
+
+# per-slot arrays of the bond state, (capacity, N), and their dtypes
+_SLOT_ARRAYS = {
+    "bond_partner": wp.int32,
+    "bond_state": wp.int32,
+    "bond_failure_step": wp.int32,
+    "bond_failure_position": wp.vec3,
+    "bond_normal_force": float,
+    "bond_shear_force": wp.vec3,
+    "bond_twist_moment": float,
+    "bond_bend_moment": wp.vec3,
+    "bond_normal_strength": float,
+    "bond_shear_strength": float,
+}
+
+
+@dataclass(frozen=True)
+class BondParameters:
+    """Parallel-bond properties of one material pair.
+
+    Attributes:
+        normal_stiffness: Normal stiffness per area S_n [Pa/m].
+        shear_stiffness: Shear stiffness per area S_t [Pa/m].
+        normal_strength: Mean normal (tensile) strength sigma_c [Pa].
+        shear_strength: Mean shear strength tau_c [Pa].
+        radius_multiplier: lambda [-] in R_B = lambda min(R_1, R_2); > 0.
+        normal_strength_spread: Standard deviation of sigma_c over the bonds [Pa] (0: all equal).
+        shear_strength_spread: Standard deviation of tau_c over the bonds [Pa] (0: all equal).
+
+    Strengths drawn from a spread are normal deviates, clipped at 0, seeded per bond
+    (see :class:`Bonds`' ``seed``) so that a run is reproducible.
+    """
+
+    normal_stiffness: float
+    shear_stiffness: float
+    normal_strength: float
+    shear_strength: float
+    radius_multiplier: float = 1.0
+    normal_strength_spread: float = 0.0
+    shear_strength_spread: float = 0.0
+
+    def __post_init__(self):
+        problems = self.problems()
+        if problems:
+            raise ValueError("bond parameters: " + "; ".join(problems))
+
+    def problems(self) -> list[str]:
+        """Every invalid value, as messages naming the value."""
+        units = {"normal_stiffness": "Pa/m", "shear_stiffness": "Pa/m", "radius_multiplier": "",
+                 "normal_strength": "Pa", "shear_strength": "Pa",
+                 "normal_strength_spread": "Pa", "shear_strength_spread": "Pa"}
+        out = []
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                out.append(f"{f.name} = {v!r} is not a finite number")
+            elif f.name in ("normal_stiffness", "shear_stiffness", "radius_multiplier") and v <= 0:
+                out.append(f"{f.name} = {v:g} {units[f.name]} must be > 0".replace("  ", " "))
+            elif v < 0:
+                out.append(f"{f.name} = {v:g} {units[f.name]} must be >= 0")
+        return out
+
+    def describe(self) -> str:
+        """e.g. ``S_n=5e+07 Pa/m S_t=5e+07 Pa/m sigma_c=3e+06 Pa tau_c=3e+06 Pa lambda=1``."""
+        def strength(mean, spread):
+            return f"{mean:g}" + (f"+-{spread:g}" if spread > 0 else "")
+        return (f"S_n={self.normal_stiffness:g} Pa/m S_t={self.shear_stiffness:g} Pa/m "
+                f"sigma_c={strength(self.normal_strength, self.normal_strength_spread)} Pa "
+                f"tau_c={strength(self.shear_strength, self.shear_strength_spread)} Pa "
+                f"lambda={self.radius_multiplier:g}")
+
+
+def bond_critical_time(mass: float, radius: float, parameters: BondParameters, coordination: int = 1) -> float:
+    """Critical time step [s] of a particle of ``mass`` [kg] and ``radius`` [m] held by ``coordination`` bonds.
+
+    For one bond between two such spheres (inertia I_p = 2/5 m r^2, bond section A, I, J of
+    R_B = lambda r) the highest natural frequency is the largest of
+    omega^2 = 2 S_n A / m (axial), 2 S_t A (1/m + r^2/I_p) (shear coupled with rotation),
+    2 S_n I / I_p (bending) and 2 S_t J / I_p (twist); the critical step is 2 / omega.
+    With c bonds on a particle the row sums of the stiffness matrix grow c-fold
+    (Gershgorin), so the bound is divided by sqrt(c).
+    """
+    area, inertia, polar = bond_section(parameters.radius_multiplier * radius)
+    inertia_particle = 0.4 * mass * radius * radius
+    omega_sq = max(
+        2.0 * parameters.normal_stiffness * area / mass,
+        2.0 * parameters.shear_stiffness * area * (1.0 / mass + radius * radius / inertia_particle),
+        2.0 * parameters.normal_stiffness * inertia / inertia_particle,
+        2.0 * parameters.shear_stiffness * polar / inertia_particle,
+    )
+    return 2.0 / math.sqrt(omega_sq * max(1, int(coordination)))
+
+
+class Bonds:
+    """Parallel bonds between particles, an :class:`~warpdem.simulation.Interaction`.
+
+    Args:
+        parameters: One :class:`BondParameters` for every pair of particle materials, or a
+            dict {(material_a, material_b): BondParameters} (materials by name, object or
+            index); pairs not listed never bond.
+        gap: Bonding gap [m] >= 0: pairs whose surface gap is below it are bonded.
+        create_at_step: Make the bonds on the device at this step (no host synchronisation).
+        create_at_time: The same at this simulated time [s] (the first step at or after it).
+        capacity: Bond slots per particle (grown as needed by :meth:`create`; fixed for a
+            scheduled creation, which stops the run with an error if it is too small).
+        seed: Seed of the strength draws (used where a spread is set).
+
+    Bonds can also be made between steps with :meth:`create` or :meth:`create_after_settling`.
+    """
+
+    name = "bonds"
+
+    def __init__(self, parameters: BondParameters | dict, *, gap: float = 0.0, create_at_step: int | None = None,
+                 create_at_time: float | None = None, capacity: int = 12, seed: int = 0):
+        if isinstance(parameters, BondParameters):
+            self._by_pair = None
+            self.parameters = parameters
+        elif isinstance(parameters, dict) and parameters:
+            for key, value in parameters.items():
+                if not (isinstance(key, tuple) and len(key) == 2 and isinstance(value, BondParameters)):
+                    raise ValueError(f"bond parameters entry {key!r}: {value!r} must map a material pair (a, b) "
+                                     "to a BondParameters")
+            self._by_pair = dict(parameters)
+            self.parameters = None
+        else:
+            raise ValueError(f"bond parameters {parameters!r} must be a BondParameters or a non-empty dict "
+                             "{(material_a, material_b): BondParameters}")
+        self.gap = _check_gap(gap)
+        if create_at_step is not None and create_at_time is not None:
+            raise ValueError(f"give create_at_step ({create_at_step}) or create_at_time ({create_at_time}), not both")
+        if create_at_step is not None and not (isinstance(create_at_step, (int, np.integer)) and create_at_step >= 0):
+            raise ValueError(f"create_at_step = {create_at_step!r} must be an integer >= 0")
+        if create_at_time is not None and not (math.isfinite(create_at_time) and create_at_time >= 0):
+            raise ValueError(f"create_at_time = {create_at_time!r} s must be a finite time >= 0")
+        if not (isinstance(capacity, (int, np.integer)) and capacity >= 1):
+            raise ValueError(f"bond capacity = {capacity!r} must be an integer >= 1")
+        self.create_at_step = create_at_step
+        self.create_at_time = create_at_time
+        self.capacity = int(capacity)
+        self.seed = int(seed)
+        self.critical_time = math.inf
+        self._sim = None
+        self._creation_step = None
+        self._coordination_checked = False
+
+    # Interaction protocol ----------------------------------------------------------
+    def bind(self, sim) -> None:
+        """Build the pair table, check the time step, allocate the bond slots in ``sim.state.extra``."""
+        if self._sim is not None and self._sim is not sim:
+            raise ValueError("this Bonds object is already bound to another Simulation: make one per run")
+        self._sim = sim
+        model = sim.model
+        self._pairs = self._resolve_pairs(model)
+        self.table = self._table_struct(model)
+        self.critical_time, self._critical_basis = self._pair_critical_time(model, coordination=1)
+        self._check_time_step(sim, self.critical_time, self._critical_basis, refuse=True)
+        n = model.particle_count
+        extra = sim.state.extra
+        extra["bond_count"] = wp.zeros(n, dtype=wp.int32, device=sim.device)
+        for name, dtype in _SLOT_ARRAYS.items():
+            extra[name] = wp.zeros((self.capacity, n), dtype=dtype, device=sim.device)
+        extra["bond_status"] = wp.zeros(4, dtype=wp.int32, device=sim.device)
+        self._due = wp.zeros(1, dtype=wp.int32, device=sim.device)
+        self._grid = wp.HashGrid(*_grid_dims(model.host["position"], 2.0 * model.particle_radius_max), device=sim.device)
+        self._grid.reserve(n)
+        if self.create_at_time is not None:
+            self._creation_step = int(math.ceil(self.create_at_time / sim.dt - 1e-9))
+        else:
+            self._creation_step = self.create_at_step
+
+    def apply(self, sim) -> None:
+        """Scheduled bonding (decided on the device), then the bond forces and moments."""
+        s, m = sim.state, sim.model
+        x = s.extra
+        if self._creation_step is not None:
+            wp.launch(bonding_due, dim=1, device=sim.device,
+                      inputs=[s.counters, self._creation_step, x["bond_status"]], outputs=[self._due])
+            wp.capture_if(self._due, on_true=lambda: self._launch_create(sim, self.gap, count_only=False))
+        wp.launch(bond_forces, dim=m.particle_count, device=sim.device, inputs=[
+            self.table, m.particle_radius, m.particle_material, sim.dt,
+            s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters,
+            x["bond_count"], x["bond_partner"], x["bond_normal_strength"], x["bond_shear_strength"],
+        ], outputs=[
+            x["bond_state"], x["bond_failure_step"], x["bond_failure_position"],
+            x["bond_normal_force"], x["bond_shear_force"], x["bond_twist_moment"], x["bond_bend_moment"],
+            s.particle_force, s.particle_torque, x["bond_status"],
+        ])
+
+    def on_rebuild(self, sim) -> None:
+        """Nothing: bond slots do not depend on the neighbour list."""
+
+    def after_interval(self, sim) -> None:
+        """After each checked interval: stop on a scheduled creation that overflowed its slots; check the time step."""
+        if self._creation_step is None or self._coordination_checked:
+            return
+        status = sim.state.extra["bond_status"].numpy()
+        if status[BOND_STATUS_CREATED] == 0:
+            return
+        if status[BOND_STATUS_NEEDED] > self.capacity:
+            raise SimulationError(
+                f"scheduled bonding at step {self._creation_step}: a particle needs {int(status[BOND_STATUS_NEEDED])} "
+                f"bond slots but capacity = {self.capacity}; pass capacity={int(status[BOND_STATUS_NEEDED])} "
+                "(or more) to Bonds")
+        self._check_coordination(sim)
+
+    def parts(self) -> dict[str, str]:
+        """The bond model that runs, for the run report."""
+        if self._by_pair is None:
+            return {"bonds": f"parallel_bond({self.parameters.describe()} gap={self.gap:g} m)"}
+        entries = ", ".join(f"{a}-{b}: {p.describe()}" for (a, b), p in self._by_pair.items())
+        return {"bonds": f"parallel_bond({entries}; gap={self.gap:g} m)"}
+
+    # making bonds -----------------------------------------------------------------------
+    def create(self, sim, gap: float | None = None) -> int:
+        """Bond, now, every pair of bonding materials with a surface gap below ``gap`` [m] (default: ``self.gap``).
+
+        Pairs bonded before (intact or broken) are kept as they are. The slots grow if a
+        particle needs more. Returns the number of bonds made by this call.
+        """
+        self._check_bound(sim)
+        gap = self.gap if gap is None else _check_gap(gap)
+        before = self.bond_count()
+        x = sim.state.extra
+        x["bond_status"][BOND_STATUS_NEEDED:BOND_STATUS_NEEDED + 1].zero_()
+        self._launch_create(sim, gap, count_only=True)
+        needed = int(x["bond_status"].numpy()[BOND_STATUS_NEEDED])
+        if needed > self.capacity:
+            self._grow(sim, needed)
+        self._launch_create(sim, gap, count_only=False)
+        self._check_coordination(sim)
+        return self.bond_count() - before
+
+    def create_after_settling(self, sim, *, gap: float | None = None, speed: float = 1e-3, check_every: int = 500,
+                              max_steps: int = 200_000) -> int:
+        """Step until no particle moves faster than ``speed`` [m/s], then :meth:`create`; returns the steps run.
+
+        The speeds are read every ``check_every`` steps; raises SimulationError if the bed
+        has not settled after ``max_steps``.
+        """
+        self._check_bound(sim)
+        if not (speed > 0):
+            raise ValueError(f"settling speed = {speed!r} m/s must be > 0")
+        done = 0
+        while True:
+            fastest = float(np.linalg.norm(sim.velocities(), axis=1).max())
+            if fastest < speed:
+                self.create(sim, gap)
+                return done
+            if done >= max_steps:
+                raise SimulationError(f"the bed has not settled after {done} steps: the fastest particle moves at "
+                                      f"{fastest:.3g} m/s (asked for < {speed:g} m/s)")
+            sim.step(check_every)
+            done += check_every
+
+    def _launch_create(self, sim, gap: float, count_only: bool) -> None:
+        s, m = sim.state, sim.model
+        x = s.extra
+        self._grid.build(s.particle_position, 2.0 * m.particle_radius_max + gap)
+        wp.launch(create_bonds, dim=m.particle_count, device=sim.device, inputs=[
+            self._grid.id, self.table, m.particle_radius, m.particle_material, m.particle_radius_max, gap,
+            self.seed, x["bond_partner"].shape[0], int(count_only), s.particle_position, s.counters,
+        ], outputs=[x["bond_count"]] + [x[name] for name in _SLOT_ARRAYS] + [x["bond_status"]])
+
+    def _grow(self, sim, capacity: int) -> None:
+        """Re-allocate the slots for ``capacity`` bonds per particle, keeping the bonds (a host round trip)."""
+        x = sim.state.extra
+        for name, dtype in _SLOT_ARRAYS.items():
+            old = x[name].numpy()
+            new = np.zeros((capacity,) + old.shape[1:], dtype=old.dtype)
+            new[: old.shape[0]] = old
+            x[name] = wp.array(new, dtype=dtype, device=sim.device)
+        self.capacity = capacity
+        sim.state_changed()
+
+    # reading results (host synchronisations) ------------------------------------------------
+    def bond_count(self) -> int:
+        """Bonds made so far (intact and broken)."""
+        return int(self._sim.state.extra["bond_count"].numpy().sum()) // 2
+
+    def report(self) -> dict:
+        """Every bond once (a < b), with its state, and a summary.
+
+        Keys: ``a``, ``b`` (particle indices), ``state`` (names of :data:`BOND_STATES`),
+        ``failure_step`` (-1 while intact), ``failure_time`` [s] (nan while intact),
+        ``position`` [m] (the bond centre: now for intact bonds, at failure for broken ones),
+        ``normal_force`` [N] (on a along n = (x_a - x_b)/|x_a - x_b|, < 0 in tension),
+        ``shear_force`` [N], ``twist_moment`` [N m], ``bend_moment`` [N m] (on a; zero once
+        broken), ``normal_strength``, ``shear_strength`` [Pa]; and the counts ``bonds``,
+        ``intact``, ``broken_tension``, ``broken_shear``, ``intact_fraction``, ``model``.
+        """
+        sim = self._sim
+        x = {name: array.numpy() for name, array in sim.state.extra.items() if name.startswith("bond_")}
+        count = x["bond_count"]
+        slot, owner = np.nonzero(np.arange(x["bond_partner"].shape[0])[:, None] < count[None, :])
+        partner = x["bond_partner"][slot, owner]
+        keep = owner < partner
+        slot, a, b = slot[keep], owner[keep], partner[keep]
+        out = {"a": a, "b": b}
+        state = x["bond_state"][slot, a]
+        out["state"] = np.array([BOND_STATES[int(v)] for v in state], dtype=object)
+        out["failure_step"] = x["bond_failure_step"][slot, a]
+        out["failure_time"] = np.where(out["failure_step"] >= 0, out["failure_step"] * sim.dt, np.nan)
+        pos = sim.positions()
+        radius = sim.model.host["radius"]
+        d = pos[a] - pos[b]
+        dist = np.linalg.norm(d, axis=1)
+        n = d / np.maximum(dist, 1e-30)[:, None]
+        centre = pos[a] - (radius[a] + 0.5 * (dist - radius[a] - radius[b]))[:, None] * n
+        out["position"] = np.where((state == int(BOND_INTACT))[:, None], centre, x["bond_failure_position"][slot, a])
+        for key in ("normal_force", "shear_force", "twist_moment", "bend_moment", "normal_strength", "shear_strength"):
+            out[key] = x["bond_" + key][slot, a]
+        out["bonds"] = len(a)
+        out["intact"] = int((state == int(BOND_INTACT)).sum())
+        out["broken_tension"] = int((state == int(BOND_BROKEN_TENSION)).sum())
+        out["broken_shear"] = int((state == int(BOND_BROKEN_SHEAR)).sum())
+        out["intact_fraction"] = out["intact"] / len(a) if len(a) else float("nan")
+        out["model"] = self.parts()["bonds"]
+        return out
+
+    def history(self) -> dict[str, np.ndarray]:
+        """Bond breakage over time: ``time`` [s] of each failure in order, cumulative ``broken``,
+        ``tension`` and ``shear`` counts after it, and ``bonds`` (all bonds made)."""
+        r = self.report()
+        broken = r["failure_step"] >= 0
+        order = np.argsort(r["failure_step"][broken], kind="stable")
+        mode = r["state"][broken][order]
+        return {
+            "time": r["failure_time"][broken][order],
+            "broken": np.arange(1, int(broken.sum()) + 1),
+            "tension": np.cumsum(mode == "tension"),
+            "shear": np.cumsum(mode == "shear"),
+            "bonds": r["bonds"],
+        }
+
+    def broken_count(self) -> int:
+        """Bonds broken so far, from the device counter."""
+        return int(self._sim.state.extra["bond_status"].numpy()[BOND_STATUS_BROKEN])
+
+    # set-up helpers ------------------------------------------------------------------------
+    def _check_bound(self, sim) -> None:
+        if self._sim is None:
+            raise ValueError("Bonds is not part of a Simulation yet: pass it as Simulation(..., interactions=[bonds])")
+        if sim is not self._sim:
+            raise ValueError("this Bonds object belongs to another Simulation")
+
+    def _resolve_pairs(self, model) -> dict[tuple[int, int], BondParameters]:
+        """{(ia, ib): parameters} for both orders of every bonding material pair."""
+        table = model.pair_table
+        if self._by_pair is None:
+            count = len(table.materials)
+            return {(a, b): self.parameters for a in range(count) for b in range(count)}
+        out = {}
+        for (ma, mb), p in self._by_pair.items():
+            ia, ib = table.index(ma), table.index(mb)
+            if (ia, ib) in out and out[(ia, ib)] != p:
+                raise ValueError(f"bond parameters for the pair ({ma!r}, {mb!r}) are given twice, differently")
+            out[(ia, ib)] = out[(ib, ia)] = p
+        return out
+
+    def _table_struct(self, model) -> BondTable:
+        count = len(model.pair_table.materials)
+        keys = ("normal_stiffness", "shear_stiffness", "radius_multiplier", "normal_strength",
+                "normal_strength_spread", "shear_strength", "shear_strength_spread")
+        values = {k: np.zeros(count * count, dtype=np.float32) for k in keys}
+        enabled = np.zeros(count * count, dtype=np.int32)
+        for (a, b), p in self._pairs.items():
+            enabled[a * count + b] = 1
+            for k in keys:
+                values[k][a * count + b] = getattr(p, k)
+        table = BondTable()
+        table.material_count = count
+        table.enabled = wp.array(enabled, dtype=wp.int32, device=model.device)
+        for k in keys:
+            setattr(table, k, wp.array(values[k], dtype=float, device=model.device))
+        return table
+
+    def _pair_critical_time(self, model, coordination: int) -> tuple[float, str]:
+        """The smallest :func:`bond_critical_time` over the bonding material pairs present, and how it was found."""
+        host = model.host
+        best = (math.inf, "")
+        for (a, b), p in self._pairs.items():
+            mask = (host["material"] == a) | (host["material"] == b)
+            if not ((host["material"] == a).any() and (host["material"] == b).any()):
+                continue
+            i = int(np.argmin(np.where(mask, host["mass"], np.inf)))
+            mass, radius = float(host["mass"][i]), float(host["radius"][i])
+            t = bond_critical_time(mass, radius, p, coordination)
+            how = (f"bond critical time 2/omega_max of the lightest bonded sphere (m = {mass:g} kg, r = {radius:g} m, "
+                   f"{p.describe()}, {coordination} bond{'s' if coordination > 1 else ''})")
+            best = min(best, (t, how))
+        return best
+
+    def _check_time_step(self, sim, t_crit: float, how: str, refuse: bool) -> None:
+        fraction = sim.dt_fraction_limit
+        if sim.dt <= fraction * t_crit or sim.allow_large_dt:
+            return
+        message = (f"time step dt = {sim.dt:g} s is {sim.dt / t_crit:.1%} of the {how}: {t_crit:g} s; the limit is "
+                   f"{fraction:.0%}. Use dt <= {fraction * t_crit:.3g} s, softer bonds, or allow_large_dt=True")
+        if refuse:
+            raise TimeStepError(message)
+        warnings.warn(message + " (a conservative bound for the most bonded particle)", RuntimeWarning, stacklevel=3)
+
+    def _check_coordination(self, sim) -> None:
+        """Warn if dt is above the limit for the most bonded particle (Gershgorin bound)."""
+        coordination = int(sim.state.extra["bond_count"].numpy().max(initial=0))
+        self._coordination_checked = True
+        if coordination > 1:
+            t, how = self._pair_critical_time(sim.model, coordination)
+            self._check_time_step(sim, t, how, refuse=False)
+
+
+def _check_gap(gap) -> float:
+    if isinstance(gap, bool) or not isinstance(gap, (int, float)) or not math.isfinite(gap) or gap < 0:
+        raise ValueError(f"bonding gap = {gap!r} m must be a finite distance >= 0")
+    return float(gap)
+
+
+def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
+    """Hash-grid dimensions for cells of ``cell`` [m] over the extent of ``positions`` (at most 128 a side)."""
+    extent = positions.max(axis=0) - positions.min(axis=0)
+    dims = np.clip(np.ceil(extent / max(cell, 1e-12)) + 1, 1, 128).astype(int)
+    return int(dims[0]), int(dims[1]), int(dims[2])
