@@ -21,7 +21,7 @@ from warpdem.bonds import BondParameters, Bonds
 from warpdem.guards import SimulationError
 from warpdem.materials import effective_youngs_modulus
 
-from helpers import SOIL, material
+from helpers import DEVICE, SOIL, material
 
 STIFF = dict(normal_stiffness=1e10, shear_stiffness=5e9)  # [Pa/m]: failure within 0.2 mm of relative motion
 STRONG = dict(normal_strength=1e6, shear_strength=5e5)  # [Pa]
@@ -40,7 +40,7 @@ def bonded_pair(r1, r2, gap, parameters, *, v2=(0, 0, 0), w1=(0, 0, 0), w2=(0, 0
     b.add_particle((0, 0, 0), r1, m, fixed=fixed, velocity=v1, angular_velocity=w1)
     b.add_particle((r1 + r2 + gap, 0, 0), r2, m, fixed=fixed, velocity=v2, angular_velocity=w2)
     bonds = Bonds(parameters, gap=gap + 1e-5, **bond_kw)
-    sim = Simulation(b.finalize("cpu"), dt=dt, interactions=[bonds])
+    sim = Simulation(b.finalize(DEVICE), dt=dt, interactions=[bonds])
     return sim, bonds
 
 
@@ -235,7 +235,7 @@ def test_cantilever_tip_deflection():
     mass = 4 / 3 * math.pi * radius**3 * SOIL["density"]
     from warpdem.bonds import bond_critical_time
     dt = 0.3 * bond_critical_time(mass, radius, p, coordination=2)
-    sim = Simulation(b.finalize("cpu"), dt=dt, contact=ContactLaw(local_damping=0.7),
+    sim = Simulation(b.finalize(DEVICE), dt=dt, contact=ContactLaw(local_damping=0.7),
                      interactions=[bonds, TipLoad(count - 1, (0, 0, -load))], check_interval=2000)
     assert bonds.create(sim) == bonds_n
     sim.step(40_000)
@@ -271,7 +271,7 @@ def block_model(*, drop_speed=0.0, dims=(4, 4, 3), stone=False):
                        fixed=True)
     else:
         b.add_wall((0, 0, 0), (0, 0, 1), m, name="floor")
-    return b.finalize("cpu")
+    return b.finalize(DEVICE)
 
 
 def block(**kw):

@@ -37,12 +37,15 @@ from .kernels.bonds import (
     BOND_STATUS_BROKEN,
     BOND_STATUS_CREATED,
     BOND_STATUS_NEEDED,
+    BOND_STATUS_SIZE,
     BondTable,
     bond_forces,
     bond_section,
     bonding_due,
     create_bonds,
 )
+from .kernels.cell_grid import STATUS_BUCKET_OVERFLOW
+from .neighbor_search import CellGrid
 
 __all__ = ["BondParameters", "Bonds", "BOND_STATES", "bond_critical_time"]
 
@@ -209,10 +212,10 @@ class Bonds:
         extra["bond_count"] = wp.zeros(n, dtype=wp.int32, device=sim.device)
         for name, dtype in _SLOT_ARRAYS.items():
             extra[name] = wp.zeros((self.capacity, n), dtype=dtype, device=sim.device)
-        extra["bond_status"] = wp.zeros(4, dtype=wp.int32, device=sim.device)
+        extra["bond_status"] = wp.zeros(BOND_STATUS_SIZE, dtype=wp.int32, device=sim.device)
         self._due = wp.zeros(1, dtype=wp.int32, device=sim.device)
-        self._grid = wp.HashGrid(*_grid_dims(model.host["position"], 2.0 * model.particle_radius_max), device=sim.device)
-        self._grid.reserve(n)
+        # the bonding search's cell grid (allocated here: a scheduled creation runs inside the captured loop)
+        self._grid = CellGrid(n, 2.0 * model.particle_radius_max + self.gap, sim.device)
         if self.create_at_time is not None:
             self._creation_step = int(math.ceil(self.create_at_time / sim.dt - 1e-9))
         else:
@@ -246,6 +249,11 @@ class Bonds:
         status = sim.state.extra["bond_status"].numpy()
         if status[BOND_STATUS_CREATED] == 0:
             return
+        if status[STATUS_BUCKET_OVERFLOW] > 0:
+            raise SimulationError(
+                f"scheduled bonding at step {self._creation_step}: a cell of the bonding search held "
+                f"{int(status[STATUS_BUCKET_OVERFLOW])} particles, more than its {self._grid.bucket_capacity} slots; "
+                "make the bonds with create() between steps instead (it grows the cells)")
         if status[BOND_STATUS_NEEDED] > self.capacity:
             raise SimulationError(
                 f"scheduled bonding at step {self._creation_step}: a particle needs {int(status[BOND_STATUS_NEEDED])} "
@@ -270,10 +278,16 @@ class Bonds:
         self._check_bound(sim)
         gap = self.gap if gap is None else _check_gap(gap)
         before = self.bond_count()
-        x = sim.state.extra
-        x["bond_status"][BOND_STATUS_NEEDED:BOND_STATUS_NEEDED + 1].zero_()
-        self._launch_create(sim, gap, count_only=True)
-        needed = int(x["bond_status"].numpy()[BOND_STATUS_NEEDED])
+        status = sim.state.extra["bond_status"]
+        status[BOND_STATUS_NEEDED:BOND_STATUS_NEEDED + 1].zero_()
+        while True:
+            self._launch_create(sim, gap, count_only=True)
+            overflow = int(status.numpy()[STATUS_BUCKET_OVERFLOW])
+            if overflow == 0:
+                break
+            self._grid.allocate(2 * overflow)
+            status[STATUS_BUCKET_OVERFLOW:STATUS_BUCKET_OVERFLOW + 1].zero_()
+        needed = int(status.numpy()[BOND_STATUS_NEEDED])
         if needed > self.capacity:
             self._grow(sim, needed)
         self._launch_create(sim, gap, count_only=False)
@@ -305,10 +319,14 @@ class Bonds:
     def _launch_create(self, sim, gap: float, count_only: bool) -> None:
         s, m = sim.state, sim.model
         x = s.extra
-        self._grid.build(s.particle_position, 2.0 * m.particle_radius_max + gap)
+        cell = 2.0 * m.particle_radius_max + gap  # every pair to bond lies within one cell
+        if self._grid.cell_size < cell:  # a create() with a larger gap than the scheduled one
+            self._grid = CellGrid(m.particle_count, cell, sim.device)
+        self._grid.build(s.particle_position, x["bond_status"])
         wp.launch(create_bonds, dim=m.particle_count, device=sim.device, inputs=[
-            self._grid.id, self.table, m.particle_radius, m.particle_material, m.particle_radius_max, gap,
+            *self._grid.query_arguments(), self.table, m.particle_radius, m.particle_material, gap,
             self.seed, x["bond_partner"].shape[0], int(count_only), s.particle_position, s.counters,
+            self._grid.bucket_fill, self._grid.bucket_items,
         ], outputs=[x["bond_count"]] + [x[name] for name in _SLOT_ARRAYS] + [x["bond_status"]])
 
     def _grow(self, sim, capacity: int) -> None:
@@ -464,9 +482,3 @@ def _check_gap(gap) -> float:
         raise ValueError(f"bonding gap = {gap!r} m must be a finite distance >= 0")
     return float(gap)
 
-
-def _grid_dims(positions: np.ndarray, cell: float) -> tuple[int, int, int]:
-    """Hash-grid dimensions for cells of ``cell`` [m] over the extent of ``positions`` (at most 128 a side)."""
-    extent = positions.max(axis=0) - positions.min(axis=0)
-    dims = np.clip(np.ceil(extent / max(cell, 1e-12)) + 1, 1, 128).astype(int)
-    return int(dims[0]), int(dims[1]), int(dims[2])

@@ -21,6 +21,7 @@ moments on a. b feels the opposite force and moments.
 
 import warp as wp
 
+from .cell_grid import bucket_of, cell_coordinate
 from .contact_laws import onto_tangent_plane
 
 wp.set_module_options({"enable_backward": False})
@@ -36,6 +37,8 @@ BOND_STATUS_CREATED = wp.constant(0)  # bonding done (scheduled creation): 0 or 
 BOND_STATUS_NEEDED = wp.constant(1)  # largest slot count a particle needed at the last creation
 BOND_STATUS_BROKEN = wp.constant(2)  # bonds broken so far (counted once per bond)
 BOND_STATUS_CREATION_STEP = wp.constant(3)  # step of the last creation
+# entry 7: bucket overflow of the bonding search's cell grid (kernels.cell_grid.STATUS_BUCKET_OVERFLOW)
+BOND_STATUS_SIZE = 8
 
 
 @wp.struct
@@ -88,9 +91,9 @@ def bond_failure(sigma: float, tau: float, normal_strength: float, shear_strengt
 
 
 @wp.func
-def rotate_about_normal(v: wp.vec3, n: wp.vec3, angle: float):
-    """Rotate v (normal to the unit vector n) about n by ``angle`` [rad]."""
-    return v * wp.cos(angle) + wp.cross(n, v) * wp.sin(angle)
+def rotate_about_normal(v: wp.vec3, n: wp.vec3, cos_angle: float, sin_angle: float):
+    """Rotate v (normal to the unit vector n) about n by the angle of that cosine and sine."""
+    return v * cos_angle + wp.cross(n, v) * sin_angle
 
 
 @wp.func
@@ -131,8 +134,10 @@ def bond_increment(
     """
     area, inertia, polar = bond_section(radius_bond)
     turn = spin_n * dt
-    shear = rotate_about_normal(onto_tangent_plane(shear_force, n), n, turn)
-    bend = rotate_about_normal(onto_tangent_plane(bend_moment, n), n, turn)
+    cos_turn = wp.cos(turn)
+    sin_turn = wp.sin(turn)
+    shear = rotate_about_normal(onto_tangent_plane(shear_force, n), n, cos_turn, sin_turn)
+    bend = rotate_about_normal(onto_tangent_plane(bend_moment, n), n, cos_turn, sin_turn)
     v_n = wp.dot(v_rel, n)
     v_t = v_rel - v_n * n
     w_n = wp.dot(omega_rel, n)
@@ -169,14 +174,81 @@ def bonding_due(
         bond_status[BOND_STATUS_CREATED] = 1
 
 
+@wp.func
+def bonds_with(
+    table: BondTable,
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_radius: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    bonding_gap: float,
+    i: int,
+    j: int,
+    old_count: int,
+    bond_partner: wp.array2d(dtype=wp.int32),
+):
+    """True if i should now bond with j: bonding materials, surface gap below bonding_gap [m], not bonded before.
+
+    The gap is computed in the canonical order, so that both owners take the same decision.
+    """
+    a = wp.min(i, j)
+    b = wp.max(i, j)
+    if table.enabled[particle_material[a] * table.material_count + particle_material[b]] == 0:
+        return False
+    surface_gap = wp.length(particle_position[a] - particle_position[b]) - (particle_radius[a] + particle_radius[b])
+    if surface_gap >= bonding_gap:
+        return False
+    for s in range(old_count):
+        if bond_partner[s, i] == j:
+            return False
+    return True
+
+
+@wp.func
+def new_bond(
+    table: BondTable,
+    particle_material: wp.array(dtype=wp.int32),
+    seed: int,
+    i: int,
+    j: int,
+    s: int,
+    bond_partner: wp.array2d(dtype=wp.int32),
+    bond_state: wp.array2d(dtype=wp.int32),
+    bond_failure_step: wp.array2d(dtype=wp.int32),
+    bond_failure_position: wp.array2d(dtype=wp.vec3),
+    bond_normal_force: wp.array2d(dtype=float),
+    bond_shear_force: wp.array2d(dtype=wp.vec3),
+    bond_twist_moment: wp.array2d(dtype=float),
+    bond_bend_moment: wp.array2d(dtype=wp.vec3),
+    bond_normal_strength: wp.array2d(dtype=float),
+    bond_shear_strength: wp.array2d(dtype=float),
+):
+    """Write an unloaded, intact bond with partner j into slot s of particle i, its strengths drawn."""
+    a = wp.min(i, j)
+    b = wp.max(i, j)
+    pair = particle_material[a] * table.material_count + particle_material[b]
+    bond_partner[s, i] = j
+    bond_state[s, i] = BOND_INTACT
+    bond_failure_step[s, i] = -1
+    bond_failure_position[s, i] = wp.vec3(0.0)
+    bond_normal_force[s, i] = 0.0
+    bond_shear_force[s, i] = wp.vec3(0.0)
+    bond_twist_moment[s, i] = 0.0
+    bond_bend_moment[s, i] = wp.vec3(0.0)
+    bond_normal_strength[s, i] = bond_strength_draw(
+        seed, a, b, 0, table.normal_strength[pair], table.normal_strength_spread[pair])
+    bond_shear_strength[s, i] = bond_strength_draw(
+        seed, a, b, 1, table.shear_strength[pair], table.shear_strength_spread[pair])
+
+
 @wp.kernel
 def create_bonds(
     # Model:
-    grid: wp.uint64,
+    inverse_cell_size: float,
+    bucket_mask: int,
+    bucket_capacity: int,
     table: BondTable,
     particle_radius: wp.array(dtype=float),
     particle_material: wp.array(dtype=wp.int32),
-    radius_max: float,
     bonding_gap: float,
     seed: int,
     capacity: int,
@@ -184,6 +256,8 @@ def create_bonds(
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
     counters: wp.array(dtype=wp.int32),
+    bucket_fill: wp.array(dtype=wp.int32),
+    bucket_items: wp.array2d(dtype=wp.int32),
     # State in/out:
     bond_count: wp.array(dtype=wp.int32),
     bond_partner: wp.array2d(dtype=wp.int32),
@@ -200,6 +274,9 @@ def create_bonds(
 ):
     """Bond every pair of bonding materials whose surface gap is below ``bonding_gap`` [m].
 
+    The candidates come from the hashed cell grid (kernels.cell_grid) built with cells of
+    edge 2 r_max + bonding_gap, so every partner lies in the 27 cells around a particle
+    (nothing O(N^2)); the grid sorts its buckets, so slots fill in the same order every run.
     Pairs already in a particle's slots (intact or broken) are left as they are, so a
     broken bond stays broken. With ``count_only`` the slots are not written: only the
     number of slots each particle would need goes to bond_status[BOND_STATUS_NEEDED].
@@ -209,41 +286,27 @@ def create_bonds(
     r = particle_radius[i]
     old_count = bond_count[i]
     count = old_count
-    m_count = table.material_count
-    query = wp.hash_grid_query(grid, x, r + radius_max + bonding_gap)
-    j = int(0)
-    while wp.hash_grid_query_next(query, j):
-        if j == i:
-            continue
-        a = wp.min(i, j)
-        b = wp.max(i, j)
-        pair = particle_material[a] * m_count + particle_material[b]
-        if table.enabled[pair] == 0:
-            continue
-        # canonical order, so that both owners take the same decision
-        surface_gap = wp.length(particle_position[a] - particle_position[b]) - (particle_radius[a] + particle_radius[b])
-        if surface_gap >= bonding_gap:
-            continue
-        known = int(0)
-        for s in range(old_count):
-            if bond_partner[s, i] == j:
-                known = 1
-        if known == 1:
-            continue
-        if count_only == 0 and count < capacity:
-            bond_partner[count, i] = j
-            bond_state[count, i] = BOND_INTACT
-            bond_failure_step[count, i] = -1
-            bond_failure_position[count, i] = wp.vec3(0.0)
-            bond_normal_force[count, i] = 0.0
-            bond_shear_force[count, i] = wp.vec3(0.0)
-            bond_twist_moment[count, i] = 0.0
-            bond_bend_moment[count, i] = wp.vec3(0.0)
-            bond_normal_strength[count, i] = bond_strength_draw(
-                seed, a, b, 0, table.normal_strength[pair], table.normal_strength_spread[pair])
-            bond_shear_strength[count, i] = bond_strength_draw(
-                seed, a, b, 1, table.shear_strength[pair], table.shear_strength_spread[pair])
-        count += 1
+    cx = cell_coordinate(x[0], inverse_cell_size)
+    cy = cell_coordinate(x[1], inverse_cell_size)
+    cz = cell_coordinate(x[2], inverse_cell_size)
+    for dz in range(-1, 2):
+        for dy in range(-1, 2):
+            for dx in range(-1, 2):
+                bucket = bucket_of(cx + dx, cy + dy, cz + dz, bucket_mask)
+                for k in range(wp.min(bucket_fill[bucket], bucket_capacity)):
+                    j = bucket_items[bucket, k]
+                    xj = particle_position[j]
+                    # buckets are shared by hashed cells: take j only in its own cell
+                    if j == i or cell_coordinate(xj[0], inverse_cell_size) != cx + dx or cell_coordinate(
+                            xj[1], inverse_cell_size) != cy + dy or cell_coordinate(xj[2], inverse_cell_size) != cz + dz:
+                        continue
+                    if bonds_with(table, particle_position, particle_radius, particle_material, bonding_gap, i, j,
+                                  old_count, bond_partner):
+                        if count_only == 0 and count < capacity:
+                            new_bond(table, particle_material, seed, i, j, count, bond_partner, bond_state,
+                                     bond_failure_step, bond_failure_position, bond_normal_force, bond_shear_force,
+                                     bond_twist_moment, bond_bend_moment, bond_normal_strength, bond_shear_strength)
+                        count += 1
     wp.atomic_max(bond_status, BOND_STATUS_NEEDED, count)
     if count_only == 0:
         bond_count[i] = wp.min(count, capacity)
