@@ -470,3 +470,19 @@ def test_bond_state_is_rolled_back_with_the_run():
     assert np.array_equal(runs[0][1], runs[1][1])
     assert np.array_equal(runs[0][2]["normal_force"], runs[1][2]["normal_force"])
     assert list(runs[0][2]["state"]) == list(runs[1][2]["state"]) and runs[0][2]["intact"] < BLOCK_FACE_BONDS
+
+
+def test_bonds_made_after_settling():
+    """create_after_settling steps until no sphere moves faster than the given speed, then bonds:
+    the block, dropped unbonded at 0.1 m/s onto the floor, comes to rest in its lattice and
+    every face neighbour gets its bond."""
+    bonds = Bonds(BondParameters(**BLOCK_BONDS), gap=0.5e-3)
+    sim = Simulation(block_model(drop_speed=0.1), dt=1e-5, interactions=[bonds])
+    assert bonds.bond_count() == 0
+    steps = bonds.create_after_settling(sim, speed=1e-3, check_every=200)
+    assert steps > 0 and np.linalg.norm(sim.velocities(), axis=1).max() < 1e-3
+    assert bonds.bond_count() == BLOCK_FACE_BONDS
+    with pytest.raises(SimulationError, match=r"has not settled after 200 steps"):
+        other = Bonds(BondParameters(**BLOCK_BONDS), gap=0.5e-3)
+        other_sim = Simulation(block_model(drop_speed=0.1), dt=1e-5, interactions=[other])
+        other.create_after_settling(other_sim, speed=1e-6, check_every=200, max_steps=200)

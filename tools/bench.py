@@ -3,7 +3,7 @@
     python tools/bench.py --case S --n 30000 --steps 2000 --device cpu
     python tools/bench.py --case S --n 30000 --steps 2000 --bonds   # with and without parallel bonds
 
-Only the stepping loop is timed (set-up, kernel compilation and one warm-up step
+Only the stepping loop is timed (set-up, kernel compilation and 50 warm-up steps
 are excluded, as in the peers' figures). The last line printed is one JSON object
 with case, n, steps, device, wall_s, ns_per_particle_step and the run report.
 """
@@ -72,7 +72,7 @@ def run_case_s(args, bonded: bool = False) -> dict:
     sim = build_case_s(args.n, args.variant, args.device, skin=args.skin, interactions=[bonds] if bonded else ())
     if bonded:
         bonds.create(sim)  # at the start: the bonded lattice falls as one body
-    sim.step(1)  # compiles the kernels
+    sim.step(50)  # compiles the kernels and captures the 50-step graph that the timed loop replays
     setup = time.perf_counter() - t0
     wp.synchronize_device(sim.device)
     t0 = time.perf_counter()
