@@ -3,8 +3,9 @@
     python tools/bench.py --case S --n 30000 --steps 2000 --device cpu
     python tools/bench.py --case T --steps 2000 --device cpu          # 181,704 spheres, moving blade
     python tools/bench.py --case T_narrow --steps 2000 --tool-resolution 0.0013   # a 56k-triangle blade
+    python tools/bench.py --case S --n 30000 --steps 2000 --bonds   # with and without parallel bonds
 
-Only the stepping loop is timed (set-up, kernel compilation and one warm-up step
+Only the stepping loop is timed (set-up, kernel compilation and 50 warm-up steps
 are excluded, as in the peers' figures). The last line printed is one JSON object
 with case, n, steps, device, wall_s, ns_per_particle_step and the run report; case T and
 T_narrow add the tool's triangle count, its mean force over the peers' window (from 0.15 s
@@ -22,6 +23,7 @@ import numpy as np
 import warp as wp
 
 from warpdem import ContactLaw, Material, ModelBuilder, Simulation
+from warpdem.bonds import BondParameters, Bonds
 from warpdem.packing import box_for_lattice, lattice_bed
 
 from case_t import build_case_t
@@ -32,6 +34,16 @@ CASE_S_SPACING = 0.0105  # [m]
 CASE_S_DT = 2e-5  # [s]
 # LIGGGHTS 3.8.0 on the peers' 2-core machine, ns per particle-step (shared/BENCHMARKS.md)
 LIGGGHTS_NS = {"T": {"1 core": 269, "2 ranks": 130}, "T_narrow": {"2 ranks": 142}}
+# bonded variant: the lattice's face neighbours are 0-3.0 mm apart (radii 4-5 mm, jitter
+# 0.25 mm), its diagonals at least 4.0 mm: a 3.5 mm bonding gap bonds the six face neighbours
+CASE_S_BONDING_GAP = 3.5e-3  # [m]
+
+
+def mouldboard_bonds() -> BondParameters:
+    """Bonds of the mouldboard case (shared/CASES.md 3, seed 002): S_n = S_t = 5e7 Pa/m,
+    sigma_c = tau_c = 3e6 Pa; the paper gives no radius multiplier, lambda = 1 is chosen."""
+    return BondParameters(normal_stiffness=5e7, shear_stiffness=5e7, normal_strength=3e6, shear_strength=3e6,
+                          radius_multiplier=1.0)
 
 
 def case_s_material() -> Material:
@@ -47,7 +59,8 @@ def case_s_lattice(n: int) -> tuple[int, int, int]:
     return (max(1, round(4 * side)), max(1, round(5 * side)), max(1, round(5 * side)))
 
 
-def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | None = None) -> Simulation:
+def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | None = None,
+                 interactions=()) -> Simulation:
     counts = case_s_lattice(n)
     r_min = 0.004 if variant == "poly" else 0.005
     positions, radii = lattice_bed(counts, CASE_S_SPACING, r_min, 0.005, seed=seed)
@@ -57,21 +70,32 @@ def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | N
     builder.add_particles(positions, radii, mat)
     builder.add_box_walls(lower, upper, mat)
     model = builder.finalize(device=device)
-    return Simulation(model, dt=CASE_S_DT, contact=ContactLaw(normal="hertz", tangential="history"), skin=skin)
+    return Simulation(model, dt=CASE_S_DT, contact=ContactLaw(normal="hertz", tangential="history"), skin=skin,
+                      interactions=interactions)
 
 
-def run_case_s(args) -> dict:
+def run_case_s(args, bonded: bool = False) -> dict:
+    """Case S; ``bonded``: the lattice's face neighbours bonded at the start (it falls as one body)."""
     t0 = time.perf_counter()
-    sim = build_case_s(args.n, args.variant, args.device, skin=args.skin)
+    bonds = Bonds(mouldboard_bonds(), gap=CASE_S_BONDING_GAP) if bonded else None
+    sim = build_case_s(args.n, args.variant, args.device, skin=args.skin, interactions=[bonds] if bonded else ())
+    if bonded:
+        bonds.create(sim)
     build = time.perf_counter() - t0
     setup, wall = timed_steps(sim, args.steps)
-    return {"case": "S", "variant": args.variant, **common_figures("S", sim, args.steps, wall, build + setup)}
+    case = "S+bonds" if bonded else "S"
+    result = {"case": case, "variant": args.variant, **common_figures(case, sim, args.steps, wall, build + setup)}
+    if bonded:
+        report = bonds.report()
+        result.update({"bonds": report["bonds"], "bonds_intact_end": report["intact"]})
+    return result
 
 
-def timed_steps(sim: Simulation, steps: int) -> tuple[float, float]:
-    """(set-up seconds of the first step, which compiles the kernels; wall seconds of ``steps`` more)."""
+def timed_steps(sim: Simulation, steps: int, warm_up: int = 50) -> tuple[float, float]:
+    """(set-up seconds of ``warm_up`` steps, which compile the kernels and capture the graph that
+    the timed loop replays; wall seconds of ``steps`` more)."""
     t0 = time.perf_counter()
-    sim.step(1)
+    sim.step(warm_up)
     wp.synchronize_device(sim.device)
     setup = time.perf_counter() - t0
     t0 = time.perf_counter()
@@ -126,14 +150,21 @@ def main(argv=None) -> int:
     p.add_argument("--skin", type=float, default=None, help="neighbour skin [m] (default 0.2 x largest radius)")
     p.add_argument("--tool-resolution", type=float, default=None,
                    help="case T: replace the 12-triangle blade by the same blade meshed at this edge length [m]")
+    p.add_argument("--bonds", action="store_true",
+                   help="case S: also run the bonded variant (face neighbours bonded, mouldboard-case bonds)")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
-    result = run_case_s(args) if args.case == "S" else run_case_t(args)
-    print(f"case {result['case']} ({result.get('variant', 'peers start state')}) N={result['n']} steps={result['steps']} on "
-          f"{result['device']}: {result['wall_s']} s, {result['ns_per_particle_step']} ns/particle-step",
-          file=sys.stderr)
-    print(json.dumps(result))
+    results = [run_case_s(args) if args.case == "S" else run_case_t(args)]
+    if args.bonds and args.case == "S":
+        results.append(run_case_s(args, bonded=True))
+        results[-1]["cost_vs_unbonded"] = round(results[-1]["ns_per_particle_step"] / results[0]["ns_per_particle_step"], 2)
+    for result in results:
+        print(f"case {result['case']} ({result.get('variant', 'peers start state')}) N={result['n']} "
+              f"steps={result['steps']} on {result['device']}: {result['wall_s']} s, "
+              f"{result['ns_per_particle_step']} ns/particle-step", file=sys.stderr)
+    for result in results:
+        print(json.dumps(result))
     return 0
 
 

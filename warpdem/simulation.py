@@ -86,6 +86,8 @@ class Simulation:
         self.device = model.device
         self.contact = contact or ContactLaw()
         self.dt = float(dt)
+        self.dt_fraction_limit = float(dt_fraction_limit)
+        self.allow_large_dt = bool(allow_large_dt)
         self.critical_time, self.critical_time_basis = check_time_step(
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt)
         self.skin = 0.2 * model.particle_radius_max if skin is None else float(skin)
@@ -108,8 +110,8 @@ class Simulation:
         n = model.particle_count
         self.cell_size = 2.0 * model.particle_radius_max + self.skin
         pos = model.host["position"]
-        extent = pos.max(axis=0) - pos.min(axis=0) if n else None
-        self.grid = CellGrid(n, self.cell_size, self.device, extent=extent)
+        self.grid_extent = pos.max(axis=0) - pos.min(axis=0) if n else None  # [m], shapes cell-grid tables
+        self.grid = CellGrid(n, self.cell_size, self.device, extent=self.grid_extent)
         capacity = neighbor_capacity or self._measure_capacity()
         self.state = State(model, capacity)
         self._previous = self._contact_scratch(capacity)
@@ -249,6 +251,12 @@ class Simulation:
         self.state.rebuild_flag.fill_(1)
         self._graph = None
         self.capacity_growths += 1
+
+    def state_changed(self) -> None:
+        """Arrays of ``self.state`` were replaced between steps (an interaction grew its slots):
+        forget the captured graph and the roll-back snapshot, which point at the old arrays."""
+        self._graph = None
+        self._snapshot = None
 
     def _grow_capacity(self, needed: int) -> None:
         """Roll back to the snapshot and re-allocate contact slots for ``needed`` neighbours (+25 %)."""
