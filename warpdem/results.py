@@ -86,10 +86,11 @@ class ResultsWriter:
         frame_interval: Simulated time between frames [s].
         frames_per_chunk: Frames per chunk layer.
         dt, steps_per_frame: Recorded on the root prim.
+        displacement: Write the displacement primvar.
     """
 
     def __init__(self, folder, scene_file, radii, initial_positions, tools, *, frame_interval: float,
-                 frames_per_chunk: int, dt: float, steps_per_frame: int):
+                 frames_per_chunk: int, dt: float, steps_per_frame: int, displacement: bool = True):
         self.folder = Path(folder)
         self.chunks_folder = self.folder / "chunks"
         self.chunks_folder.mkdir(parents=True, exist_ok=True)
@@ -101,6 +102,7 @@ class ResultsWriter:
         self.frames_per_chunk = int(frames_per_chunk)
         self.dt = dt
         self.steps_per_frame = steps_per_frame
+        self.displacement = displacement
         self.chunk_files: list[str] = []
         self.chunk_starts: list[int] = []  # first frame of each chunk (its clip's active time)
         self.last_frame = -1
@@ -112,7 +114,10 @@ class ResultsWriter:
 
     # ------------------------------------------------------------------------------ set-up
     def start(self) -> None:
-        """Write static.usdc and manifest.usda, an empty forces.csv, and a root layer with no chunk yet."""
+        """Write static.usdc and manifest.usda, an empty forces.csv, and a root layer with no chunk yet
+        (chunk files of an earlier run in the folder are removed)."""
+        for old in self.chunks_folder.glob("chunk_*.usdc"):
+            old.unlink()
         static = Sdf.Layer.CreateAnonymous(".usdc")
         _def(static, R["root"], "Xform")
         points = _def(static, R["particles"], "Points")
@@ -153,6 +158,8 @@ class ResultsWriter:
         _def(layer, R["root"], "Xform")
         points = _def(layer, R["particles"], "Points")
         for name, type_name in _ANIMATED_PARTICLES.items():
+            if name == R["displacement"] and not self.displacement:
+                continue
             _attribute(points, name, type_name, interpolation="vertex" if name.startswith("primvars:") else None)
         _def(layer, R["tools"], "Scope")
         for tool in self.tools:
@@ -173,10 +180,11 @@ class ResultsWriter:
         base = Sdf.Path(R["particles"])
         positions = np.ascontiguousarray(positions, dtype=np.float32)
         velocities = np.ascontiguousarray(velocities, dtype=np.float32)
-        displacement = positions - self.initial_positions
         layer.SetTimeSample(base.AppendProperty("points"), frame, Vt.Vec3fArray.FromNumpy(positions))
         layer.SetTimeSample(base.AppendProperty("velocities"), frame, Vt.Vec3fArray.FromNumpy(velocities))
-        layer.SetTimeSample(base.AppendProperty(R["displacement"]), frame, Vt.Vec3fArray.FromNumpy(displacement))
+        if self.displacement:
+            layer.SetTimeSample(base.AppendProperty(R["displacement"]), frame,
+                                Vt.Vec3fArray.FromNumpy(positions - self.initial_positions))
         layer.SetTimeSample(base.AppendProperty(R["speed"]), frame,
                             Vt.FloatArray.FromNumpy(np.linalg.norm(velocities, axis=1).astype(np.float32)))
         for tool, pose, (force, torque) in zip(self.tools, tool_poses, tool_loads):
@@ -266,13 +274,13 @@ class ResultsWriter:
 
 
 def read_frame(result_file, frame: int) -> dict:
-    """Positions [m], velocities [m/s], displacement [m] and speed [m/s] of one frame of a results stage.
+    """Positions [m], velocities [m/s], displacement [m] (if written) and speed [m/s] of one frame of a results stage.
 
     The layers are reloaded from disk: a stage opened earlier in this process may hold older contents.
     """
     stage = Usd.Stage.Open(str(result_file))
     stage.Reload()
     prim = stage.GetPrimAtPath(R["particles"])
-    get = lambda name: np.array(prim.GetAttribute(name).Get(frame))  # noqa: E731
-    return {"positions": get("points").astype(np.float32), "velocities": get("velocities").astype(np.float32),
-            "displacement": get(R["displacement"]).astype(np.float32), "speed": get(R["speed"]).astype(np.float32)}
+    names = {"positions": "points", "velocities": "velocities", "displacement": R["displacement"], "speed": R["speed"]}
+    return {key: np.array(prim.GetAttribute(name).Get(frame), dtype=np.float32) for key, name in names.items()
+            if prim.GetAttribute(name).HasValue()}

@@ -179,7 +179,8 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     spf, frames = run.steps_per_frame, run.frame_count
     writer = ResultsWriter(folder, scene_file, bed.radii, bed.positions, _tool_tracks(scene, tools),
                            frame_interval=spf * run.dt, frames_per_chunk=run.frames_per_chunk, dt=run.dt,
-                           steps_per_frame=spf)
+                           steps_per_frame=spf, displacement="displacement" in run.measurements)
+    record_forces = "forces" in run.measurements
     seen = [0] * len(tools)
     if meta is not None:
         sim.load_state(saved_state)
@@ -221,7 +222,8 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         for i, (spec, tool) in enumerate(zip(scene.tools, tools)):
             load, new = _frame_loads(tool, seen[i])
             seen[i] += len(new["time"])
-            writer.add_force_rows(spec.name, new, spec.direction)
+            if record_forces:
+                writer.add_force_rows(spec.name, new, spec.direction)
             loads.append(load)
         if loads:
             draught = -float(np.dot(loads[0][0], scene.tools[0].direction))

@@ -209,7 +209,8 @@ class RunSpec:
         output_interval: Simulated time between result frames [s].
         frames_per_chunk: Frames held in memory and written as one file (one value clip) [-].
         gravity: Gravitational acceleration [m/s^2].
-        measurements: What to measure, a subset of MEASUREMENTS.
+        measurements: What to measure, a subset of MEASUREMENTS: "forces" (forces.csv rows),
+            "displacement" (the displacement primvar), "porosity" (before/after, in the report).
         allow_large_dt: Run even if dt is above 40 % of the critical time step.
     """
 
