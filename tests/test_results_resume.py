@@ -177,3 +177,17 @@ def test_resume_with_a_longer_duration_extends_a_finished_run(tmp_path, uninterr
         assert np.array_equal(read_frame(tmp_path / "result.usda", frame)["positions"],
                               read_frame(uninterrupted.usd, frame)["positions"]), frame
     assert (tmp_path / "forces.csv").read_text() == uninterrupted.csv.read_text()
+
+
+def test_progress_line_shows_rate_simulated_time_eta_and_draught():
+    import io
+
+    from warpdem.runner import Progress
+
+    stream = io.StringIO()
+    progress = Progress(stream=stream)
+    progress.begin("run")
+    progress.update("run", 1000, 1000, 0.04, draught=12.5)
+    line = stream.getvalue()
+    assert "1000/1000 steps" in line and "steps/s" in line and "t = 0.0400 s" in line
+    assert "ETA 0 s" in line and "draught 12.5 N" in line
