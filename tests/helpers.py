@@ -38,5 +38,6 @@ def record(sim: Simulation, steps: int, every: int = 1, what=("position", "veloc
 def crossing_times(t, signal):
     """Times where ``signal`` changes sign, linearly interpolated."""
     s = np.asarray(signal)
-    idx = np.flatnonzero(np.sign(s[:-1]) != np.sign(s[1:]))
+    above = s > 0  # a sample exactly at zero counts as below, so it gives one crossing, not two
+    idx = np.flatnonzero(above[:-1] != above[1:])
     return [t[i] - s[i] * (t[i + 1] - t[i]) / (s[i + 1] - s[i]) for i in idx]

@@ -186,7 +186,7 @@ class Simulation:
             m.particle_mass, m.particle_inertia, m.particle_dynamic, self.gravity,
             self.contact.local_damping, self.dt, 0.5 * self.skin, self.rebuild_every,
             s.particle_force, s.particle_torque, s.position_at_rebuild, s.counters,
-            s.particle_position, s.particle_velocity, s.particle_angular_velocity,
+            s.particle_position, s.particle_position_error, s.particle_velocity, s.particle_angular_velocity,
         ], outputs=[s.rebuild_flag, s.status])
         wp.launch(advance_counters, dim=1, device=self.device, inputs=[s.counters])
 

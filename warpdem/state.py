@@ -24,6 +24,8 @@ class State:
 
     Attributes:
         particle_position: Centres [m], vec3 (N,).
+        particle_position_error: Rounding error of the last position update [m], vec3 (N,)
+            (compensated summation: the true position is particle_position + this).
         particle_velocity: Velocities [m/s], vec3 (N,).
         particle_angular_velocity: Angular velocities [rad/s], vec3 (N,).
         particle_force: Contact force of the last step [N], vec3 (N,) (gravity excluded).
@@ -41,7 +43,7 @@ class State:
         extra: Arrays that interactions (tools, bonds) add to the state, by name.
     """
 
-    _per_particle = ("particle_position", "particle_velocity", "particle_angular_velocity",
+    _per_particle = ("particle_position", "particle_position_error", "particle_velocity", "particle_angular_velocity",
                      "particle_force", "particle_torque", "position_at_rebuild", "neighbor_count", "wall_near")
     _contact = ("neighbor_index", "contact_tangential", "contact_rolling")
     _wall = ("wall_tangential", "wall_rolling")
@@ -55,6 +57,7 @@ class State:
         self.neighbor_capacity = int(neighbor_capacity)
         host = model.host
         self.particle_position = wp.array(host["position"], dtype=wp.vec3, device=device)
+        self.particle_position_error = wp.zeros(n, dtype=wp.vec3, device=device)
         self.particle_velocity = wp.array(host["velocity"], dtype=wp.vec3, device=device)
         self.particle_angular_velocity = wp.array(host["angular_velocity"], dtype=wp.vec3, device=device)
         self.particle_force = wp.zeros(n, dtype=wp.vec3, device=device)

@@ -3,6 +3,11 @@
 v(t+dt) = v(t) + dt F/m, x(t+dt) = x(t) + dt v(t+dt): the leap-frog scheme of
 LIGGGHTS' nve/sphere and Yade's NewtonIntegrator, with velocities reported at the
 end of the step. PFC local damping F_d = -alpha |F| sign(v) acts per component.
+
+Positions are float32; the position update is compensated (Kahan summation, the
+rounding error of each update carried in ``particle_position_error``), so that slow
+motion is not lost: at x = 0.3 m a float32 step is 3e-8 m, and a plain update would
+freeze a particle slower than about 0.75 mm/s at dt = 2e-5 s.
 """
 
 import warp as wp
@@ -45,6 +50,7 @@ def integrate_particles(
     counters: wp.array(dtype=wp.int32),
     # State in/out:
     particle_position: wp.array(dtype=wp.vec3),
+    particle_position_error: wp.array(dtype=wp.vec3),
     particle_velocity: wp.array(dtype=wp.vec3),
     particle_angular_velocity: wp.array(dtype=wp.vec3),
     # State out:
@@ -66,8 +72,11 @@ def integrate_particles(
             w = w + t * (dt / particle_inertia[i])
         particle_velocity[i] = v
         particle_angular_velocity[i] = w
-    x = particle_position[i] + v * dt
+    x_old = particle_position[i]
+    dx = v * dt + particle_position_error[i]
+    x = x_old + dx
     particle_position[i] = x
+    particle_position_error[i] = dx - (x - x_old)
     if not (is_finite_vec3(x) and is_finite_vec3(v) and is_finite_vec3(w)):
         wp.atomic_min(status, STATUS_NAN_STEP, counters[0])
         wp.atomic_min(status, STATUS_NAN_PARTICLE, i)
