@@ -19,7 +19,7 @@ def test_free_fall_matches_the_leapfrog_solution():
     expected = np.array([0.5 * t, 0.0, 1.0 - 9.81 * sim.dt**2 * n * (n + 1) / 2])
     assert np.allclose(sim.positions()[0], expected, rtol=0, atol=2e-6)
     # velocity is a plain float32 sum of n increments: round-off at most n ulp(|v|) / 2
-    assert sim.velocities()[0, 2] == pytest.approx(-9.81 * t, abs=n * np.spacing(np.float32(9.81 * t)) / 2)
+    assert sim.velocities()[0, 2] == pytest.approx(-9.81 * t, abs=float(n * np.spacing(np.float32(9.81 * t)) / 2))
 
 
 def test_slow_motion_far_from_the_origin_is_not_lost_to_rounding():
