@@ -20,7 +20,7 @@ from warpdem.materials import effective_youngs_modulus
 from warpdem.tool import Tool, ToolMotion, place_mesh, rotation_matrix
 from warpdem.tool_shapes import box, flat_blade, rectangle
 
-from helpers import SOIL, crossing_times, material, record
+from helpers import DEVICE, SOIL, crossing_times, material, record
 
 G = 9.81
 RADIUS = 0.005
@@ -40,7 +40,7 @@ def one_sphere(position, tool_mesh, *, friction=0.5, restitution=0.3, velocity=(
     b.add_material(material("soil", friction=friction, restitution=restitution))
     b.add_particle(position, RADIUS, "soil", velocity=velocity, lock_rotation=lock_rotation)
     tool = Tool("tool", *tool_mesh, "soil", motion=motion, record_every=record_every)
-    sim = Simulation(b.finalize("cpu"), dt=dt, interactions=[tool])
+    sim = Simulation(b.finalize(DEVICE), dt=dt, interactions=[tool])
     return sim, tool, float(sim.model.host["mass"][0])
 
 
@@ -144,7 +144,7 @@ def bounce(target, restitution, x0=(0.0, 0.0)):
         b.add_wall((0, 0, 0), (0, 0, 1), "soil")
     else:
         interactions = [Tool("box", *target, "soil")]
-    sim = Simulation(b.finalize("cpu"), dt=dt, interactions=interactions)
+    sim = Simulation(b.finalize(DEVICE), dt=dt, interactions=interactions)
     steps = int((gap / speed + 2.5 * t_c) / dt)
     rec, t = record(sim, steps, what=("position", "velocity"))
     overlap = RADIUS - rec["position"][:, 0, 2]
@@ -180,7 +180,7 @@ def test_tool_feels_minus_the_particles_momentum_rate():
     plate = box((-0.01, -0.03, -0.03), (0.0, 0.03, 0.05))
     every = 50
     tool = Tool("plate", *plate, "soil", motion=ToolMotion(velocity=(0.5, 0.0, 0.0)), record_every=every)
-    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[tool])
+    sim = Simulation(b.finalize(DEVICE), dt=2e-5, interactions=[tool])
     mass = sim.model.host["mass"].astype(np.float64)
     momenta = [np.zeros(3)]
     for _ in range(30):
@@ -211,7 +211,7 @@ def blade_through_bed(direction):
     v = place_mesh(v, lowest_z=0.01, center_y=0.02625)
     v[:, 0] += 0.045 - v[:, 0].max() if direction > 0 else 0.16 - v[:, 0].min()  # mirror images about x = 0.1025
     tool = Tool("blade", v, t, "soil", motion=ToolMotion(velocity=(direction * 1.0, 0.0, 0.0)), record_every=50)
-    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[tool])
+    sim = Simulation(b.finalize(DEVICE), dt=2e-5, interactions=[tool])
     sim.step(4000)
     return tool
 
@@ -244,7 +244,7 @@ def test_history_survives_a_roll_back():
         b.add_particles(0.0102 * grid + np.array([0.006, -0.0105, 0.0]), RADIUS, "soil")
         tool = Tool("plate", *box((-0.01, -0.03, -0.03), (0.0, 0.03, 0.05)), "soil",
                     motion=ToolMotion(velocity=(0.5, 0.0, 0.0)))
-        sim = Simulation(b.finalize("cpu"), dt=2e-5, neighbor_capacity=capacity, check_interval=100,
+        sim = Simulation(b.finalize(DEVICE), dt=2e-5, neighbor_capacity=capacity, check_interval=100,
                          interactions=[tool])
         sim.step(600)
         histories.append(tool.force_history()["force"])
@@ -265,7 +265,7 @@ def test_rotating_paddle_meets_the_sphere_when_the_pose_says():
     b.add_material(material("soil"))
     b.add_particle((r0, 0.0, 0.0), RADIUS, "soil")
     tool = Tool("paddle", v, t, "soil", motion=ToolMotion(angular_velocity=(0.0, 0.0, omega)))
-    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[tool])
+    sim = Simulation(b.finalize(DEVICE), dt=2e-5, interactions=[tool])
     sim.step(1500)
     h = tool.force_history()
     first = h["time"][np.flatnonzero(np.linalg.norm(h["force"], axis=1) > 0)[0]]
@@ -300,5 +300,5 @@ def test_run_report_names_the_tool():
     b = ModelBuilder()
     b.add_material(material("soil"))
     b.add_particle((0.0, 0.0, 0.1), RADIUS, "soil")
-    sim = Simulation(b.finalize("cpu"), dt=2e-5, interactions=[Tool("blade", *flat_blade(0.05, 0.3, 0.01, 45.0), 0)])
+    sim = Simulation(b.finalize(DEVICE), dt=2e-5, interactions=[Tool("blade", *flat_blade(0.05, 0.3, 0.01, 45.0), 0)])
     assert "tool:blade=mesh(triangles=12, contact=closest-point, material=soil)" in sim.describe()

@@ -22,7 +22,14 @@ import numpy as np
 import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import build_case_s  # noqa: E402
+from bench import CASE_S_BONDING_GAP, build_case_s, mouldboard_bonds  # noqa: E402
+from case_t import build_case_t  # noqa: E402
+
+from warpdem.bonds import Bonds  # noqa: E402
+
+# peers' mean force of the particles on the tool over the steady window (shared/peers/results/summary.md) [N]
+PEER_FORCE = {"T": {"window": (0.15, 0.40), "liggghts": (-61.7, -20.8)},
+              "T_narrow": {"window": (0.15, 0.30), "liggghts": (-78.1, -29.5), "yade": (-78.7, -29.8)}}
 
 PEAK_BANDWIDTH = {"H100": 3.35e12, "H200": 4.8e12}  # [B/s], HBM3 / HBM3e
 
@@ -81,6 +88,56 @@ def run_size(n: int, steps: int, device) -> dict:
     return result
 
 
+def run_case_t(case: str, steps: int, device, fine_tool: float | None = None) -> dict:
+    """Case T or T_narrow from the peers' start state; mean tool force over the peers' steady window."""
+    t0 = time.perf_counter()
+    sim, tool, _ = build_case_t(case, device, tool_resolution=fine_tool)
+    sim.step(50)
+    wp.synchronize_device(device)
+    setup = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim.step(steps - 50)
+    wp.synchronize_device(device)
+    wall = time.perf_counter() - t0
+    n = sim.model.particle_count
+    rate = n * (steps - 50) / wall
+    h = tool.force_history()
+    lo, hi = PEER_FORCE[case]["window"]
+    sel = (h["time"] >= lo - 1e-12) & (h["time"] <= hi + 1e-12)
+    mean = h["force"][sel].mean(axis=0) if sel.any() else np.full(3, np.nan)
+    return {
+        "case": case + ("_fine_tool" if fine_tool else ""), "n": n, "steps": steps, "device": str(device),
+        "card": card_name(device), "triangles": len(tool.triangles), "wall_s": round(wall, 3), "setup_s": round(setup, 2),
+        "particle_steps_per_s": float(f"{rate:.4g}"), "ns_per_particle_step": round(1e9 / rate, 4),
+        "rebuilds": sim.state.rebuild_count, "neighbor_capacity": sim.state.neighbor_capacity,
+        "window_s": [lo, hi], "mean_Fx_N": round(float(mean[0]), 2), "mean_Fz_N": round(float(mean[2]), 2),
+        "peers": {k: v for k, v in PEER_FORCE[case].items() if k != "window"},
+    }
+
+
+def run_bonded_s(n: int, steps: int, device) -> dict:
+    """Case S with the lattice's face neighbours bonded (mouldboard-case bonds), against unbonded."""
+    out = {}
+    for bonded in (False, True):
+        bonds = Bonds(mouldboard_bonds(), gap=CASE_S_BONDING_GAP) if bonded else None
+        sim = build_case_s(n, "poly", device, interactions=[bonds] if bonded else ())
+        if bonded:
+            bonds.create(sim)
+        sim.step(50)
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        sim.step(steps)
+        wp.synchronize_device(device)
+        wall = time.perf_counter() - t0
+        out["bonded" if bonded else "plain"] = sim.model.particle_count * steps / wall
+        if bonded:
+            out["bonds"] = bonds.bond_count()
+    return {"case": "S+bonds", "n": sim.model.particle_count, "steps": steps, "device": str(device),
+            "card": card_name(device), "particle_steps_per_s_bonded": float(f"{out['bonded']:.4g}"),
+            "particle_steps_per_s_plain": float(f"{out['plain']:.4g}"), "bonds": out["bonds"],
+            "cost_vs_plain": round(out["plain"] / out["bonded"], 2)}
+
+
 def determinism(device, n=100_000, steps=500) -> dict:
     first = build_case_s(n, "poly", device)
     first.step(steps)
@@ -97,6 +154,9 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--device", default="cuda:0")
     p.add_argument("--tests", action="store_true", help="also run the physics tests on this device")
+    p.add_argument("--tool-cases", action="store_true",
+                   help="also case T (20,000 steps), T_narrow (15,000 steps, and with a 56k-triangle blade) "
+                        "and bonded case S at 1M (needs the peers' data: WARPDEM_PEERS)")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
@@ -111,6 +171,16 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     print(json.dumps(determinism(device)), flush=True)
+    if args.tool_cases:
+        for job in (lambda: run_case_t("T_narrow", 15_000, device), lambda: run_case_t("T", 20_000, device),
+                    lambda: run_case_t("T_narrow", 3_000, device, fine_tool=0.00106),
+                    lambda: run_case_t("T_narrow", 3_000, device),
+                    lambda: run_bonded_s(1_000_000, 2000, device)):
+            try:
+                row = job()
+            except Exception as exc:
+                row = {"error": f"{type(exc).__name__}: {exc}"}
+            print(json.dumps(row), flush=True)
     print("\n| N | steps | wall s | particle-steps/s | ns/p-step | B/p-step | of floor |", file=sys.stderr)
     for r in rows:
         if "error" in r:
