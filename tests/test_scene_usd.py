@@ -217,3 +217,19 @@ def test_a_missing_pair_names_the_pair_prim_to_add():
     messages = problems_of(lambda stage: stage.RemovePrim("/Scene/Materials/Pairs/soil_steel"))
     assert any(m.startswith("/Scene/Materials/Pairs/soil_steel: missing prim: materials 'soil' and 'steel' differ")
                for m in messages), messages
+
+
+def test_a_bin_open_at_its_start_has_no_wall_at_x0_in_the_tool_run():
+    """bin.open_start: the tool run's walls are x = length, y = 0, y = width and the floor (no x = 0 wall,
+    so a tool may start outside the bin); the bed still settles in the closed box. It round-trips."""
+    scene = full_scene()
+    set_parameter(scene, "bin.open_start", True)
+    positions, radii = bed_placement(scene)
+    closed = model_builder(scene, positions, radii)
+    opened = model_builder(scene, positions, radii, open_start=True)
+    assert [w.name for w in closed.walls] == ["x_min", "x_max", "y_min", "y_max", "z_min"]
+    assert [w.name for w in opened.walls] == ["x_max", "y_min", "y_max", "z_min"]
+    stage = Usd.Stage.CreateInMemory()
+    stage.GetRootLayer().ImportFromString(scene_text(scene))
+    assert stage.GetPrimAtPath("/Scene/Bin").GetAttribute("warpdem:bin:openStart").Get() is True
+    assert stage_to_scene(stage).bin.open_start is True

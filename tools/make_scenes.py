@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 
 from warpdem import ContactLaw, Material
-from warpdem.scene import BedSpec, BinSpec, PairSpec, RunSpec, Scene, ToolSpec
+from warpdem.scene import BedSpec, BinSpec, BondSpec, PairSpec, RunSpec, Scene, ToolSpec
 from warpdem.usd_scene import save_scene
 
 SCENES = Path(__file__).resolve().parent.parent / "scenes"
@@ -55,18 +55,24 @@ def sweep() -> Scene:
                      "Paper: 30,000 spheres, porosity 0.42, bulk density 1850 kg/m^3 (particle density\n"
                      "1850 / (1 - 0.42) = 3190 kg/m^3), friction 0.6 (particle and wall), local damping 0.5,\n"
                      "k_n 2e6 / k_s 1e6 N/m, tool 1e9 / 0.5e9 N/m, E 1e6 Pa, nu 0.38.\n"
-                     "Chosen: radii 7.5-9.5 mm filling 0.25 m (about 28,000 spheres: the paper gives no radii),\n"
+                     "Parallel bonds as the paper: pb_kn 3e4, pb_ks 1e4 Pa/m, normal strength 5e3 Pa, shear 1e3 Pa\n"
+                     "(read as stresses). With these a bond of R_B = 7.3 mm holds 0.84 N in tension, 16 times a\n"
+                     "sphere's weight, and breaks only once stretched by sigma_c / S_n = 0.17 m or sheared by\n"
+                     "tau_c / S_t = 0.1 m: soft, long-reaching bonds.\n"
+                     "Chosen: radii 7.3-9.3 mm filling 0.25 m (about 30,000 spheres: the paper gives no radii),\n"
                      "restitution 0.5 (the linear model's viscous part; the paper damps locally), soil-steel\n"
-                     "friction 0.6 as particle-wall. The paper's parallel bonds (pb_kn 3e4, pb_ks 1e4 Pa/m,\n"
-                     "strengths 5e3 / 1e3 Pa) are left out until warpdem has a bond model."),
+                     "friction 0.6 as particle-wall; bond radius multiplier 1 and bonding gap 1 mm (the paper\n"
+                     "gives neither), bonds made once the bed has settled and the sweep is placed."),
         soil=soil, wall=None,
         bin=BinSpec(length=1.0, width=0.5, height=0.3),
-        bed=BedSpec(kind="poured", fill_height=0.25, radius_min=0.0075, radius_max=0.0095, target_porosity=0.42,
+        bed=BedSpec(kind="poured", fill_height=0.25, radius_min=0.0073, radius_max=0.0093, target_porosity=0.42,
                     seed=1, settle_time=0.5),
         tools=[ToolSpec("sweep", shape="duck_foot_sweep", material=steel, depth=0.2, start_x=0.55, speed=1.0,
                         geometry={"length": 0.512, "width": 0.22, "cutting_angle_deg": 63.0, "rake_deg": 30.0})],
         pairs=[PairSpec("soil", "steel", friction=0.6, restitution=0.5)],
         contact=ContactLaw(normal="linear", tangential="history", rolling="none", local_damping=0.5),
+        bonds=BondSpec(normal_stiffness=3e4, shear_stiffness=1e4, normal_strength=5e3, shear_strength=1e3,
+                       radius_multiplier=1.0, bonding_gap=1e-3),
         run=RunSpec(dt=2e-5, duration=0.4, output_interval=0.01, frames_per_chunk=10),
     )
 
@@ -109,8 +115,12 @@ def mouldboard() -> Scene:
                      "(E 2.6e10 Pa), 7850 kg/m^3; soil-steel restitution 0.7, friction 0.2, rolling 0.01.\n"
                      "Chosen: a 1.5 x 0.8 x 0.4 m bin (the paper's is 6 x 2 x 0.75 m; CASES.md allows a shorter\n"
                      "one) filled to 0.22 m so that 50,000 spheres fit at porosity 0.42; 1 m/s over 0.8 m;\n"
-                     "rolling resistance type A (constant torque, as EDEM). The paper's bonds (5e7 Pa/m,\n"
-                     "3e6 Pa) are left out until warpdem has a bond model."),
+                     "rolling resistance type A (constant torque, as EDEM).\n"
+                     "Bonds as the paper: normal and shear stiffness 5e7 Pa/m, strengths 3e6 Pa; chosen: radius\n"
+                     "multiplier 1 and bonding gap 1 mm (not given), made once the bed has settled and the plough\n"
+                     "is placed. A bond of R_B = 8 mm then holds 600 N and breaks only once stretched by\n"
+                     "sigma_c / S_n = 60 mm: a strong, cemented soil. dt = 5e-5 s, 28 % of the bond critical time\n"
+                     "of the lightest sphere held by 6 bonds (2 / omega_max, warpdem.bonds.bond_critical_time)."),
         soil=soil, wall=steel,
         bin=BinSpec(length=1.5, width=0.8, height=0.4),
         bed=BedSpec(kind="poured", fill_height=0.22, radius_min=0.008, radius_max=0.010, target_porosity=0.42,
@@ -119,7 +129,9 @@ def mouldboard() -> Scene:
                         geometry={"width": 0.30, "height": 0.30})],
         pairs=[PairSpec("soil", "steel", friction=0.2, restitution=0.7, rolling_friction=0.01)],
         contact=ContactLaw(normal="hertz", tangential="history", rolling="constant_torque"),
-        run=RunSpec(dt=1e-4, duration=0.8, output_interval=0.01, frames_per_chunk=10),
+        bonds=BondSpec(normal_stiffness=5e7, shear_stiffness=5e7, normal_strength=3e6, shear_strength=3e6,
+                       radius_multiplier=1.0, bonding_gap=1e-3),
+        run=RunSpec(dt=5e-5, duration=0.8, output_interval=0.01, frames_per_chunk=10),
     )
 
 

@@ -358,11 +358,7 @@ class Bonds:
         """
         sim = self._sim
         x = {name: array.numpy() for name, array in sim.state.extra.items() if name.startswith("bond_")}
-        count = x["bond_count"]
-        slot, owner = np.nonzero(np.arange(x["bond_partner"].shape[0])[:, None] < count[None, :])
-        partner = x["bond_partner"][slot, owner]
-        keep = owner < partner
-        slot, a, b = slot[keep], owner[keep], partner[keep]
+        slot, a, b = _bond_slots(x)
         out = {"a": a, "b": b}
         state = x["bond_state"][slot, a]
         out["state"] = np.array([BOND_STATES[int(v)] for v in state], dtype=object)
@@ -398,6 +394,35 @@ class Bonds:
             "tension": np.cumsum(mode == "tension"),
             "shear": np.cumsum(mode == "shear"),
             "bonds": r["bonds"],
+        }
+
+    def snapshot(self) -> dict:
+        """What the results stage shows of the bonds now (one host read of the slot arrays).
+
+        Keys: ``intact_per_particle`` (N,) int32, the intact bonds of each particle;
+        ``broken_position`` (B, 3) float32 [m], where each broken bond broke;
+        ``broken_time`` (B,) float32 [s], when; ``broken_mode`` (B,) int32, 1 tension, 2 shear
+        (broken bonds in order of failure, ties by particle index); and the counts ``bonds``
+        (made so far), ``intact``, ``broken_tension``, ``broken_shear``.
+        """
+        extra = self._sim.state.extra
+        x = {name: extra[name].numpy() for name in ("bond_count", "bond_partner", "bond_state", "bond_failure_step",
+                                                    "bond_failure_position")}
+        live = np.arange(x["bond_partner"].shape[0])[:, None] < x["bond_count"][None, :]
+        intact = (live & (x["bond_state"] == int(BOND_INTACT))).sum(axis=0).astype(np.int32)
+        slot, a, b = _bond_slots(x)
+        state = x["bond_state"][slot, a]
+        broken = state != int(BOND_INTACT)
+        step = x["bond_failure_step"][slot, a][broken]
+        order = np.lexsort((b[broken], a[broken], step))
+        mode = np.where(state[broken] == int(BOND_BROKEN_TENSION), 1, 2).astype(np.int32)[order]
+        return {
+            "intact_per_particle": intact,
+            "broken_position": x["bond_failure_position"][slot, a][broken][order].astype(np.float32),
+            "broken_time": (step[order] * self._sim.dt).astype(np.float32),
+            "broken_mode": mode,
+            "bonds": len(a), "intact": int(intact.sum()) // 2,
+            "broken_tension": int((mode == 1).sum()), "broken_shear": int((mode == 2).sum()),
         }
 
     def broken_count(self) -> int:
@@ -475,6 +500,14 @@ class Bonds:
         if coordination > 1:
             t, how = self._pair_critical_time(sim.model, coordination)
             self._check_time_step(sim, t, how, refuse=False)
+
+
+def _bond_slots(x: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(slot, a, b) of every bond once (a < b) from host copies of ``bond_count`` and ``bond_partner``."""
+    slot, owner = np.nonzero(np.arange(x["bond_partner"].shape[0])[:, None] < x["bond_count"][None, :])
+    partner = x["bond_partner"][slot, owner]
+    keep = owner < partner
+    return slot[keep], owner[keep], partner[keep]
 
 
 def _check_gap(gap) -> float:

@@ -3,12 +3,14 @@
 ::
 
     bed = make_bed(scene, device="cpu", cache_dir="out/default")   # settled once, cached by its inputs
-    sim, tools = build_simulation(scene, bed, device="cpu")
+    sim, tools, bed = build_simulation(scene, bed, device="cpu")
+    bonds = bonds_of(sim)                                           # the Bonds interaction, or None
 
 The bed settles in a run of its own (bin walls, gravity, the scene's contact law) for
 ``bed.settle_time``; the tool run then starts from the settled positions and velocities
 (contact history starts afresh). Tools are placed on the settled surface: their lowest
-point ``depth`` below it.
+point ``depth`` below it. With ``scene.bonds``, the bonds are made once the tools are
+placed, before they move (or at ``bonds.create_time`` into the tool run, on the device).
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ from .packing import lattice_bed
 from .scene import Scene, SceneError, ToolSpec, validate
 
 __all__ = ["Bed", "bed_placement", "make_bed", "model_builder", "build_simulation", "tool_mesh", "make_tool",
-           "bed_surface"]
+           "bed_surface", "make_bonds", "bond_parameters", "bonds_of"]
 
 
 @dataclasses.dataclass
@@ -74,8 +76,12 @@ def bed_placement(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     return positions, radii
 
 
-def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_velocities=None) -> ModelBuilder:
-    """A ModelBuilder with the scene's materials, pairs, gravity, bin walls and the given particles."""
+def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_velocities=None,
+                  open_start: bool = False) -> ModelBuilder:
+    """A ModelBuilder with the scene's materials, pairs, gravity, bin walls and the given particles.
+
+    ``open_start``: leave out the wall at x = 0 (``bin.open_start``, for the tool run).
+    """
     builder = ModelBuilder(gravity=scene.run.gravity)
     for m in scene.materials():
         builder.add_material(m)
@@ -85,14 +91,20 @@ def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_ve
     builder.add_particles(positions, radii, scene.soil.name, velocities=velocities,
                           angular_velocities=angular_velocities)
     top = max(scene.bin.height, float((positions[:, 2] + radii).max()) + 1e-9)  # a pour may start above the walls
-    builder.add_box_walls((0.0, 0.0, 0.0), (scene.bin.length, scene.bin.width, top), scene.wall_material.name,
-                          open_top=True)
+    wall = scene.wall_material.name
+    if not open_start:
+        builder.add_box_walls((0.0, 0.0, 0.0), (scene.bin.length, scene.bin.width, top), wall, open_top=True)
+        return builder
+    b = scene.bin  # planes of the box less x = 0 (and the top)
+    for point, normal, name in (((b.length, 0, 0), (-1, 0, 0), "x_max"), ((0, 0, 0), (0, 1, 0), "y_min"),
+                                ((0, b.width, 0), (0, -1, 0), "y_max"), ((0, 0, 0), (0, 0, 1), "z_min")):
+        builder.add_wall(point, normal, wall, name=name)
     return builder
 
 
 def _bed_key(scene: Scene) -> str:
     """A digest of everything the settled bed depends on."""
-    parts = (scene.bed, scene.bin, scene.soil, scene.wall_material, scene.pairs, scene.contact, scene.run.dt,
+    parts = (scene.bed, dataclasses.replace(scene.bin, open_start=False), scene.soil, scene.wall_material, scene.pairs, scene.contact, scene.run.dt,
              tuple(scene.run.gravity), scene.run.allow_large_dt)
     return hashlib.sha256(repr(parts).encode()).hexdigest()[:16]
 
@@ -140,17 +152,53 @@ def tool_mesh(tool: ToolSpec) -> tuple[np.ndarray, np.ndarray]:
     return np.asarray(vertices, dtype=np.float64), np.asarray(triangles, dtype=np.int32)
 
 
-def build_simulation(scene: Scene, bed: Bed, *, device=None, **simulation_options):
+def make_bonds(scene: Scene, *, capacity: int | None = None):
+    """The :class:`warpdem.bonds.Bonds` of ``scene.bonds`` (None without): the pair (soil, soil), made at
+    ``create_time`` into the tool run on the device, or, for 0, by :func:`build_simulation` before the first step.
+    ``capacity``: bond slots per particle (a resumed run passes the stopped run's)."""
+    from .bonds import Bonds
+
+    spec = scene.bonds
+    if spec is None:
+        return None
+    options = {} if capacity is None else {"capacity": int(capacity)}
+    return Bonds({(scene.soil.name, scene.soil.name): bond_parameters(spec)}, gap=spec.bonding_gap, seed=int(spec.seed),
+                 create_at_time=spec.create_time if spec.create_time > 0 else None, **options)
+
+
+def bond_parameters(spec):
+    """The :class:`warpdem.bonds.BondParameters` of a :class:`~warpdem.scene.BondSpec`."""
+    from .bonds import BondParameters
+
+    return BondParameters(
+        normal_stiffness=spec.normal_stiffness, shear_stiffness=spec.shear_stiffness,
+        normal_strength=spec.normal_strength, shear_strength=spec.shear_strength,
+        radius_multiplier=spec.radius_multiplier, normal_strength_spread=spec.normal_strength_spread,
+        shear_strength_spread=spec.shear_strength_spread)
+
+
+def bonds_of(sim):
+    """The :class:`warpdem.bonds.Bonds` interaction of a simulation, or None."""
+    from .bonds import Bonds
+
+    return next((i for i in sim.interactions if isinstance(i, Bonds)), None)
+
+
+def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None = None, **simulation_options):
     """The Simulation of the tool run and its tools (in scene order), and the bed it starts from: ``bed``
-    less the particles that the tools overlap at their starting pose (as the peers' prep_bin.py does)."""
+    less the particles that the tools overlap at their starting pose (as the peers' prep_bin.py does).
+
+    With ``scene.bonds`` the simulation also has a :class:`warpdem.bonds.Bonds` interaction
+    (:func:`bonds_of`), after the tools; bonds due at ``create_time`` 0 are made here, before
+    the first step. ``state``: host arrays of ``sim.state.arrays()`` of a stopped run (a
+    checkpoint) to continue from; then no bonds are made here (they are in the state).
+    """
     import warp as wp
 
     from .kernels.carve import particles_overlapping_mesh
     from .simulation import Simulation
 
     validate(scene)
-    if scene.bonds is not None:
-        raise SceneError(["bonds: this warpdem has no bond model yet; remove the Bonds prim to run without bonds"])
     tools = [make_tool(tool, bed.surface, scene.bin.width) for tool in scene.tools]
     remove = np.zeros(len(bed.positions), dtype=bool)
     for tool in tools:
@@ -164,10 +212,16 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, **simulation_option
         remove |= hit.numpy().astype(bool)
     bed = bed.without(remove)
     builder = model_builder(scene, bed.positions, bed.radii, velocities=bed.velocities,
-                            angular_velocities=bed.angular_velocities)
+                            angular_velocities=bed.angular_velocities, open_start=scene.bin.open_start)
     model = builder.finalize(device)
+    saved_slots = None if state is None or "bond_partner" not in state else state["bond_partner"].shape[0]
+    bonds = make_bonds(scene, capacity=saved_slots)
     sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=tools, **simulation_options)
+                     interactions=tools + ([bonds] if bonds is not None else []), **simulation_options)
+    if state is not None:
+        sim.load_state(state)
+    elif bonds is not None and bonds.create_at_time is None:
+        bonds.create(sim)
     return sim, tools, bed
 
 

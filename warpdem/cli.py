@@ -61,8 +61,14 @@ def _run(args) -> int:
     report = result.report
     print(f"done: {report['scene']}: {report['particle_count']} particles, {report['steps']} steps "
           f"({report['parts']['normal']} {report['parts']['tangential']} rolling={report['parts']['rolling']})")
+    if "bonds" in report:
+        b = report["bonds"]
+        print(f"  bonds {report['parts']['bonds']}: {b['bonds']} made, {b['intact']} intact, "
+              f"{b['broken_tension']} broken in tension, {b['broken_shear']} in shear")
     print(f"  USD : {result.usd}")
     print(f"  CSV : {result.csv}")
+    if result.bonds_csv is not None:
+        print(f"  CSV : {result.bonds_csv}")
     for png in result.png:
         print(f"  PNG : {png}")
     return EXIT_OK
@@ -92,7 +98,17 @@ def _info(args) -> int:
     for tool in scene.tools:
         print(f"tool      {tool.name}: {tool.shape} {tool.geometry}, depth {tool.depth} m, {tool.speed} m/s")
     if scene.bonds is not None:
-        print(f"bonds     {dataclasses.asdict(scene.bonds)}")
+        from .bonds import bond_critical_time
+        from .build import bond_parameters
+
+        params = bond_parameters(scene.bonds)
+        lightest = int(model.host["mass"].argmin())
+        mass, radius = float(model.host["mass"][lightest]), float(model.host["radius"][lightest])
+        fractions = ", ".join(f"{run.dt / bond_critical_time(mass, radius, params, c):.1%} with {c}"
+                              for c in (1, 6, 12))
+        print(f"bonds     parallel_bond({params.describe()} gap={scene.bonds.bonding_gap:g} m), made "
+              f"{'after settling' if scene.bonds.create_time == 0 else f'at t = {scene.bonds.create_time:g} s'}; "
+              f"dt = {fractions} bonds of the bond critical time of the lightest sphere")
     print(f"dt        {run.dt:g} s = {run.dt / t_crit:.1%} of the critical time {t_crit:.3g} s ({how})")
     print(f"steps     settle {round(scene.bed.settle_time / run.dt)} + run {run.frame_count * run.steps_per_frame}; "
           f"{run.frame_count + 1} frames every {run.steps_per_frame} steps, {run.frames_per_chunk} per chunk")

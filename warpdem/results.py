@@ -7,6 +7,7 @@ Layout of an output folder::
     manifest.usda      the attributes the clips animate
     chunks/chunk_NNNN.usdc   F frames each (F = frames per chunk; a resumed run may start a chunk early), one value clip each
     forces.csv         every force sample of every tool
+    bonds.csv          with bonds: bonds made, intact and broken (tension, shear) at every frame
     scene.usda         the scene that ran (metres, z up), referenced by result.usda
 
 Everything is in metres, kilograms, seconds, z up; positions are the simulation's float32
@@ -28,16 +29,22 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from . import usd_schema as schema
 from .files import atomic_export_layer
 
-__all__ = ["ResultsWriter", "ToolTrack", "CSV_HEADER", "read_frame"]
+__all__ = ["ResultsWriter", "ToolTrack", "CSV_HEADER", "BONDS_CSV_HEADER", "read_frame"]
 
 R = schema.RESULTS
 CSV_HEADER = "tool,time_s,fx_N,fy_N,fz_N,tx_Nm,ty_Nm,tz_Nm,draught_N\n"
+BONDS_CSV_HEADER = "time_s,bonds,intact,broken_tension,broken_shear,intact_fraction\n"
 
 _ANIMATED_PARTICLES = {
     "points": Sdf.ValueTypeNames.Point3fArray,
     "velocities": Sdf.ValueTypeNames.Vector3fArray,
     R["displacement"]: Sdf.ValueTypeNames.Vector3fArray,
     R["speed"]: Sdf.ValueTypeNames.FloatArray,
+}
+_ANIMATED_BROKEN_BONDS = {
+    "points": Sdf.ValueTypeNames.Point3fArray,
+    R["failure_time"]: Sdf.ValueTypeNames.FloatArray,
+    R["failure_mode"]: Sdf.ValueTypeNames.IntArray,
 }
 _ANIMATED_TOOL = {
     R["pose"]: Sdf.ValueTypeNames.Matrix4d,
@@ -87,10 +94,13 @@ class ResultsWriter:
         frames_per_chunk: Frames per chunk layer.
         dt, steps_per_frame: Recorded on the root prim.
         displacement: Write the displacement primvar.
+        bonds: Write the bond state: the intact-bonds primvar of the particles, the broken bonds
+            as points (where they broke), and bonds.csv (counts per frame).
     """
 
     def __init__(self, folder, scene_file, radii, initial_positions, tools, *, frame_interval: float,
-                 frames_per_chunk: int, dt: float, steps_per_frame: int, displacement: bool = True):
+                 frames_per_chunk: int, dt: float, steps_per_frame: int, displacement: bool = True,
+                 bonds: bool = False):
         self.folder = Path(folder)
         self.chunks_folder = self.folder / "chunks"
         self.chunks_folder.mkdir(parents=True, exist_ok=True)
@@ -103,6 +113,7 @@ class ResultsWriter:
         self.dt = dt
         self.steps_per_frame = steps_per_frame
         self.displacement = displacement
+        self.bonds = bonds
         self.chunk_files: list[str] = []
         self.chunk_starts: list[int] = []  # first frame of each chunk (its clip's active time)
         self.last_frame = -1
@@ -111,6 +122,7 @@ class ResultsWriter:
         self.seconds = 0.0  # wall time spent writing [s]
         self.root_path = self.folder / "result.usda"
         self.csv_path = self.folder / "forces.csv"
+        self.bonds_csv_path = self.folder / "bonds.csv"
 
     # ------------------------------------------------------------------------------ set-up
     def start(self) -> None:
@@ -126,6 +138,11 @@ class ResultsWriter:
         _attribute(points, "widths", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray.FromNumpy(2.0 * self.radii),
                    interpolation="vertex")
         _attribute(points, "points", Sdf.ValueTypeNames.Point3fArray, Vt.Vec3fArray.FromNumpy(self.initial_positions))
+        if self.bonds:  # one marker per broken bond, the size of the smallest particle
+            broken = _def(static, R["broken_bonds"], "Points")
+            _attribute(broken, "widths", Sdf.ValueTypeNames.FloatArray, Vt.FloatArray([float(self.radii.min())]),
+                       interpolation="constant")
+            _attribute(broken, "points", Sdf.ValueTypeNames.Point3fArray, Vt.Vec3fArray())
         _def(static, R["tools"], "Scope")
         for tool in self.tools:
             mesh = _def(static, f"{R['tools']}/{tool.name}", "Mesh")
@@ -139,9 +156,13 @@ class ResultsWriter:
         atomic_export_layer(self._empty_chunk(), self.folder / "manifest.usda")
         with open(self.csv_path, "w") as f:
             f.write(CSV_HEADER)
+        if self.bonds:
+            with open(self.bonds_csv_path, "w") as f:
+                f.write(BONDS_CSV_HEADER)
         self._write_root()
 
-    def resume(self, chunk_files: list[str], chunk_starts: list[int], last_frame: int, csv_bytes: int) -> None:
+    def resume(self, chunk_files: list[str], chunk_starts: list[int], last_frame: int, csv_bytes: int,
+               bonds_csv_bytes: int | None = None) -> None:
         """Continue after ``last_frame`` (the end of the last complete chunk): drop later chunks and CSV rows."""
         self.chunk_files = list(chunk_files)
         self.chunk_starts = [int(k) for k in chunk_starts]
@@ -151,6 +172,9 @@ class ResultsWriter:
                 path.unlink()
         with open(self.csv_path, "r+b") as f:
             f.truncate(csv_bytes)
+        if self.bonds:
+            with open(self.bonds_csv_path, "r+b") as f:
+                f.truncate(bonds_csv_bytes)
         self._write_root()
 
     def _empty_chunk(self) -> Sdf.Layer:
@@ -161,6 +185,11 @@ class ResultsWriter:
             if name == R["displacement"] and not self.displacement:
                 continue
             _attribute(points, name, type_name, interpolation="vertex" if name.startswith("primvars:") else None)
+        if self.bonds:
+            _attribute(points, R["intact_bonds"], Sdf.ValueTypeNames.IntArray, interpolation="vertex")
+            broken = _def(layer, R["broken_bonds"], "Points")
+            for name, type_name in _ANIMATED_BROKEN_BONDS.items():
+                _attribute(broken, name, type_name, interpolation="vertex" if name.startswith("primvars:") else None)
         _def(layer, R["tools"], "Scope")
         for tool in self.tools:
             mesh = _def(layer, f"{R['tools']}/{tool.name}", "Mesh")
@@ -169,9 +198,11 @@ class ResultsWriter:
         return layer
 
     # ------------------------------------------------------------------------------ frames
-    def add_frame(self, frame: int, positions: np.ndarray, velocities: np.ndarray, tool_poses=(), tool_loads=()):
+    def add_frame(self, frame: int, positions: np.ndarray, velocities: np.ndarray, tool_poses=(), tool_loads=(),
+                  bonds: dict | None = None):
         """Add frame ``frame``: positions [m] and velocities [m/s] (N, 3) float32; per tool a 4x4 pose (row
-        vectors, USD's convention) and (force [N], torque [N m]) means over the frame interval."""
+        vectors, USD's convention) and (force [N], torque [N m]) means over the frame interval; with bonds,
+        the frame's :meth:`warpdem.bonds.Bonds.snapshot` plus its ``time`` [s] (also a row of bonds.csv)."""
         start = time.perf_counter()
         if self._chunk is None:
             self._chunk = self._empty_chunk()
@@ -193,8 +224,28 @@ class ResultsWriter:
             layer.SetTimeSample(path.AppendProperty(R["force"]), frame, Gf.Vec3d(*map(float, force)))
             layer.SetTimeSample(path.AppendProperty(R["torque"]), frame, Gf.Vec3d(*map(float, torque)))
             layer.SetTimeSample(path.AppendProperty(R["draught"]), frame, -float(np.dot(force, tool.direction)))
+        if self.bonds:
+            self._add_bonds(layer, frame, bonds)
         self.last_frame = frame
         self.seconds += time.perf_counter() - start
+
+    def _add_bonds(self, layer: Sdf.Layer, frame: int, bonds: dict) -> None:
+        base = Sdf.Path(R["particles"])
+        layer.SetTimeSample(base.AppendProperty(R["intact_bonds"]), frame,
+                            Vt.IntArray.FromNumpy(np.ascontiguousarray(bonds["intact_per_particle"], dtype=np.int32)))
+        broken = Sdf.Path(R["broken_bonds"])
+        layer.SetTimeSample(broken.AppendProperty("points"), frame,
+                            Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(bonds["broken_position"], dtype=np.float32)
+                                                    .reshape(-1, 3)))
+        layer.SetTimeSample(broken.AppendProperty(R["failure_time"]), frame,
+                            Vt.FloatArray.FromNumpy(np.ascontiguousarray(bonds["broken_time"], dtype=np.float32)))
+        layer.SetTimeSample(broken.AppendProperty(R["failure_mode"]), frame,
+                            Vt.IntArray.FromNumpy(np.ascontiguousarray(bonds["broken_mode"], dtype=np.int32)))
+        made = bonds["bonds"]
+        fraction = f"{bonds['intact'] / made:.9g}" if made else ""
+        with open(self.bonds_csv_path, "a") as out:
+            out.write(f"{bonds['time']:.9g},{made},{bonds['intact']},{bonds['broken_tension']},"
+                      f"{bonds['broken_shear']},{fraction}\n")
 
     @property
     def chunk_full(self) -> bool:
@@ -223,15 +274,20 @@ class ResultsWriter:
         self.chunk_files.append(f"chunks/{name}")
         self.chunk_starts.append(self._chunk_first)
         self._chunk = None
-        with open(self.csv_path, "a") as f:
-            f.flush()
-            os.fsync(f.fileno())
+        for path in (self.csv_path, self.bonds_csv_path) if self.bonds else (self.csv_path,):
+            with open(path, "a") as f:
+                f.flush()
+                os.fsync(f.fileno())
         self._write_root()
         self.seconds += time.perf_counter() - start
 
     @property
     def csv_bytes(self) -> int:
         return self.csv_path.stat().st_size
+
+    @property
+    def bonds_csv_bytes(self) -> int | None:
+        return self.bonds_csv_path.stat().st_size if self.bonds else None
 
     def _write_root(self, report: dict | None = None) -> None:
         layer = Sdf.Layer.CreateAnonymous(".usda")
@@ -274,7 +330,9 @@ class ResultsWriter:
 
 
 def read_frame(result_file, frame: int) -> dict:
-    """Positions [m], velocities [m/s], displacement [m] (if written) and speed [m/s] of one frame of a results stage.
+    """Positions [m], velocities [m/s], displacement [m] (if written) and speed [m/s] of one frame of a results stage;
+    with bonds also ``intact_bonds`` per particle and the broken bonds' ``broken_positions`` [m], ``broken_times``
+    [s] and ``broken_modes`` (1 tension, 2 shear).
 
     The layers are reloaded from disk: a stage opened earlier in this process may hold older contents.
     """
@@ -282,5 +340,12 @@ def read_frame(result_file, frame: int) -> dict:
     stage.Reload()
     prim = stage.GetPrimAtPath(R["particles"])
     names = {"positions": "points", "velocities": "velocities", "displacement": R["displacement"], "speed": R["speed"]}
-    return {key: np.array(prim.GetAttribute(name).Get(frame), dtype=np.float32) for key, name in names.items()
-            if prim.GetAttribute(name).HasValue()}
+    out = {key: np.array(prim.GetAttribute(name).Get(frame), dtype=np.float32) for key, name in names.items()
+           if prim.GetAttribute(name).HasValue()}
+    if prim.GetAttribute(R["intact_bonds"]).HasValue():
+        out["intact_bonds"] = np.array(prim.GetAttribute(R["intact_bonds"]).Get(frame), dtype=np.int32)
+        broken = stage.GetPrimAtPath(R["broken_bonds"])
+        out["broken_positions"] = np.array(broken.GetAttribute("points").Get(frame), dtype=np.float32).reshape(-1, 3)
+        out["broken_times"] = np.array(broken.GetAttribute(R["failure_time"]).Get(frame), dtype=np.float32)
+        out["broken_modes"] = np.array(broken.GetAttribute(R["failure_mode"]).Get(frame), dtype=np.int32)
+    return out

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import build_simulation, make_bed
+from .build import bonds_of, build_simulation, make_bed
 from .files import atomic_save_npz, atomic_write_text
 from .measures import porosity
 from .results import ResultsWriter, ToolTrack
@@ -44,6 +44,7 @@ class RunResult:
     csv: Path
     png: list
     report: dict
+    bonds_csv: Path | None = None
 
 
 class Progress:
@@ -174,25 +175,27 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     bed = make_bed(scene, device=device, cache_dir=folder,
                    progress=lambda s, done, total: progress.update("settle", done, total, s.time))
     settle_seconds = time.perf_counter() - started
-    sim, tools, bed = build_simulation(scene, bed, device=device)
+    sim, tools, bed = build_simulation(scene, bed, device=device, state=saved_state if meta is not None else None)
+    bonds = bonds_of(sim)
     run = scene.run
     spf, frames = run.steps_per_frame, run.frame_count
     writer = ResultsWriter(folder, scene_file, bed.radii, bed.positions, _tool_tracks(scene, tools),
                            frame_interval=spf * run.dt, frames_per_chunk=run.frames_per_chunk, dt=run.dt,
-                           steps_per_frame=spf, displacement="displacement" in run.measurements)
+                           steps_per_frame=spf, displacement="displacement" in run.measurements,
+                           bonds=bonds is not None)
     record_forces = "forces" in run.measurements
     seen = [0] * len(tools)
     if meta is not None:
-        sim.load_state(saved_state)
         for i, tool in enumerate(tools):
             _restore_tool_history(tool, saved_rows[i])
             seen[i] = len(saved_rows[i])
-        writer.resume(meta["chunk_files"], meta["chunk_starts"], meta["frame"], meta["csv_bytes"])
+        writer.resume(meta["chunk_files"], meta["chunk_starts"], meta["frame"], meta["csv_bytes"],
+                      meta.get("bonds_csv_bytes"))
         first = meta["frame"] + 1
     else:
         writer.start()
         writer.add_frame(0, sim.positions(), sim.velocities(), [pose_matrix(tool, 0.0) for tool in tools],
-                         [(np.zeros(3), np.zeros(3))] * len(tools))
+                         [(np.zeros(3), np.zeros(3))] * len(tools), bonds=_bond_frame(bonds, 0.0))
         first = 1
     total_steps = frames * spf
     progress.begin("run", (first - 1) * spf)
@@ -206,7 +209,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
             arrays[f"tool{i}.rows"] = np.column_stack([h["force"], h["torque"]])
         meta_now = {"scene_digest": digest, "device": device, "frame": frame, "chunk_files": writer.chunk_files,
                     "chunk_starts": writer.chunk_starts,
-                    "csv_bytes": writer.csv_bytes, "done": done}
+                    "csv_bytes": writer.csv_bytes, "bonds_csv_bytes": writer.bonds_csv_bytes, "done": done}
         atomic_save_npz(checkpoint_path, {**arrays, "meta": np.array(json.dumps(meta_now))})
 
     if first == 1 and writer.chunk_full:
@@ -229,7 +232,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
             draught = -float(np.dot(loads[0][0], scene.tools[0].direction))
         t = sim.time
         writer.add_frame(frame, sim.positions(), sim.velocities(),
-                         [pose_matrix(tool, t) for tool in tools], loads)
+                         [pose_matrix(tool, t) for tool in tools], loads, bonds=_bond_frame(bonds, t))
         if writer.chunk_full or frame == frames:
             writer.finish_chunk()
             save_checkpoint(frame, frame == frames)
@@ -245,6 +248,11 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         "output_seconds_this_process": round(loop_seconds - step_seconds, 3),  # frames, CSV, checkpoints
         "bed_surface_m": bed.surface, "bed_settled_for_s": bed.settled_for,
     })
+    if bonds is not None:
+        b = bonds.snapshot()
+        report["bonds"] = {key: b[key] for key in ("bonds", "intact", "broken_tension", "broken_shear")}
+        report["bonds"]["intact_fraction"] = b["intact"] / b["bonds"] if b["bonds"] else None
+        report["bonds"]["model"] = report["parts"]["bonds"]
     if "porosity" in run.measurements:
         report.update(_porosity_report(scene, bed, sim))
     writer.close(report)
@@ -256,7 +264,15 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
         pngs = write_previews(folder, scene, bed, sim.positions(), sim.velocities(),
                               [tool.vertices_at(sim.time) for tool in tools],
                               [tool.triangles for tool in tools], writer.csv_path)
-    return RunResult(folder, writer.root_path, writer.csv_path, pngs, report)
+    return RunResult(folder, writer.root_path, writer.csv_path, pngs, report,
+                     writer.bonds_csv_path if bonds is not None else None)
+
+
+def _bond_frame(bonds, t: float) -> dict | None:
+    """The bonds' snapshot for a results frame at time ``t`` [s] (None without bonds)."""
+    if bonds is None:
+        return None
+    return {**bonds.snapshot(), "time": t}
 
 
 def _porosity_report(scene: Scene, bed, sim) -> dict:

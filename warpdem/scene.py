@@ -51,11 +51,14 @@ class BinSpec:
         length: Inner length along x, the direction of travel [m].
         width: Inner width along y [m].
         height: Wall height along z [m].
+        open_start: No wall at x = 0 during the tool run (the bed still settles in the closed bin),
+            so that a tool can start outside the bin and enter it from its x = 0 end.
     """
 
     length: float = 0.3
     width: float = 0.1
     height: float = 0.15
+    open_start: bool = False
 
 
 @dataclass
@@ -180,15 +183,25 @@ class PairSpec:
 
 @dataclass
 class BondSpec:
-    """Parallel bonds (Potyondy & Cundall 2004) made between particles after settling.
+    """Parallel bonds (Potyondy & Cundall 2004, :mod:`warpdem.bonds`) between the bed's particles.
+
+    They bond the pair (soil, soil), the one particle material of a scene (tools and walls
+    are meshes and planes, which never bond). Bonds are made once, between every two
+    particles whose surfaces are closer than ``bonding_gap``, at ``create_time`` into the
+    tool run: 0 (the default) is after the bed has settled and the tools are placed (and
+    the particles they overlap removed), before they move.
 
     Attributes:
         normal_stiffness: Normal stiffness per area S_n [Pa/m].
         shear_stiffness: Shear stiffness per area S_t [Pa/m].
-        normal_strength: Tensile strength sigma_c [Pa].
-        shear_strength: Shear strength tau_c [Pa].
-        radius_multiplier: Bond radius R_B / min(R1, R2) [-].
+        normal_strength: Mean tensile strength sigma_c [Pa].
+        shear_strength: Mean shear strength tau_c [Pa].
+        radius_multiplier: Bond radius R_B / min(R1, R2), lambda [-].
         bonding_gap: Largest surface gap of a bonded pair [m].
+        normal_strength_spread: Standard deviation of sigma_c over the bonds [Pa] (0: all equal).
+        shear_strength_spread: Standard deviation of tau_c over the bonds [Pa] (0: all equal).
+        seed: Seed of the strength draws [-].
+        create_time: When the bonds are made, from the start of the tool run [s].
     """
 
     normal_stiffness: float
@@ -197,6 +210,10 @@ class BondSpec:
     shear_strength: float
     radius_multiplier: float = 1.0
     bonding_gap: float = 0.0
+    normal_strength_spread: float = 0.0
+    shear_strength_spread: float = 0.0
+    seed: int = 0
+    create_time: float = 0.0
 
 
 @dataclass
@@ -408,6 +425,10 @@ def _number(v) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def _integer(v) -> bool:
+    return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+
 def _check(out, path, value, rule, text):
     if not _number(value):
         out.append(Problem(path, f"{value!r} is not a finite number"))
@@ -432,6 +453,8 @@ def problems(scene: Scene) -> list[Problem]:
     b = scene.bin
     for name in ("length", "width", "height"):
         _check(out, f"bin.{name}", getattr(b, name), *positive)
+    if not isinstance(b.open_start, (bool, np.bool_)):
+        out.append(Problem("bin.open_start", f"{b.open_start!r} must be true or false"))
     bed = scene.bed
     if bed.kind not in BED_KINDS:
         out.append(Problem("bed.kind", f"unknown bed kind '{bed.kind}' (choose one of: {', '.join(BED_KINDS)})"))
@@ -444,7 +467,7 @@ def problems(scene: Scene) -> list[Problem]:
            f"must be >= radius_min ({bed.radius_min})")
     _check(out, "bed.target_porosity", bed.target_porosity, lambda v: 0 < v < 1, "must lie in (0, 1)")
     _check(out, "bed.settle_time", bed.settle_time, *non_negative)
-    if not isinstance(bed.seed, (int, np.integer)) or isinstance(bed.seed, bool):
+    if not _integer(bed.seed):
         out.append(Problem("bed.seed", f"{bed.seed!r} is not an integer"))
     if (bed.kind == "lattice" and not any(p.path.startswith("bed.") for p in out)
             and bed.lattice_spacing() <= 2.0 * bed.radius_max):
@@ -515,9 +538,16 @@ def problems(scene: Scene) -> list[Problem]:
                 out.append(Problem(f"{where}.normal_stiffness",
                                    f"the linear contact law needs normal_stiffness and shear_stiffness [N/m] on '{m.name}'"))
     if scene.bonds is not None:
-        for f in dataclasses.fields(scene.bonds):
-            rule = non_negative if f.name == "bonding_gap" else positive
-            _check(out, f"bonds.{f.name}", getattr(scene.bonds, f.name), *rule)
+        bonds = scene.bonds
+        for name in ("normal_stiffness", "shear_stiffness", "normal_strength", "shear_strength", "radius_multiplier"):
+            _check(out, f"bonds.{name}", getattr(bonds, name), *positive)
+        for name in ("bonding_gap", "normal_strength_spread", "shear_strength_spread", "create_time"):
+            _check(out, f"bonds.{name}", getattr(bonds, name), *non_negative)
+        if not _integer(bonds.seed):
+            out.append(Problem("bonds.seed", f"{bonds.seed!r} is not an integer"))
+        if _number(bonds.create_time) and _number(scene.run.duration) and bonds.create_time >= scene.run.duration:
+            out.append(Problem("bonds.create_time", f"{bonds.create_time} s is not before the end of the tool run "
+                                                    f"(run.duration = {scene.run.duration} s): no bond would be made"))
     r = scene.run
     for name in ("dt", "duration", "output_interval"):
         _check(out, f"run.{name}", getattr(r, name), *positive)

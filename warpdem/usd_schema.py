@@ -90,6 +90,7 @@ BIN = {
     "length": Attr("warpdem:bin:length", D, "length"),
     "width": Attr("warpdem:bin:width", D, "length"),
     "height": Attr("warpdem:bin:height", D, "length"),
+    "open_start": Attr("warpdem:bin:openStart", Sdf.ValueTypeNames.Bool, required=False),
 }
 
 BED = {
@@ -143,6 +144,10 @@ BONDS = {
     "shear_strength": Attr("warpdem:bond:shearStrength", D, "pressure"),
     "radius_multiplier": Attr("warpdem:bond:radiusMultiplier", D, required=False),
     "bonding_gap": Attr("warpdem:bond:bondingGap", D, "length", required=False),
+    "normal_strength_spread": Attr("warpdem:bond:normalStrengthSpread", D, "pressure", required=False),
+    "shear_strength_spread": Attr("warpdem:bond:shearStrengthSpread", D, "pressure", required=False),
+    "seed": Attr("warpdem:bond:seed", I, required=False),
+    "create_time": Attr("warpdem:bond:createTime", D, "time", required=False),
 }
 
 RUN = {
@@ -169,4 +174,9 @@ RESULTS = {
     "steps_per_frame": "warpdem:stepsPerFrame",
     "dt": "warpdem:dt",
     "report": "warpdem:report",  # JSON of the run report
+    # bonds (scenes with a Bonds prim)
+    "intact_bonds": "primvars:intactBonds",  # int per particle: its bonds still intact
+    "broken_bonds": "/Results/BrokenBonds",  # UsdGeom.Points: one point per broken bond, where it broke [m]
+    "failure_time": "primvars:failureTime",  # float per broken bond [s] (time of the tool run)
+    "failure_mode": "primvars:failureMode",  # int per broken bond: 1 tension, 2 shear
 }
