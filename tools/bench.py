@@ -4,12 +4,16 @@
     python tools/bench.py --case T --steps 2000 --device cpu          # 181,704 spheres, moving blade
     python tools/bench.py --case T_narrow --steps 2000 --tool-resolution 0.0013   # a 56k-triangle blade
     python tools/bench.py --case S --n 30000 --steps 2000 --bonds   # with and without parallel bonds
+    python tools/bench.py --case T --steps 300 --bonds              # the peers' bed, bonded at the start
 
 Only the stepping loop is timed (set-up, kernel compilation and 50 warm-up steps
 are excluded, as in the peers' figures). The last line printed is one JSON object
 with case, n, steps, device, wall_s, ns_per_particle_step and the run report; case T and
 T_narrow add the tool's triangle count, its mean force over the peers' window (from 0.15 s
 to the end if the run reaches 0.2 s, else 0.005-0.029 s) and LIGGGHTS's figure for the same case (ns per particle-step, shared/BENCHMARKS.md).
+With ``--bonds`` the same case runs again with parallel bonds (case S: the lattice's face
+neighbours; case T and T_narrow: every pair of the peers' settled bed closer than 0.5 mm,
+bonded before the first step) and one more JSON line follows, with ``cost_vs_unbonded``.
 """
 
 from __future__ import annotations
@@ -37,6 +41,8 @@ LIGGGHTS_NS = {"T": {"1 core": 269, "2 ranks": 130}, "T_narrow": {"2 ranks": 142
 # bonded variant: the lattice's face neighbours are 0-3.0 mm apart (radii 4-5 mm, jitter
 # 0.25 mm), its diagonals at least 4.0 mm: a 3.5 mm bonding gap bonds the six face neighbours
 CASE_S_BONDING_GAP = 3.5e-3  # [m]
+# bonded case T: the settled bed's touching pairs and those within a tenth of the largest radius
+CASE_T_BONDING_GAP = 0.5e-3  # [m]
 
 
 def mouldboard_bonds() -> BondParameters:
@@ -86,8 +92,7 @@ def run_case_s(args, bonded: bool = False) -> dict:
     case = "S+bonds" if bonded else "S"
     result = {"case": case, "variant": args.variant, **common_figures(case, sim, args.steps, wall, build + setup)}
     if bonded:
-        report = bonds.report()
-        result.update({"bonds": report["bonds"], "bonds_intact_end": report["intact"]})
+        result.update(bond_figures(bonds, sim.model.particle_count))
     return result
 
 
@@ -118,13 +123,28 @@ def common_figures(case: str, sim: Simulation, steps: int, wall: float, setup: f
     }
 
 
-def run_case_t(args) -> dict:
-    """Case T or T_narrow: the peers' start state and blade (tools/case_t.py)."""
+def bond_figures(bonds: Bonds, n: int) -> dict:
+    """Bonds made, per sphere, and intact at the end."""
+    report = bonds.report()
+    return {"bonds": report["bonds"], "bonds_per_sphere": round(2 * report["bonds"] / n, 2),
+            "bonds_intact_end": report["intact"]}
+
+
+def run_case_t(args, bonded: bool = False) -> dict:
+    """Case T or T_narrow: the peers' start state and blade (tools/case_t.py); ``bonded``: with the
+    mouldboard case's bonds between the pairs closer than CASE_T_BONDING_GAP, made before the first step."""
     t0 = time.perf_counter()
-    sim, tool, _ = build_case_t(args.case, args.device, tool_resolution=args.tool_resolution, skin=args.skin)
+    bonds = Bonds(mouldboard_bonds(), gap=CASE_T_BONDING_GAP) if bonded else None
+    sim, tool, _ = build_case_t(args.case, args.device, tool_resolution=args.tool_resolution, skin=args.skin,
+                                interactions=[bonds] if bonded else ())
+    if bonded:
+        bonds.create(sim)
     build = time.perf_counter() - t0
     setup, wall = timed_steps(sim, args.steps)
-    result = common_figures(args.case, sim, args.steps, wall, setup + build)
+    case = f"{args.case}+bonds" if bonded else args.case
+    result = common_figures(case, sim, args.steps, wall, setup + build)
+    if bonded:
+        result.update(bond_figures(bonds, sim.model.particle_count))
     history = tool.force_history()
     end = float(history["time"][-1])
     # the peers' windows (shared/peers/results/summary.md): steady from 0.15 s if reached, else the build-up
@@ -151,13 +171,14 @@ def main(argv=None) -> int:
     p.add_argument("--tool-resolution", type=float, default=None,
                    help="case T: replace the 12-triangle blade by the same blade meshed at this edge length [m]")
     p.add_argument("--bonds", action="store_true",
-                   help="case S: also run the bonded variant (face neighbours bonded, mouldboard-case bonds)")
+                   help="also run the bonded variant (mouldboard-case bonds; case S: face neighbours, case T: pairs "
+                        "closer than 0.5 mm)")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
     results = [run_case_s(args) if args.case == "S" else run_case_t(args)]
-    if args.bonds and args.case == "S":
-        results.append(run_case_s(args, bonded=True))
+    if args.bonds:
+        results.append(run_case_s(args, bonded=True) if args.case == "S" else run_case_t(args, bonded=True))
         results[-1]["cost_vs_unbonded"] = round(results[-1]["ns_per_particle_step"] / results[0]["ns_per_particle_step"], 2)
     for result in results:
         print(f"case {result['case']} ({result.get('variant', 'peers start state')}) N={result['n']} "

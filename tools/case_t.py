@@ -51,8 +51,10 @@ def fine_blade(meta: dict, resolution: float):
 
 
 def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolution: float | None = None,
-                 skin: float | None = None, check_interval: int = 500):
-    """The simulation and the blade of case T (``"T"``) or T_narrow; returns (sim, tool, meta)."""
+                 skin: float | None = None, check_interval: int = 500, interactions=()):
+    """The simulation and the blade of case T (``"T"``) or T_narrow; returns (sim, tool, meta).
+
+    ``interactions``: more interactions after the blade (e.g. bonds)."""
     positions, radii, meta, vertices, triangles = load_case_t(case)
     if tool_resolution is not None:
         vertices, triangles = fine_blade(meta, tool_resolution)
@@ -66,5 +68,5 @@ def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolu
     tool = Tool("blade", vertices, triangles, mat, motion=ToolMotion(velocity=(CASE_T_SPEED, 0.0, 0.0)),
                 reference_point=edge, record_every=record_every)
     sim = Simulation(model, dt=CASE_T_DT, contact=ContactLaw(normal="hertz", tangential="history"),
-                     skin=skin, check_interval=check_interval, interactions=[tool])
+                     skin=skin, check_interval=check_interval, interactions=[tool, *interactions])
     return sim, tool, meta
