@@ -175,6 +175,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     bed = make_bed(scene, device=device, cache_dir=folder,
                    progress=lambda s, done, total: progress.update("settle", done, total, s.time))
     settle_seconds = time.perf_counter() - started
+    built = time.perf_counter()
     sim, tools, bed = build_simulation(scene, bed, device=device, state=saved_state if meta is not None else None)
     bonds = bonds_of(sim)
     run = scene.run
@@ -198,6 +199,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
                          [(np.zeros(3), np.zeros(3))] * len(tools), bonds=_bond_frame(bonds, 0.0))
         first = 1
     total_steps = frames * spf
+    build_seconds = time.perf_counter() - built  # tools placed, bed carved, model, bonds, first frame
     progress.begin("run", (first - 1) * spf)
     step_seconds = 0.0
     draught = None
@@ -244,6 +246,7 @@ def run_scene(scene: Scene, folder, *, device=None, resume: bool = False, progre
     report = sim.report()
     report.update({
         "scene": scene.name, "frames": frames, "steps_per_frame": spf, "settle_seconds": round(settle_seconds, 3),
+        "settle_steps": int(round(scene.bed.settle_time / run.dt)), "build_seconds": round(build_seconds, 3),
         "step_seconds_this_process": round(step_seconds, 3), "write_seconds_this_process": round(writer.seconds, 3),
         "output_seconds_this_process": round(loop_seconds - step_seconds, 3),  # frames, CSV, checkpoints
         "bed_surface_m": bed.surface, "bed_settled_for_s": bed.settled_for,
