@@ -302,3 +302,27 @@ def test_run_report_names_the_tool():
     b.add_particle((0.0, 0.0, 0.1), RADIUS, "soil")
     sim = Simulation(b.finalize(DEVICE), dt=2e-5, interactions=[Tool("blade", *flat_blade(0.05, 0.3, 0.01, 45.0), 0)])
     assert "tool:blade=mesh(triangles=12, contact=closest-point, material=soil)" in sim.describe()
+
+
+def test_sphere_in_an_acute_concave_corner_is_not_taken_for_a_crossing():
+    """A sphere dropped into a V-groove of 63 degrees (the sweep's cutting angle): the closest
+    point jumps between the two faces, whose normals are 117 degrees apart. That flip must not
+    be read as the centre crossing a face (which would double the overlap to about 2 r and
+    throw the sphere out): the sphere settles in the groove and the tool carries its weight."""
+    half = math.radians(63.0 / 2.0)
+    # two faces meeting along the x axis, each at 31.5 degrees from the vertical: a groove open upwards
+    v1, t1 = rectangle(0.1, 0.1, divisions=(4, 4))
+    s = v1[:, 1] + 0.05  # distance from the apex along each face [m]
+    left = np.column_stack([v1[:, 0], -s * math.sin(half), s * math.cos(half)])
+    right = np.column_stack([v1[:, 0], s * math.sin(half), s * math.cos(half)])
+    vertices = np.vstack([left, right])
+    triangles = np.vstack([t1[:, ::-1], t1 + len(v1)])  # wound consistently across the apex
+    # resting height of a sphere touching both faces: r / sin(half) above the groove's apex
+    sim, tool, mass = one_sphere((0.0, 0.0, RADIUS / math.sin(half) + 1e-3), (vertices, triangles),
+                                 restitution=0.3, lock_rotation=False, record_every=100)
+    sim.step(20_000)
+    x = sim.positions()[0]
+    assert abs(x[1]) < 0.1 * RADIUS
+    assert x[2] == pytest.approx(RADIUS / math.sin(half), rel=0.05)
+    h = tool.force_history()
+    assert -h["force"][-20:, 2].mean() == pytest.approx(mass * G, rel=0.02)

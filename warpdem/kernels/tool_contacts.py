@@ -173,8 +173,11 @@ def tool_contact_forces(
             n_local = wp.vec3(0.0)
             if dist > 1.0e-6 * r:
                 n_local = d_local / dist
-                if wp.dot(n_local, n_prev) < 0.0:
-                    # the centre has crossed the surface: push it back to the side it came from
+                if wp.dot(n_local, n_prev) < 0.0 and dist < 0.5 * r:
+                    # the centre has crossed the surface: push it back to the side it came from.
+                    # (A flip with the centre still far from the surface is no crossing: in an
+                    # acute concave corner the closest point jumps between faces whose normals
+                    # are more than 90 degrees apart; that contact is taken as it is.)
                     n_local = -n_local
                     overlap = r + dist
             else:
