@@ -60,7 +60,7 @@ def case_s_lattice(n: int) -> tuple[int, int, int]:
 
 
 def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | None = None,
-                 interactions=()) -> Simulation:
+                 interactions=(), pairs_once: bool | None = None) -> Simulation:
     counts = case_s_lattice(n)
     r_min = 0.004 if variant == "poly" else 0.005
     positions, radii = lattice_bed(counts, CASE_S_SPACING, r_min, 0.005, seed=seed)
@@ -71,14 +71,15 @@ def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | N
     builder.add_box_walls(lower, upper, mat)
     model = builder.finalize(device=device)
     return Simulation(model, dt=CASE_S_DT, contact=ContactLaw(normal="hertz", tangential="history"), skin=skin,
-                      interactions=interactions)
+                      interactions=interactions, pairs_once=pairs_once)
 
 
 def run_case_s(args, bonded: bool = False) -> dict:
     """Case S; ``bonded``: the lattice's face neighbours bonded at the start (it falls as one body)."""
     t0 = time.perf_counter()
     bonds = Bonds(mouldboard_bonds(), gap=CASE_S_BONDING_GAP) if bonded else None
-    sim = build_case_s(args.n, args.variant, args.device, skin=args.skin, interactions=[bonds] if bonded else ())
+    sim = build_case_s(args.n, args.variant, args.device, skin=args.skin, interactions=[bonds] if bonded else (),
+                       pairs_once=args.pairs_once)
     if bonded:
         bonds.create(sim)
     build = time.perf_counter() - t0
@@ -113,6 +114,7 @@ def common_figures(case: str, sim: Simulation, steps: int, wall: float, setup: f
         "ns_per_particle_step": round(1e9 * wall / (n * steps), 2),
         "particle_steps_per_s": round(n * steps / wall, 1),
         "rebuilds": report["rebuilds"], "skin_m": report["skin"], "neighbor_capacity": report["neighbor_capacity"],
+        "pairs_once": report["pairs_once"],
         "contacts_end": sim.contact_count(), "kinetic_energy_end_J": sim.kinetic_energy(),
         "parts": report["parts"],
     }
@@ -121,7 +123,8 @@ def common_figures(case: str, sim: Simulation, steps: int, wall: float, setup: f
 def run_case_t(args) -> dict:
     """Case T or T_narrow: the peers' start state and blade (tools/case_t.py)."""
     t0 = time.perf_counter()
-    sim, tool, _ = build_case_t(args.case, args.device, tool_resolution=args.tool_resolution, skin=args.skin)
+    sim, tool, _ = build_case_t(args.case, args.device, tool_resolution=args.tool_resolution, skin=args.skin,
+                                pairs_once=args.pairs_once)
     build = time.perf_counter() - t0
     setup, wall = timed_steps(sim, args.steps)
     result = common_figures(args.case, sim, args.steps, wall, setup + build)
@@ -150,6 +153,8 @@ def main(argv=None) -> int:
     p.add_argument("--skin", type=float, default=None, help="neighbour skin [m] (default 0.2 x largest radius)")
     p.add_argument("--tool-resolution", type=float, default=None,
                    help="case T: replace the 12-triangle blade by the same blade meshed at this edge length [m]")
+    p.add_argument("--pairs-once", type=lambda v: {"auto": None, "on": True, "off": False}[v], default=None,
+                   help="auto (default), on or off: Simulation(pairs_once=...), each pair evaluated once or twice")
     p.add_argument("--bonds", action="store_true",
                    help="case S: also run the bonded variant (face neighbours bonded, mouldboard-case bonds)")
     args = p.parse_args(argv)

@@ -51,7 +51,7 @@ def fine_blade(meta: dict, resolution: float):
 
 
 def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolution: float | None = None,
-                 skin: float | None = None, check_interval: int = 500):
+                 skin: float | None = None, check_interval: int = 500, pairs_once: bool | None = None):
     """The simulation and the blade of case T (``"T"``) or T_narrow; returns (sim, tool, meta)."""
     positions, radii, meta, vertices, triangles = load_case_t(case)
     if tool_resolution is not None:
@@ -66,5 +66,5 @@ def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolu
     tool = Tool("blade", vertices, triangles, mat, motion=ToolMotion(velocity=(CASE_T_SPEED, 0.0, 0.0)),
                 reference_point=edge, record_every=record_every)
     sim = Simulation(model, dt=CASE_T_DT, contact=ContactLaw(normal="hertz", tangential="history"),
-                     skin=skin, check_interval=check_interval, interactions=[tool])
+                     skin=skin, check_interval=check_interval, interactions=[tool], pairs_once=pairs_once)
     return sim, tool, meta

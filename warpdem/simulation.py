@@ -9,7 +9,9 @@
 Per step, on the device and with no host synchronisation: rebuild the neighbour
 list if a particle has moved more than half the skin (decided by a device flag
 through ``wp.capture_if``), evaluate the contact forces, let each interaction add
-its forces (tools, bonds), integrate. On CUDA the steps are captured in a CUDA
+its forces (tools, bonds), integrate. The contact forces are evaluated once per pair
+with a gather pass (the default on the CPU for a dense bed) or twice, by both owners of a pair (the
+default on a GPU), see kernels/forces.py. On CUDA the steps are captured in a CUDA
 graph. The host reads the guard flags once every ``check_interval`` steps; if a
 neighbour list overflowed, the interval is rolled back and re-run with more slots.
 """
@@ -26,14 +28,18 @@ import warp as wp
 from .contact_law import ContactLaw
 from .guards import ContactOverflow, check_time_step, read_status
 from .kernels.contact_laws import ContactLawParts
-from .kernels.forces import contact_forces
+from .kernels.forces import PairLoad, contact_forces, gather_forces, pair_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
-from .kernels.neighbors import build_neighbor_list
+from .kernels.neighbors import build_neighbor_list, build_neighbor_mirror, save_previous_lists
 from .model import Model
 from .neighbor_search import CellGrid
-from .state import STATUS_CLEAR, State
+from .state import STATUS_CLEAR, State, contact_slots
 
-__all__ = ["Simulation", "Interaction"]
+__all__ = ["Simulation", "Interaction", "DENSE_NEIGHBORS"]
+
+DENSE_NEIGHBORS = 4.0
+"""Mean listed neighbours per particle at the first build from which pairs_once is the CPU default
+(case T_narrow starts at 7.13, case S at 0.82; tools/BENCHMARKS.md)."""
 
 
 class Interaction(Protocol):
@@ -76,12 +82,19 @@ class Simulation:
         use_graph: Capture the steps in a graph (CUDA graph, or Warp's CPU capture); default on.
         rebuild_every: Also rebuild the neighbour list every this many steps (0: only when needed).
         interactions: Extra force contributions (tools, bonds), see :class:`Interaction`.
+        pairs_once: Evaluate each sphere pair once and gather (True), or twice, once by each
+            owner (False). The same physics, with float32 sums in another order. Default: True on
+            the CPU for a dense start (at least ``DENSE_NEIGHBORS`` listed neighbours per particle
+            at the first build, e.g. a settled bed), where it is faster, else False (on a GPU, and
+            for a loose start such as case S, where the extra pass costs more than it saves).
+            Where True on the CPU the contact arrays are particle-major (state.contact_slots).
     """
 
     def __init__(self, model: Model, *, dt: float, contact: ContactLaw | None = None, skin: float | None = None,
                  neighbor_capacity: int | None = None, dt_fraction_limit: float = 0.4,
                  allow_large_dt: bool = False, overlap_limit: float = 0.5, check_interval: int = 500,
-                 use_graph: bool | None = None, rebuild_every: int = 0, interactions=()):
+                 use_graph: bool | None = None, rebuild_every: int = 0, interactions=(),
+                 pairs_once: bool | None = None):
         self.model = model
         self.device = model.device
         self.contact = contact or ContactLaw()
@@ -106,15 +119,23 @@ class Simulation:
         self.parts.rolling_damping_ratio = self.contact.rolling_damping_ratio
         self.gravity = wp.vec3(*model.gravity)
         self.interactions = list(interactions)
+        self._pairs: dict[str, wp.array] | None = None
+        self.pairs_once = self.particle_major = False  # until the first build has been measured
 
         n = model.particle_count
         self.cell_size = 2.0 * model.particle_radius_max + self.skin
         pos = model.host["position"]
         self.grid_extent = pos.max(axis=0) - pos.min(axis=0) if n else None  # [m], shapes cell-grid tables
         self.grid = CellGrid(n, self.cell_size, self.device, extent=self.grid_extent)
-        capacity = neighbor_capacity or self._measure_capacity()
-        self.state = State(model, capacity)
+        measured, mean_neighbors = self._measure_capacity()
+        capacity = neighbor_capacity or measured
+        if pairs_once is None:
+            pairs_once = self.device.is_cpu and mean_neighbors >= DENSE_NEIGHBORS
+        self.pairs_once = bool(pairs_once)
+        self.particle_major = self.pairs_once and self.device.is_cpu
+        self.state = State(model, capacity, particle_major=self.particle_major)
         self._previous = self._contact_scratch(capacity)
+        self._pairs = self._pair_scratch(capacity)
         for interaction in self.interactions:
             interaction.bind(self)
         self._snapshot: State | None = None
@@ -125,8 +146,9 @@ class Simulation:
         self.steps_run = 0
 
     # set-up --------------------------------------------------------------------
-    def _measure_capacity(self) -> int:
-        """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow anyway)."""
+    def _measure_capacity(self) -> tuple[int, float]:
+        """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow
+        anyway), and the mean initial neighbour count."""
         probe = State(self.model, 1)
         self._previous = self._contact_scratch(1)
         self._launch_rebuild(probe, notify=False)
@@ -136,24 +158,46 @@ class Simulation:
             probe = State(self.model, 1)
             self._launch_rebuild(probe, notify=False)
         needed = max(int(probe.status.numpy()[0]), int(probe.neighbor_count.numpy().max(initial=0)))
-        return int(max(8, 4 * math.ceil(1.5 * needed / 4)))
+        if needed > 1:  # the lists were cut at one slot: count them in full
+            probe = State(self.model, needed)
+            self._previous = self._contact_scratch(needed)
+            self._launch_rebuild(probe, notify=False)
+        counts = probe.neighbor_count.numpy()
+        mean = float(counts.mean()) if len(counts) else 0.0
+        return int(max(8, 4 * math.ceil(1.5 * needed / 4))), mean
 
     def _contact_scratch(self, capacity: int) -> dict[str, wp.array]:
         n, device = self.model.particle_count, self.device
         return {
             "count": wp.zeros(n, dtype=wp.int32, device=device),
-            "index": wp.zeros((capacity, n), dtype=wp.int32, device=device),
-            "tangential": wp.zeros((capacity, n), dtype=wp.vec3, device=device),
-            "rolling": wp.zeros((capacity, n), dtype=wp.vec3, device=device),
+            "index": contact_slots(capacity, n, wp.int32, device, self.particle_major),
+            "tangential": contact_slots(capacity, n, wp.vec3, device, self.particle_major),
+            "rolling": contact_slots(capacity, n, wp.vec3, device, self.particle_major),
         }
+
+    def _pair_scratch(self, capacity: int) -> dict[str, wp.array]:
+        """Arrays of the pairs-once path: lower-partner counts and mirror slots (set at each build),
+        the force on a and the torque on b of each pair."""
+        n, device = self.model.particle_count, self.device
+        slots = capacity if self.pairs_once else 1  # (not read when pairs are evaluated twice)
+        out = {"lower": wp.zeros(n, dtype=wp.int32, device=device),
+               "mirror": contact_slots(slots, n, wp.int32, device, self.particle_major)}
+        out["load"] = contact_slots(slots, n, PairLoad, device, self.particle_major)
+        return out
+
+    def _launch_mirror(self, state: State) -> None:
+        p = self._pairs
+        if self.pairs_once and p is not None:
+            wp.launch(build_neighbor_mirror, dim=self.model.particle_count, device=self.device,
+                      inputs=[state.neighbor_count, state.neighbor_index],
+                      outputs=[p["lower"], p["mirror"], p["load"]])
 
     # one step --------------------------------------------------------------------
     def _launch_rebuild(self, state: State, notify: bool = True) -> None:
         prev = self._previous
-        wp.copy(prev["count"], state.neighbor_count)
-        wp.copy(prev["index"], state.neighbor_index)
-        wp.copy(prev["tangential"], state.contact_tangential)
-        wp.copy(prev["rolling"], state.contact_rolling)
+        wp.launch(save_previous_lists, dim=self.model.particle_count, device=self.device, inputs=[
+            state.neighbor_count, state.neighbor_index, state.contact_tangential, state.contact_rolling,
+        ], outputs=[prev["count"], prev["index"], prev["tangential"], prev["rolling"]])
         self.grid.build(state.particle_position, state.status)
         m = self.model
         wp.launch(build_neighbor_list, dim=m.particle_count, device=self.device, inputs=[
@@ -164,6 +208,7 @@ class Simulation:
             state.neighbor_count, state.neighbor_index, state.contact_tangential, state.contact_rolling,
             state.position_at_rebuild, state.wall_near, state.status,
         ])
+        self._launch_mirror(state)
         wp.launch(count_rebuild, dim=1, device=self.device, inputs=[state.counters, state.rebuild_flag])
         if notify:
             for interaction in self.interactions:
@@ -172,14 +217,25 @@ class Simulation:
     def _launch_step(self) -> None:
         s, m = self.state, self.model
         wp.capture_if(s.rebuild_flag, on_true=lambda: self._launch_rebuild(s))
-        wp.launch(contact_forces, dim=m.particle_count, device=self.device, inputs=[
-            self.parts, m.pair_table_device, m.particle_radius, m.particle_mass, m.particle_inertia,
-            m.particle_material, m.wall_count, m.wall_point, m.wall_normal, m.wall_material,
-            self.dt, self.overlap_limit,
-            s.particle_position, s.particle_velocity, s.particle_angular_velocity,
-            s.neighbor_count, s.neighbor_index, s.wall_near, s.counters,
-            s.contact_tangential, s.contact_rolling, s.wall_tangential, s.wall_rolling,
-        ], outputs=[s.particle_force, s.particle_torque, s.status])
+        particles = [m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material]
+        walls = [m.wall_count, m.wall_point, m.wall_normal, m.wall_material]
+        motion = [s.particle_position, s.particle_velocity, s.particle_angular_velocity]
+        model_args = [self.parts, m.pair_table_device, m.particle_radius, m.particle_mass, m.particle_inertia,
+                      m.particle_material, m.wall_count, m.wall_point, m.wall_normal, m.wall_material,
+                      self.dt, self.overlap_limit, s.particle_position, s.particle_velocity,
+                      s.particle_angular_velocity, s.neighbor_count, s.neighbor_index]
+        history = [s.contact_tangential, s.contact_rolling, s.wall_tangential, s.wall_rolling]
+        out = [s.particle_force, s.particle_torque, s.status]
+        p = self._pairs
+        if not self.pairs_once:
+            wp.launch(contact_forces, dim=m.particle_count, device=self.device,
+                      inputs=[*model_args, s.wall_near, s.counters, *history], outputs=out)
+        else:
+            wp.launch(pair_forces, dim=m.particle_count, device=self.device,
+                      inputs=[*model_args, p["lower"], s.wall_near, s.counters, *history], outputs=[p["load"], *out])
+            wp.launch(gather_forces, dim=m.particle_count, device=self.device, inputs=[
+                s.neighbor_index, p["lower"], p["mirror"], p["load"],
+            ], outputs=[s.particle_force, s.particle_torque])
         for interaction in self.interactions:
             interaction.apply(self)
         wp.launch(integrate_particles, dim=m.particle_count, device=self.device, inputs=[
@@ -269,6 +325,7 @@ class Simulation:
         self.state.neighbor_count = wp.zeros_like(old_count)
         # the history of the snapshot's lists is re-found through a fresh build from its positions
         self._previous = self._contact_scratch(capacity)
+        self._pairs = self._pair_scratch(capacity)
         _carry_history(snap, self.state)
         self.state.status.assign(STATUS_CLEAR)
         self.state.rebuild_flag.fill_(1)
@@ -286,11 +343,13 @@ class Simulation:
         if capacity != self.state.neighbor_capacity:
             self.state.allocate_contacts(capacity)
             self._previous = self._contact_scratch(capacity)
+            self._pairs = self._pair_scratch(capacity)
         mine = self.state.arrays()
         if set(mine) != set(arrays):
             raise ValueError(f"saved state has arrays {sorted(arrays)}, this run has {sorted(mine)}")
         for name, array in mine.items():
             array.assign(arrays[name])
+        self._launch_mirror(self.state)
         self._graph = None
         self._snapshot = None
 
@@ -356,6 +415,7 @@ class Simulation:
             "skin": self.skin,
             "neighbor_capacity": self.state.neighbor_capacity,
             "capacity_growths": self.capacity_growths,
+            "pairs_once": self.pairs_once,
             "steps": self.state.step_count,
             "rebuilds": self.state.rebuild_count,
             "wall_seconds": self.wall_seconds,

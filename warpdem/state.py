@@ -1,8 +1,9 @@
 """What changes during a run: positions, velocities, forces, neighbour lists and contact history.
 
-All arrays live on the model's device. Contact arrays are slot-major,
-shape (neighbor_capacity, particle_count). A :class:`State` can be copied into
-another of the same shape (:meth:`State.assign`) for checkpoints and roll-back.
+All arrays live on the model's device. Contact arrays have the shape
+(neighbor_capacity, particle_count) and are indexed [slot, particle]; their memory
+layout is slot-major or particle-major (:func:`contact_slots`). A :class:`State` can be copied
+into another of the same shape (:meth:`State.assign`) for checkpoints and roll-back.
 """
 
 from __future__ import annotations
@@ -12,11 +13,46 @@ import warp as wp
 
 from .model import Model
 
-__all__ = ["State", "STATUS_CLEAR"]
+__all__ = ["State", "STATUS_CLEAR", "contact_slots", "copy_array"]
 
 INT_MAX = np.iinfo(np.int32).max
 # initial values of the status slots (see kernels.forces STATUS_*)
 STATUS_CLEAR = np.array([0, INT_MAX, INT_MAX, INT_MAX, INT_MAX, INT_MAX, 0, 0], dtype=np.int32)
+
+
+def contact_slots(capacity: int, particle_count: int, dtype, device, particle_major: bool = False) -> wp.array:
+    """A zeroed per-slot array of shape (capacity, particle_count), indexed [slot, particle].
+
+    Slot-major by default (threads of neighbouring particles read neighbouring memory for the
+    same slot: coalesced on a GPU, and few dense rows where lists are short); with
+    ``particle_major`` the transposed view of a particle-major array (a particle's slots
+    adjacent: one stream per array for a CPU thread that walks long lists particle by particle).
+    """
+    device = wp.get_device(device)
+    if particle_major:
+        return wp.zeros((particle_count, capacity), dtype=dtype, device=device).transpose()
+    return wp.zeros((capacity, particle_count), dtype=dtype, device=device)
+
+
+def copy_array(target: wp.array, source: wp.array) -> None:
+    """wp.copy, but two dense arrays of the same layout (e.g. two particle-major contact arrays
+    of :func:`contact_slots`) are copied as flat memory (wp.copy is slow on strided CPU arrays)."""
+    if (not source.is_contiguous and source.strides == target.strides and source.shape == target.shape
+            and _dense(source)):
+        flat = (source.size,)
+        source = wp.array(ptr=source.ptr, dtype=source.dtype, shape=flat, device=source.device, copy=False)
+        target = wp.array(ptr=target.ptr, dtype=target.dtype, shape=flat, device=target.device, copy=False)
+    wp.copy(target, source)
+
+
+def _dense(a: wp.array) -> bool:
+    """The elements of ``a`` fill its memory without gaps (in some order of the axes)."""
+    size = wp.types.type_size_in_bytes(a.dtype)
+    for stride, extent in sorted(zip(a.strides, a.shape)):
+        if stride != size:
+            return False
+        size *= extent
+    return True
 
 
 class State:
@@ -49,12 +85,13 @@ class State:
     _wall = ("wall_tangential", "wall_rolling")
     _scalars = ("counters", "rebuild_flag", "status")
 
-    def __init__(self, model: Model, neighbor_capacity: int):
+    def __init__(self, model: Model, neighbor_capacity: int, particle_major: bool = False):
         n = model.particle_count
         device = model.device
         self.device = device
         self.particle_count = n
         self.neighbor_capacity = int(neighbor_capacity)
+        self.particle_major = bool(particle_major)  # layout of the contact arrays (contact_slots)
         host = model.host
         self.particle_position = wp.array(host["position"], dtype=wp.vec3, device=device)
         self.particle_position_error = wp.zeros(n, dtype=wp.vec3, device=device)
@@ -78,9 +115,9 @@ class State:
         """(Re)allocate the contact slots for ``capacity`` neighbours per particle (history lost)."""
         n, device = self.particle_count, self.device
         self.neighbor_capacity = int(capacity)
-        self.neighbor_index = wp.zeros((capacity, n), dtype=wp.int32, device=device)
-        self.contact_tangential = wp.zeros((capacity, n), dtype=wp.vec3, device=device)
-        self.contact_rolling = wp.zeros((capacity, n), dtype=wp.vec3, device=device)
+        self.neighbor_index = contact_slots(capacity, n, wp.int32, device, self.particle_major)
+        self.contact_tangential = contact_slots(capacity, n, wp.vec3, device, self.particle_major)
+        self.contact_rolling = contact_slots(capacity, n, wp.vec3, device, self.particle_major)
 
     def arrays(self) -> dict[str, wp.array]:
         """Every array of the state by name (extra arrays included)."""
@@ -93,7 +130,7 @@ class State:
         """Copy ``other`` into this state (same shapes), on the device."""
         mine = self.arrays()
         for name, array in other.arrays().items():
-            wp.copy(mine[name], array)
+            copy_array(mine[name], array)
 
     def like(self) -> "State":
         """A new state of the same shapes (contents undefined until :meth:`assign`)."""
@@ -101,9 +138,13 @@ class State:
         clone.device = self.device
         clone.particle_count = self.particle_count
         clone.neighbor_capacity = self.neighbor_capacity
+        clone.particle_major = self.particle_major
         clone.extra = {}
         for name, array in self.arrays().items():
-            target = wp.empty_like(array)
+            if name in self._contact:
+                target = contact_slots(*array.shape, array.dtype, array.device, self.particle_major)
+            else:
+                target = wp.empty_like(array)
             if name in self.extra:
                 clone.extra[name] = target
             else:

@@ -1,9 +1,20 @@
-"""Warp kernel of the sphere-sphere and sphere-wall contact forces (gather style, no atomics).
+"""Warp kernels of the sphere-sphere and sphere-wall contact forces (gather style, no atomics).
 
-One thread per particle sums the contacts in its own neighbour list and against
-every wall, and writes its own force, torque and contact history. A pair is
-evaluated with the lower index as body ``a`` (see contact_laws), so both owners of
-a pair compute identical numbers: forces are exact negatives, histories stay equal.
+Two ways to the forces (the same physics; float32 sums in another order):
+
+- :func:`contact_forces`: one thread per particle sums the contacts in its own neighbour
+  list and against every wall, and writes its own force, torque and contact history. A
+  pair is evaluated with the lower index as body ``a`` (see contact_laws), so both owners
+  of a pair compute identical numbers: forces are exact negatives, histories stay equal.
+  Each pair is evaluated twice.
+- :func:`pair_forces` then :func:`gather_forces`: each pair is evaluated once, by its
+  lower-index owner ``a``, which keeps the pair's history (the other owner's copy is then
+  stale and never read), sums the force and torque on itself with its walls, and stores
+  the force on a and the torque on b in the pair's slot (zero while apart). The gather
+  adds to each particle the negated force and the torque stored in the slots of its
+  lower-index partners, found through ``neighbor_mirror`` (lists are sorted by index,
+  lower partners first, see kernels.neighbors). It costs a pass, and a store and a load
+  of two vectors per pair in contact.
 """
 
 import warp as wp
@@ -11,6 +22,9 @@ import warp as wp
 from .contact_laws import ROLLING_EPSD, ContactLawParts, PairTable, contact_pair
 
 wp.set_module_options({"enable_backward": False})
+
+PairLoad = wp.types.vector(length=6, dtype=float)
+"""A pair's force on a [N] (0-2) and torque on b [N m] (3-5), side by side: the gather reads one line."""
 
 # status slots shared with warpdem.guards
 STATUS_OVERFLOW_COUNT = wp.constant(0)
@@ -27,6 +41,152 @@ def flag_overlap(status: wp.array(dtype=wp.int32), step: int, particle: int, rat
     wp.atomic_min(status, STATUS_OVERLAP_STEP, step)
     wp.atomic_min(status, STATUS_OVERLAP_PARTICLE, particle)
     wp.atomic_max(status, STATUS_OVERLAP_PERMILLE, int(wp.min(ratio, 1.0e6) * 1000.0))
+
+
+@wp.func
+def pair_gap(particle_position: wp.array(dtype=wp.vec3), particle_radius: wp.array(dtype=float), a: int, b: int):
+    """d = x_a - x_b [m], |d| [m] and the overlap r_a + r_b - |d| [m] of the pair (a, b)."""
+    d = particle_position[a] - particle_position[b]
+    dist = wp.length(d)
+    return d, dist, particle_radius[a] + particle_radius[b] - dist
+
+
+@wp.func
+def touching(dist: float, overlap: float):
+    """1 if a pair at centre distance ``dist`` [m] with this overlap [m] is in contact."""
+    return overlap > 0.0 and dist > 0.0
+
+
+@wp.func
+def sphere_pair(
+    parts: ContactLawParts,
+    table: PairTable,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    step: int,
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    a: int,
+    b: int,
+    s: int,
+    i: int,
+    contact_tangential: wp.array2d(dtype=wp.vec3),
+    contact_rolling: wp.array2d(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+):
+    """The pair (a < b) held in slot s of particle i's list: force on a, torques on a and b
+    (zero when apart) and 1 if they touch (:func:`touching`); updates the slot's history and
+    flags an overlap above the limit."""
+    with_rolling_history = parts.rolling == ROLLING_EPSD
+    d, dist, overlap = pair_gap(particle_position, particle_radius, a, b)
+    ra = particle_radius[a]
+    rb = particle_radius[b]
+    f = wp.vec3(0.0)
+    ta = wp.vec3(0.0)
+    tb = wp.vec3(0.0)
+    touch = touching(dist, overlap)
+    if touch:
+        n = d / dist
+        arm_a = ra - 0.5 * overlap
+        arm_b = rb - 0.5 * overlap
+        wa = particle_angular_velocity[a]
+        wb = particle_angular_velocity[b]
+        v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
+        ma = particle_mass[a]
+        mb = particle_mass[b]
+        ia = particle_inertia[a] + ma * ra * ra
+        ib = particle_inertia[b] + mb * rb * rb
+        pair = particle_material[a] * table.material_count + particle_material[b]
+        roll_in = wp.vec3(0.0)
+        if with_rolling_history:
+            roll_in = contact_rolling[s, i]
+        f, ta, tb, xi, roll = contact_pair(
+            parts, table, pair, n, overlap, v_rel, wa - wb,
+            ra * rb / (ra + rb), ma * mb / (ma + mb), ia * ib / (ia + ib), arm_a, arm_b,
+            contact_tangential[s, i], roll_in, dt,
+        )
+        contact_tangential[s, i] = xi
+        if with_rolling_history:
+            contact_rolling[s, i] = roll
+        ratio = overlap / wp.min(ra, rb)
+        if ratio > overlap_limit:
+            flag_overlap(status, step, i, ratio)
+    else:
+        # the pair is apart: its history is dropped (written only if there is one)
+        if wp.length_sq(contact_tangential[s, i]) > 0.0:
+            contact_tangential[s, i] = wp.vec3(0.0)
+        if with_rolling_history:
+            if wp.length_sq(contact_rolling[s, i]) > 0.0:
+                contact_rolling[s, i] = wp.vec3(0.0)
+    return f, ta, tb, touch
+
+
+@wp.func
+def wall_contacts(
+    parts: ContactLawParts,
+    table: PairTable,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    wall_count: int,
+    wall_point: wp.array(dtype=wp.vec3),
+    wall_normal: wp.array(dtype=wp.vec3),
+    wall_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    step: int,
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    wall_near: wp.array(dtype=wp.int32),
+    wall_tangential: wp.array2d(dtype=wp.vec3),
+    wall_rolling: wp.array2d(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+    i: int,
+    force_in: wp.vec3,
+    torque_in: wp.vec3,
+):
+    """Adds particle i's wall contacts to (force_in, torque_in), wall by wall: body a is the
+    particle, b the wall (infinite mass, R* = r). Only walls whose bit is set in wall_near
+    (at the neighbour-list build) are looked at."""
+    force = force_in
+    torque = torque_in
+    x = particle_position[i]
+    r = particle_radius[i]
+    m = particle_mass[i]
+    near = wall_near[i]
+    for w in range(wall_count):
+        if (near >> w) & 1 == 0:
+            continue
+        n = wall_normal[w]
+        dist = wp.dot(x - wall_point[w], n)
+        overlap = r - dist
+        if overlap > 0.0:
+            arm = r - overlap
+            omega = particle_angular_velocity[i]
+            v_rel = particle_velocity[i] + wp.cross(omega, -arm * n)
+            pair = particle_material[i] * table.material_count + wall_material[w]
+            f, ta, tb, xi, roll = contact_pair(
+                parts, table, pair, n, overlap, v_rel, omega,
+                r, m, particle_inertia[i] + m * r * r, arm, 0.0,
+                wall_tangential[w, i], wall_rolling[w, i], dt,
+            )
+            force += f
+            torque += ta
+            wall_tangential[w, i] = xi
+            wall_rolling[w, i] = roll
+            if overlap > overlap_limit * r:
+                flag_overlap(status, step, i, overlap / r)
+        else:
+            wall_tangential[w, i] = wp.vec3(0.0)
+            wall_rolling[w, i] = wp.vec3(0.0)
+    return force, torque
 
 
 @wp.kernel
@@ -62,99 +222,118 @@ def contact_forces(
     particle_torque: wp.array(dtype=wp.vec3),
     status: wp.array(dtype=wp.int32),
 ):
+    """Each pair evaluated by both owners (see the module docstring)."""
     i = wp.tid()
     force = wp.vec3(0.0)
     torque = wp.vec3(0.0)
-    m_count = table.material_count
     step = counters[0]
-    with_rolling_history = parts.rolling == ROLLING_EPSD
-    xi_self = particle_position[i]
-    r_self = particle_radius[i]
     for s in range(neighbor_count[i]):
         j = neighbor_index[s, i]
-        r_other = particle_radius[j]
-        x_other = particle_position[j]
-        # canonical order: a is the lower index
-        self_is_a = i < j
-        d = xi_self - x_other
-        if not self_is_a:
-            d = -d
-        dist = wp.length(d)
-        overlap = r_self + r_other - dist
-        if overlap > 0.0 and dist > 0.0:
-            a = wp.min(i, j)
-            b = wp.max(i, j)
-            ra = particle_radius[a]
-            rb = particle_radius[b]
-            n = d / dist
-            arm_a = ra - 0.5 * overlap
-            arm_b = rb - 0.5 * overlap
-            wa = particle_angular_velocity[a]
-            wb = particle_angular_velocity[b]
-            v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
-            ma = particle_mass[a]
-            mb = particle_mass[b]
-            ia = particle_inertia[a] + ma * ra * ra
-            ib = particle_inertia[b] + mb * rb * rb
-            pair = particle_material[a] * m_count + particle_material[b]
-            roll_in = wp.vec3(0.0)
-            if with_rolling_history:
-                roll_in = contact_rolling[s, i]
-            f, ta, tb, xi, roll = contact_pair(
-                parts, table, pair, n, overlap, v_rel, wa - wb,
-                ra * rb / (ra + rb), ma * mb / (ma + mb), ia * ib / (ia + ib), arm_a, arm_b,
-                contact_tangential[s, i], roll_in, dt,
-            )
-            if self_is_a:
-                force += f
-                torque += ta
-            else:
-                force -= f
-                torque += tb
-            contact_tangential[s, i] = xi
-            if with_rolling_history:
-                contact_rolling[s, i] = roll
-            ratio = overlap / wp.min(ra, rb)
-            if ratio > overlap_limit:
-                flag_overlap(status, step, i, ratio)
-        else:
-            # the pair is apart: its history is dropped (written only if there is one)
-            if wp.length_sq(contact_tangential[s, i]) > 0.0:
-                contact_tangential[s, i] = wp.vec3(0.0)
-            if with_rolling_history:
-                if wp.length_sq(contact_rolling[s, i]) > 0.0:
-                    contact_rolling[s, i] = wp.vec3(0.0)
-
-    # walls near this particle (bit w of wall_near, set at the neighbour-list build):
-    # body a is the particle, b the wall (infinite mass, R* = r)
-    x = xi_self
-    r = r_self
-    m = particle_mass[i]
-    near = wall_near[i]
-    for w in range(wall_count):
-        if (near >> w) & 1 == 0:
-            continue
-        n = wall_normal[w]
-        dist = wp.dot(x - wall_point[w], n)
-        overlap = r - dist
-        if overlap > 0.0:
-            arm = r - overlap
-            omega = particle_angular_velocity[i]
-            v_rel = particle_velocity[i] + wp.cross(omega, -arm * n)
-            pair = particle_material[i] * m_count + wall_material[w]
-            f, ta, tb, xi, roll = contact_pair(
-                parts, table, pair, n, overlap, v_rel, omega,
-                r, m, particle_inertia[i] + m * r * r, arm, 0.0,
-                wall_tangential[w, i], wall_rolling[w, i], dt,
-            )
+        f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
+                                       particle_material, dt, overlap_limit, step, particle_position,
+                                       particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
+                                       s, i, contact_tangential, contact_rolling, status)
+        if i < j:
             force += f
             torque += ta
-            wall_tangential[w, i] = xi
-            wall_rolling[w, i] = roll
-            if overlap > overlap_limit * r:
-                flag_overlap(status, step, i, overlap / r)
         else:
-            wall_tangential[w, i] = wp.vec3(0.0)
-            wall_rolling[w, i] = wp.vec3(0.0)
+            force -= f
+            torque += tb
+    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
+                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, step,
+                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
+                                  wall_tangential, wall_rolling, status, i, force, torque)
     particle_force[i] = force
     particle_torque[i] = torque
+
+
+@wp.kernel
+def pair_forces(
+    # Model:
+    parts: ContactLawParts,
+    table: PairTable,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    wall_count: int,
+    wall_point: wp.array(dtype=wp.vec3),
+    wall_normal: wp.array(dtype=wp.vec3),
+    wall_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    neighbor_count: wp.array(dtype=wp.int32),
+    neighbor_index: wp.array2d(dtype=wp.int32),
+    neighbor_lower: wp.array(dtype=wp.int32),
+    wall_near: wp.array(dtype=wp.int32),
+    counters: wp.array(dtype=wp.int32),
+    # State in/out:
+    contact_tangential: wp.array2d(dtype=wp.vec3),
+    contact_rolling: wp.array2d(dtype=wp.vec3),
+    wall_tangential: wp.array2d(dtype=wp.vec3),
+    wall_rolling: wp.array2d(dtype=wp.vec3),
+    # Out:
+    pair_load: wp.array2d(dtype=PairLoad),
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+):
+    """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
+    partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
+    [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
+    its walls."""
+    i = wp.tid()
+    force = wp.vec3(0.0)
+    torque = wp.vec3(0.0)
+    step = counters[0]
+    for s in range(neighbor_lower[i], neighbor_count[i]):
+        j = neighbor_index[s, i]
+        f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
+                                       particle_material, dt, overlap_limit, step, particle_position,
+                                       particle_velocity, particle_angular_velocity, i, j, s, i,
+                                       contact_tangential, contact_rolling, status)
+        if touch:
+            force += f
+            torque += ta
+            pair_load[s, i] = PairLoad(f[0], f[1], f[2], tb[0], tb[1], tb[2])
+        elif wp.length_sq(pair_load[s, i]) != 0.0:
+            # apart: the slot is zero (written only if it was not; the build zeroes new slots)
+            pair_load[s, i] = PairLoad()
+    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
+                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, step,
+                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
+                                  wall_tangential, wall_rolling, status, i, force, torque)
+    particle_force[i] = force
+    particle_torque[i] = torque
+
+
+@wp.kernel
+def gather_forces(
+    neighbor_index: wp.array2d(dtype=wp.int32),
+    neighbor_lower: wp.array(dtype=wp.int32),
+    neighbor_mirror: wp.array2d(dtype=wp.int32),
+    pair_load: wp.array2d(dtype=PairLoad),
+    # In/out:
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+):
+    """Second pass: particle i adds the pairs with its lower-index partners j, read from the
+    partner's slot (the mirror slot; zero while the pair is apart), in slot order."""
+    i = wp.tid()
+    lower = neighbor_lower[i]
+    if lower > 0:
+        force = particle_force[i]
+        torque = particle_torque[i]
+        for s in range(lower):
+            m = neighbor_mirror[s, i]
+            if m >= 0:
+                j = neighbor_index[s, i]
+                load = pair_load[m, j]
+                force -= wp.vec3(load[0], load[1], load[2])
+                torque += wp.vec3(load[3], load[4], load[5])
+        particle_force[i] = force
+        particle_torque[i] = torque

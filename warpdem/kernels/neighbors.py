@@ -2,15 +2,16 @@
 
 Layout: slot-major 2-D arrays of shape (capacity, particle_count), so that the
 threads of neighbouring particles read neighbouring memory for the same slot.
-Each particle keeps every other particle within r_i + r_j + skin (a full list: the
-pair appears in both particles' lists); the contact history of a pair is stored
-in both lists and updated identically by both owners. The same build marks, per
+Each particle keeps every other particle within r_i + r_j + skin, sorted by index
+(a full list: the pair appears in both particles' lists); the contact history of a
+pair is stored in both lists (kernels.forces says which copy is kept up to date). The same build marks, per
 particle, the walls within reach (a bit mask, so at most 32 walls).
 """
 
 import warp as wp
 
 from .cell_grid import bucket_of
+from .forces import PairLoad
 
 wp.set_module_options({"enable_backward": False})
 
@@ -68,15 +69,28 @@ def build_neighbor_list(
                         if wp.dot(d, d) < cutoff * cutoff:
                             if count < capacity:
                                 neighbor_index[count, i] = j
-                                xi = wp.vec3(0.0)
-                                roll = wp.vec3(0.0)
-                                for s in range(old_count):
-                                    if previous_index[s, i] == j:
-                                        xi = previous_tangential[s, i]
-                                        roll = previous_rolling[s, i]
-                                contact_tangential[count, i] = xi
-                                contact_rolling[count, i] = roll
                             count += 1
+    # sorted by index (the cells are visited in a fixed order, but sorting also puts the
+    # lower-index partners first, as kernels.forces.pair_forces expects), then the history
+    # of each pair carried over from the previous list
+    used = wp.min(count, capacity)
+    for k in range(1, used):
+        item = neighbor_index[k, i]
+        m = k - 1
+        while m >= 0 and neighbor_index[m, i] > item:
+            neighbor_index[m + 1, i] = neighbor_index[m, i]
+            m -= 1
+        neighbor_index[m + 1, i] = item
+    for k in range(used):
+        j = neighbor_index[k, i]
+        xi = wp.vec3(0.0)
+        roll = wp.vec3(0.0)
+        for s in range(old_count):
+            if previous_index[s, i] == j:
+                xi = previous_tangential[s, i]
+                roll = previous_rolling[s, i]
+        contact_tangential[k, i] = xi
+        contact_rolling[k, i] = roll
     if count > capacity:
         wp.atomic_max(status, 0, count)
         wp.atomic_min(status, 1, i)
@@ -88,3 +102,53 @@ def build_neighbor_list(
         if wp.dot(x - wall_point[w], wall_normal[w]) < r + skin:
             near = near | (1 << w)
     wall_near[i] = near
+
+
+@wp.kernel
+def build_neighbor_mirror(
+    neighbor_count: wp.array(dtype=wp.int32),
+    neighbor_index: wp.array2d(dtype=wp.int32),
+    # Out:
+    neighbor_lower: wp.array(dtype=wp.int32),
+    neighbor_mirror: wp.array2d(dtype=wp.int32),
+    pair_load: wp.array2d(dtype=PairLoad),
+):
+    """For the lists sorted by index: neighbor_lower[i], how many partners of i have a lower
+    index (they fill the first slots); neighbor_mirror[s, i] for those slots, the slot of i in
+    the list of j = neighbor_index[s, i] (-1 if absent, which only an overflowed, truncated
+    list can give). Zeroes the pair slots of the new list (kernels.forces.pair_forces)."""
+    i = wp.tid()
+    lower = int(0)
+    for s in range(neighbor_count[i]):
+        pair_load[s, i] = PairLoad()
+        j = neighbor_index[s, i]
+        if j < i:
+            m = int(-1)
+            for k in range(neighbor_count[j]):
+                if neighbor_index[k, j] == i:
+                    m = k
+            neighbor_mirror[s, i] = m
+            lower += 1
+    neighbor_lower[i] = lower
+
+
+@wp.kernel
+def save_previous_lists(
+    neighbor_count: wp.array(dtype=wp.int32),
+    neighbor_index: wp.array2d(dtype=wp.int32),
+    contact_tangential: wp.array2d(dtype=wp.vec3),
+    contact_rolling: wp.array2d(dtype=wp.vec3),
+    # Out:
+    previous_count: wp.array(dtype=wp.int32),
+    previous_index: wp.array2d(dtype=wp.int32),
+    previous_tangential: wp.array2d(dtype=wp.vec3),
+    previous_rolling: wp.array2d(dtype=wp.vec3),
+):
+    """Copy the used slots of each list (and its count) before a build (any memory layout)."""
+    i = wp.tid()
+    count = neighbor_count[i]
+    previous_count[i] = count
+    for s in range(count):
+        previous_index[s, i] = neighbor_index[s, i]
+        previous_tangential[s, i] = contact_tangential[s, i]
+        previous_rolling[s, i] = contact_rolling[s, i]
