@@ -238,9 +238,12 @@ class Tool:
 
     def _launch_candidates(self, sim) -> None:
         s = sim.state
+        x = s.extra
         wp.launch(tool_candidates, dim=sim.model.particle_count, device=sim.device, inputs=[
             self.mesh.id, self._motion, sim.dt, self.reach, sim.model.particle_radius,
-            s.particle_position, s.counters], outputs=[self._near])
+            s.particle_position, s.counters], outputs=[
+            self._near, x[self._keys["tangential"]], x[self._keys["rolling"]], x[self._keys["normal"]],
+            self._force, self._torque])
         wp.launch(tool_mark_built, dim=1, device=sim.device, inputs=[s.counters, self._built_step, self._rebuild])
 
     # results (host) ----------------------------------------------------------------------

@@ -69,6 +69,19 @@ def tool_translation(motion: ToolMotionParams, q: wp.quat, t: float):
     return motion.pivot + motion.velocity * t - wp.quat_rotate(q, motion.pivot)
 
 
+@wp.func
+def tool_apart(i: int, tool_tangential: wp.array(dtype=wp.vec3), tool_rolling: wp.array(dtype=wp.vec3),
+               tool_normal: wp.array(dtype=wp.vec3), force_on_tool: wp.array(dtype=wp.vec3),
+               torque_on_tool: wp.array(dtype=wp.vec3)):
+    """Particle i does not touch the tool: no reaction, and its tool history dropped (written only if there is one)."""
+    force_on_tool[i] = wp.vec3(0.0)
+    torque_on_tool[i] = wp.vec3(0.0)
+    if wp.length_sq(tool_normal[i]) > 0.0:
+        tool_tangential[i] = wp.vec3(0.0)
+        tool_rolling[i] = wp.vec3(0.0)
+        tool_normal[i] = wp.vec3(0.0)
+
+
 @wp.kernel
 def tool_candidates(
     # Model:
@@ -82,8 +95,15 @@ def tool_candidates(
     counters: wp.array(dtype=wp.int32),
     # Out:
     near: wp.array(dtype=wp.int32),
+    tool_tangential: wp.array(dtype=wp.vec3),
+    tool_rolling: wp.array(dtype=wp.vec3),
+    tool_normal: wp.array(dtype=wp.vec3),
+    force_on_tool: wp.array(dtype=wp.vec3),
+    torque_on_tool: wp.array(dtype=wp.vec3),
 ):
-    """near[i] = 1 if particle i's centre is within r + reach [m] of the tool now."""
+    """near[i] = 1 if particle i's centre is within r + reach [m] of the tool now. A particle
+    that is not near gets its reaction on the tool and its tool history zeroed here, so that
+    :func:`tool_contact_forces` need not look at it until the next search."""
     i = wp.tid()
     t = float(counters[0]) * dt
     q = tool_rotation(motion, t)
@@ -93,6 +113,7 @@ def tool_candidates(
         near[i] = 1
     else:
         near[i] = 0
+        tool_apart(i, tool_tangential, tool_rolling, tool_normal, force_on_tool, torque_on_tool)
 
 
 @wp.kernel
@@ -154,6 +175,8 @@ def tool_contact_forces(
     torque_on_tool [N m] (about the moving reference point): this particle's reaction.
     """
     i = wp.tid()
+    if near[i] == 0:
+        return  # zeroed by tool_candidates when it found the particle not near
     in_contact = int(0)
     if near[i] != 0:
         step = counters[0]
@@ -212,12 +235,7 @@ def tool_contact_forces(
                 if overlap > overlap_limit * r:
                     flag_overlap(status, step, i, overlap / r)
     if in_contact == 0:
-        force_on_tool[i] = wp.vec3(0.0)
-        torque_on_tool[i] = wp.vec3(0.0)
-        if wp.length_sq(tool_normal[i]) > 0.0:
-            tool_tangential[i] = wp.vec3(0.0)
-            tool_rolling[i] = wp.vec3(0.0)
-            tool_normal[i] = wp.vec3(0.0)
+        tool_apart(i, tool_tangential, tool_rolling, tool_normal, force_on_tool, torque_on_tool)
 
 
 @wp.kernel
