@@ -85,7 +85,7 @@ def test_overlap_past_its_bound_stops_the_run_naming_step_and_particle():
     b.add_particle((0.0, 0, 0), 0.005, m)
     b.add_particle((0.004, 0, 0), 0.005, m)
     sim = Simulation(b.finalize(DEVICE), dt=1e-5)
-    with pytest.raises(SimulationError, match=r"overlap of 1.2 radii \(limit 0.5\) at step 0 .*particle 0: .*created overlapping"):
+    with pytest.raises(SimulationError, match=r"overlap of 1.2 radii \(limit 0.5\) at step 0 .*particle 0; largest overlap with each kind of body: particle 1.2: .*created overlapping"):
         sim.step(10)
 
 

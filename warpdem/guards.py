@@ -94,7 +94,10 @@ def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:
             "the time step is likely too large for the stiffness, or particles were created overlapping")
     if status[4] != INT_MAX:
         step = int(status[4])
+        kinds = [f"{name} {status[8 + k] / 1000.0:.3g}" for k, name in enumerate(("particle", "wall", "tool"))
+                 if len(status) > 8 + k and status[8 + k] > 0]
         raise SimulationError(
             f"overlap of {status[6] / 1000.0:.3g} radii (limit {overlap_limit:g}) at step {step} "
-            f"(t = {step * dt:g} s), particle {int(status[5])}: likely causes are a time step too large "
-            "for the impact speed, a stiffness too low for the load, or particles created overlapping")
+            f"(t = {step * dt:g} s), particle {int(status[5])}; largest overlap with each kind of body: "
+            f"{', '.join(kinds)}: likely causes are a time step too large for the impact speed, a stiffness "
+            "too low for the load, or particles created overlapping")

@@ -17,7 +17,7 @@ __all__ = ["State", "STATUS_CLEAR", "contact_slots", "copy_array"]
 
 INT_MAX = np.iinfo(np.int32).max
 # initial values of the status slots (see kernels.forces STATUS_*)
-STATUS_CLEAR = np.array([0, INT_MAX, INT_MAX, INT_MAX, INT_MAX, INT_MAX, 0, 0], dtype=np.int32)
+STATUS_CLEAR = np.array([0, INT_MAX, INT_MAX, INT_MAX, INT_MAX, INT_MAX, 0, 0, 0, 0, 0], dtype=np.int32)
 
 
 def contact_slots(capacity: int, particle_count: int, dtype, device, particle_major: bool = False) -> wp.array:
@@ -75,7 +75,7 @@ class State:
         position_at_rebuild: Centres at the last neighbour-list build [m], vec3 (N,).
         counters: [steps taken, neighbour-list rebuilds], int32 (2,).
         rebuild_flag: 1 when the list must be rebuilt before the next force evaluation, int32 (1,).
-        status: Guard flags written by the kernels (see warpdem.guards), int32 (8,).
+        status: Guard flags written by the kernels (see warpdem.guards), int32 (11,).
         extra: Arrays that interactions (tools, bonds) add to the state, by name.
     """
 

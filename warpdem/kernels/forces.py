@@ -36,11 +36,21 @@ STATUS_OVERLAP_PARTICLE = wp.constant(5)
 STATUS_OVERLAP_PERMILLE = wp.constant(6)
 
 
+# what an overlap is with: slots STATUS_OVERLAP_BY + kind hold the largest overlap of that kind
+OVERLAP_WITH_PARTICLE = wp.constant(0)
+OVERLAP_WITH_WALL = wp.constant(1)
+OVERLAP_WITH_TOOL = wp.constant(2)
+STATUS_OVERLAP_BY = wp.constant(8)
+
+
 @wp.func
-def flag_overlap(status: wp.array(dtype=wp.int32), step: int, particle: int, ratio: float):
+def flag_overlap(status: wp.array(dtype=wp.int32), step: int, particle: int, ratio: float, kind: int):
+    """Record an overlap past its bound: first step, lowest particle, largest ratio (in 1/1000), by kind."""
+    permille = int(wp.min(ratio, 1.0e6) * 1000.0)
     wp.atomic_min(status, STATUS_OVERLAP_STEP, step)
     wp.atomic_min(status, STATUS_OVERLAP_PARTICLE, particle)
-    wp.atomic_max(status, STATUS_OVERLAP_PERMILLE, int(wp.min(ratio, 1.0e6) * 1000.0))
+    wp.atomic_max(status, STATUS_OVERLAP_PERMILLE, permille)
+    wp.atomic_max(status, STATUS_OVERLAP_BY + kind, permille)
 
 
 @wp.func
@@ -115,7 +125,7 @@ def sphere_pair(
             contact_rolling[s, i] = roll
         ratio = overlap / wp.min(ra, rb)
         if ratio > overlap_limit:
-            flag_overlap(status, step, i, ratio)
+            flag_overlap(status, step, i, ratio, OVERLAP_WITH_PARTICLE)
     else:
         # the pair is apart: its history is dropped (written only if there is one)
         if wp.length_sq(contact_tangential[s, i]) > 0.0:
@@ -182,7 +192,7 @@ def wall_contacts(
             wall_tangential[w, i] = xi
             wall_rolling[w, i] = roll
             if overlap > overlap_limit * r:
-                flag_overlap(status, step, i, overlap / r)
+                flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_WALL)
         else:
             wall_tangential[w, i] = wp.vec3(0.0)
             wall_rolling[w, i] = wp.vec3(0.0)

@@ -35,7 +35,7 @@ associative, so the map too is exact and independent of thread order.
 import warp as wp
 
 from .contact_laws import ContactLawParts, PairTable, contact_pair
-from .forces import flag_overlap
+from .forces import OVERLAP_WITH_TOOL, flag_overlap
 
 wp.set_module_options({"enable_backward": False})
 
@@ -236,7 +236,7 @@ def tool_contact_forces(
                 for k in range(3):
                     wp.atomic_add(triangle_load, query.face, k, wp.int64(wp.round(impulse[k])))
                 if overlap > overlap_limit * r:
-                    flag_overlap(status, step, i, overlap / r)
+                    flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_TOOL)
     if in_contact == 0:
         tool_apart(i, tool_tangential, tool_rolling, tool_normal, force_on_tool, torque_on_tool)
 
