@@ -21,7 +21,7 @@ moments on a. b feels the opposite force and moments.
 
 import warp as wp
 
-from .cell_grid import bucket_of, cell_coordinate
+from .cell_grid import bucket_of, cell_of
 from .contact_laws import onto_tangent_plane
 
 wp.set_module_options({"enable_backward": False})
@@ -286,19 +286,16 @@ def create_bonds(
     r = particle_radius[i]
     old_count = bond_count[i]
     count = old_count
-    cx = cell_coordinate(x[0], inverse_cell_size)
-    cy = cell_coordinate(x[1], inverse_cell_size)
-    cz = cell_coordinate(x[2], inverse_cell_size)
+    home = cell_of(x, inverse_cell_size)
     for dz in range(-1, 2):
         for dy in range(-1, 2):
             for dx in range(-1, 2):
-                bucket = bucket_of(cx + dx, cy + dy, cz + dz, table_dims)
+                cell = home + wp.vec3i(dx, dy, dz)
+                bucket = bucket_of(cell[0], cell[1], cell[2], table_dims)
                 for k in range(wp.min(bucket_fill[bucket], bucket_capacity)):
                     j = bucket_items[bucket, k]
-                    xj = particle_position[j]
                     # buckets are shared by hashed cells: take j only in its own cell
-                    if j == i or cell_coordinate(xj[0], inverse_cell_size) != cx + dx or cell_coordinate(
-                            xj[1], inverse_cell_size) != cy + dy or cell_coordinate(xj[2], inverse_cell_size) != cz + dz:
+                    if j == i or not (cell_of(particle_position[j], inverse_cell_size) == cell):
                         continue
                     if bonds_with(table, particle_position, particle_radius, particle_material, bonding_gap, i, j,
                                   old_count, bond_partner):

@@ -27,6 +27,13 @@ def cell_coordinate(x: float, inverse_cell_size: float):
 
 
 @wp.func
+def cell_of(x: wp.vec3, inverse_cell_size: float):
+    """The cell (ix, iy, iz) that holds point x [m]."""
+    return wp.vec3i(cell_coordinate(x[0], inverse_cell_size), cell_coordinate(x[1], inverse_cell_size),
+                    cell_coordinate(x[2], inverse_cell_size))
+
+
+@wp.func
 def wrap(i: int, n: int):
     r = i % n
     if r < 0:
@@ -57,9 +64,7 @@ def insert_particles(
     status: wp.array(dtype=wp.int32),
 ):
     i = wp.tid()
-    x = particle_position[i]
-    cell = wp.vec3i(cell_coordinate(x[0], inverse_cell_size), cell_coordinate(x[1], inverse_cell_size),
-                    cell_coordinate(x[2], inverse_cell_size))
+    cell = cell_of(particle_position[i], inverse_cell_size)
     particle_cell[i] = cell
     b = bucket_of(cell[0], cell[1], cell[2], table_dims)
     slot = wp.atomic_add(bucket_fill, b, 1)
