@@ -35,16 +35,13 @@ from .kernels.tool_contacts import (
     tool_check_travel,
     tool_contact_forces,
     tool_mark_built,
-    tool_partial_sums,
     tool_record,
 )
 from .materials import Material
+from .reduction import PairSum
 from .mesh_io import MeshError, triangle_areas, validate_mesh
 
 __all__ = ["Tool", "ToolMotion", "ToolError", "rotation_matrix", "place_mesh"]
-
-PARTIAL_SUMS = 256  # first-stage chunks of the fixed-order force reduction
-
 
 class ToolError(ValueError):
     """A tool that cannot be bound to a simulation; the message names the tool and what to do."""
@@ -184,10 +181,7 @@ class Tool:
         self._near = wp.zeros(n, dtype=wp.int32, device=device)
         self._force = wp.zeros(n, dtype=wp.vec3, device=device)
         self._torque = wp.zeros(n, dtype=wp.vec3, device=device)
-        self._partials = min(PARTIAL_SUMS, max(n, 1))
-        self._chunk = max(1, math.ceil(n / self._partials))
-        self._partial_force = wp.zeros(self._partials, dtype=wp.vec3, device=device)
-        self._partial_torque = wp.zeros(self._partials, dtype=wp.vec3, device=device)
+        self._total = PairSum(n, device)
         self._rebuild = wp.ones(1, dtype=wp.int32, device=device)
         self._built_step = wp.zeros(1, dtype=wp.int32, device=device)
         self._ring_rows = sim.check_interval // self.record_every + 2
@@ -214,12 +208,10 @@ class Tool:
             x[self._keys["tangential"]], x[self._keys["rolling"]], x[self._keys["normal"]],
             x[self._keys["triangle_load"]], s.particle_force, s.particle_torque,
         ], outputs=[self._force, self._torque, s.status])
-        wp.launch(tool_partial_sums, dim=self._partials, device=sim.device, inputs=[
-            m.particle_count, self._chunk, self._force, self._torque],
-            outputs=[self._partial_force, self._partial_torque])
+        self._total.launch(self._force, self._torque)
         wp.launch(tool_record, dim=1, device=sim.device, inputs=[
-            self._partials, self.record_every, self._ring_rows, s.counters, self._partial_force,
-            self._partial_torque], outputs=[x[self._keys["block_sum"]], self._ring])
+            self.record_every, self._ring_rows, s.counters, self._total.total_first,
+            self._total.total_second], outputs=[x[self._keys["block_sum"]], self._ring])
 
     def after_interval(self, sim) -> None:
         """Copy the history rows completed so far from the device ring to the host (outside any step)."""

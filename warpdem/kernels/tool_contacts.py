@@ -26,7 +26,7 @@ The contact law is :func:`contact_pair` with body a = the particle and body b = 
 tool (infinite mass, R* = r), exactly as for the plane walls in :mod:`.forces`.
 
 Gather style: each thread writes only its own particle's force, torque and history.
-The per-tool total is a fixed-order reduction (:func:`tool_partial_sums`, then
+The per-tool total is a fixed-order reduction (warpdem.reduction, then
 :func:`tool_record`), so it is reproducible. The per-triangle load map is accumulated
 with int64 fixed-point atomics (quantum ``LOAD_QUANTUM`` N s): integer addition is
 associative, so the map too is exact and independent of thread order.
@@ -242,51 +242,23 @@ def tool_contact_forces(
 
 
 @wp.kernel
-def tool_partial_sums(
-    count: int,
-    chunk: int,
-    force_on_tool: wp.array(dtype=wp.vec3),
-    torque_on_tool: wp.array(dtype=wp.vec3),
-    partial_force: wp.array(dtype=wp.vec3),
-    partial_torque: wp.array(dtype=wp.vec3),
-):
-    """Thread k sums particles [k chunk, (k+1) chunk) in index order (first stage of a fixed-order sum)."""
-    k = wp.tid()
-    start = k * chunk
-    end = wp.min(start + chunk, count)
-    f = wp.vec3(0.0)
-    g = wp.vec3(0.0)
-    for i in range(start, end):
-        f += force_on_tool[i]
-        g += torque_on_tool[i]
-    partial_force[k] = f
-    partial_torque[k] = g
-
-
-@wp.kernel
 def tool_record(
-    partial_count: int,
     record_every: int,
     ring_rows: int,
     counters: wp.array(dtype=wp.int32),
-    partial_force: wp.array(dtype=wp.vec3),
-    partial_torque: wp.array(dtype=wp.vec3),
+    total_force: wp.array(dtype=wp.vec3),
+    total_torque: wp.array(dtype=wp.vec3),
     block_sum: wp.array(dtype=wp.vec3),
     ring: wp.array2d(dtype=wp.vec3),
 ):
-    """Adds this step's total (partials in order) to the block sum; at a block's end writes its mean.
+    """Adds this step's total (force [N] and torque [N m] on the tool) to the block sum; at a block's end writes its mean.
 
     block_sum: [sum of force [N], sum of torque [N m]] over the steps of the current block.
     ring: (rows, 2) block means, row q of the run in slot q % rows; block q ends after
     step (q + 1) record_every - 1.
     """
-    f = wp.vec3(0.0)
-    g = wp.vec3(0.0)
-    for k in range(partial_count):
-        f += partial_force[k]
-        g += partial_torque[k]
-    f_sum = block_sum[0] + f
-    g_sum = block_sum[1] + g
+    f_sum = block_sum[0] + total_force[0]
+    g_sum = block_sum[1] + total_torque[0]
     done = counters[0] + 1
     if done % record_every == 0:
         row = (done / record_every - 1) % ring_rows

@@ -1,0 +1,33 @@
+"""Warp kernels of a fixed-order parallel sum (reproducible run to run, no float atomics).
+
+One stage: thread k of P sums the elements k, k + P, k + 2P, ... of its input in that order
+(adjacent threads read adjacent memory), giving P partial sums; stages repeat until one sum
+is left (warpdem.reduction owns the launches). The order of the additions depends only on
+the length of the input, never on thread timing.
+"""
+
+import warp as wp
+
+wp.set_module_options({"enable_backward": False})
+
+
+@wp.kernel
+def strided_sum_pair(
+    count: int,
+    partial_count: int,
+    # In:
+    first_in: wp.array(dtype=wp.vec3),
+    second_in: wp.array(dtype=wp.vec3),
+    # Out:
+    first_out: wp.array(dtype=wp.vec3),
+    second_out: wp.array(dtype=wp.vec3),
+):
+    """first_out[k] = sum of first_in[k::partial_count] (the same for second), k < partial_count."""
+    k = wp.tid()
+    a = wp.vec3(0.0)
+    b = wp.vec3(0.0)
+    for i in range(k, count, partial_count):
+        a += first_in[i]
+        b += second_in[i]
+    first_out[k] = a
+    second_out[k] = b
