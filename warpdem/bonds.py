@@ -46,6 +46,7 @@ from .kernels.bonds import (
 )
 from .kernels.cell_grid import STATUS_BUCKET_OVERFLOW
 from .neighbor_search import CellGrid
+from .reorder import slots_to_original
 
 __all__ = ["BondParameters", "Bonds", "BOND_STATES", "bond_critical_time"]
 
@@ -65,6 +66,8 @@ _SLOT_ARRAYS = {
     "bond_normal_strength": float,
     "bond_shear_strength": float,
 }
+# slot quantities that change sign with the choice of body a (the lower index): on a, or of a relative to b
+_ODD_SLOT_ARRAYS = ("bond_shear_force", "bond_bend_moment")
 
 
 @dataclass(frozen=True)
@@ -242,6 +245,13 @@ class Bonds:
     def on_rebuild(self, sim) -> None:
         """Nothing: bond slots do not depend on the neighbour list."""
 
+    def reorder(self, sim, reordering) -> None:
+        """Permute the bond slots with the particles and renumber the partners (warpdem.reorder); the
+        shear force and bending moment, kept on the lower-index body, change sign where it swaps."""
+        x = sim.state.extra
+        reordering.slots(x["bond_count"], x["bond_partner"], [x[name] for name in _SLOT_ARRAYS if name != "bond_partner"],
+                         odd=[x[name] for name in _ODD_SLOT_ARRAYS])
+
     def after_interval(self, sim) -> None:
         """After each checked interval: stop on a scheduled creation that overflowed its slots; check the time step."""
         if self._creation_step is None or self._coordination_checked:
@@ -325,7 +335,7 @@ class Bonds:
         self._grid.build(s.particle_position, x["bond_status"])
         wp.launch(create_bonds, dim=m.particle_count, device=sim.device, inputs=[
             *self._grid.query_arguments(), self.table, m.particle_radius, m.particle_material, gap,
-            self.seed, x["bond_partner"].shape[0], int(count_only), s.particle_position, s.counters,
+            self.seed, x["bond_partner"].shape[0], int(count_only), s.particle_position, s.particle_order, s.counters,
             self._grid.bucket_fill, self._grid.bucket_items,
         ], outputs=[x["bond_count"]] + [x[name] for name in _SLOT_ARRAYS] + [x["bond_status"]])
 
@@ -357,7 +367,7 @@ class Bonds:
         ``intact``, ``broken_tension``, ``broken_shear``, ``intact_fraction``, ``model``.
         """
         sim = self._sim
-        x = {name: array.numpy() for name, array in sim.state.extra.items() if name.startswith("bond_")}
+        x = self._host_slots()
         slot, a, b = _bond_slots(x)
         out = {"a": a, "b": b}
         state = x["bond_state"][slot, a]
@@ -405,9 +415,7 @@ class Bonds:
         (broken bonds in order of failure, ties by particle index); and the counts ``bonds``
         (made so far), ``intact``, ``broken_tension``, ``broken_shear``.
         """
-        extra = self._sim.state.extra
-        x = {name: extra[name].numpy() for name in ("bond_count", "bond_partner", "bond_state", "bond_failure_step",
-                                                    "bond_failure_position")}
+        x = self._host_slots(("bond_state", "bond_failure_step", "bond_failure_position"))
         live = np.arange(x["bond_partner"].shape[0])[:, None] < x["bond_count"][None, :]
         intact = (live & (x["bond_state"] == int(BOND_INTACT))).sum(axis=0).astype(np.int32)
         slot, a, b = _bond_slots(x)
@@ -424,6 +432,16 @@ class Bonds:
             "bonds": len(a), "intact": int(intact.sum()) // 2,
             "broken_tension": int((mode == 1).sum()), "broken_shear": int((mode == 2).sum()),
         }
+
+    def _host_slots(self, names=None) -> dict[str, np.ndarray]:
+        """Host copies of bond_count, bond_partner and the slot arrays ``names`` (default all), in the
+        original particle numbering (warpdem.reorder), with each bond's quantities on its lower body."""
+        extra = self._sim.state.extra
+        names = [n for n in _SLOT_ARRAYS if n != "bond_partner"] if names is None else list(names)
+        count, partner, arrays = slots_to_original(
+            self._sim.particle_order(), extra["bond_count"].numpy(), extra["bond_partner"].numpy(),
+            {name: extra[name].numpy() for name in names}, odd=_ODD_SLOT_ARRAYS)
+        return {"bond_count": count, "bond_partner": partner, **arrays}
 
     def broken_count(self) -> int:
         """Bonds broken so far, from the device counter."""

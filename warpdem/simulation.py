@@ -18,6 +18,7 @@ neighbour list overflowed, the interval is rolled back and re-run with more slot
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from typing import Callable, Protocol
@@ -32,10 +33,15 @@ from .kernels.forces import PairLoad, contact_forces, gather_forces, pair_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
 from .kernels.neighbors import build_neighbor_list, build_neighbor_mirror, save_previous_lists
 from .model import Model
+from .kernels.reorder import copy_from_lower_owner
 from .neighbor_search import CellGrid
+from .reorder import Reordering, spatial_order, to_original
 from .state import STATUS_CLEAR, State, contact_slots
 
-__all__ = ["Simulation", "Interaction", "DENSE_NEIGHBORS"]
+__all__ = ["Simulation", "Interaction", "DENSE_NEIGHBORS", "REORDER_EVERY_GPU"]
+
+REORDER_EVERY_GPU = 2000
+"""Default steps between spatial reorders on a GPU (tools/BENCHMARKS.md, "Reorder")."""
 
 DENSE_NEIGHBORS = 4.0
 """Mean listed neighbours per particle at the first build from which pairs_once is the CPU default
@@ -50,6 +56,9 @@ class Interaction(Protocol):
     the state object can be replaced); ``apply`` launches kernels that add to
     ``sim.state.particle_force`` / ``particle_torque`` (each thread its own particle);
     ``on_rebuild`` runs when the neighbour list is rebuilt; ``parts`` names what runs.
+    An optional ``reorder(sim, reordering)`` permutes the interaction's per-particle arrays
+    when the particles are renumbered (:class:`warpdem.reorder.Reordering`); a simulation
+    with an interaction that has none is never reordered.
     No method may synchronise with the host: they are captured in CUDA graphs. An optional
     ``after_interval(sim)`` runs on the host after each checked interval of :meth:`Simulation.step`
     (outside the graph), e.g. to copy a device history buffer to the host.
@@ -88,13 +97,18 @@ class Simulation:
             at the first build, e.g. a settled bed), where it is faster, else False (on a GPU, and
             for a loose start such as case S, where the extra pass costs more than it saves).
             Where True on the CPU the contact arrays are particle-major (state.contact_slots).
+        reorder_every: Renumber the particles in the spatial order of their cells (warpdem.reorder)
+            at the end of the first checked interval that reaches each multiple of this many steps
+            (0: never). Default: ``REORDER_EVERY_GPU`` on a GPU, 0 on the CPU (whose caches gain
+            little). Needs every interaction to support it (see :class:`Interaction`); results are
+            always reported in the original numbering.
     """
 
     def __init__(self, model: Model, *, dt: float, contact: ContactLaw | None = None, skin: float | None = None,
                  neighbor_capacity: int | None = None, dt_fraction_limit: float = 0.4,
                  allow_large_dt: bool = False, overlap_limit: float = 0.5, check_interval: int = 500,
                  use_graph: bool | None = None, rebuild_every: int = 0, interactions=(),
-                 pairs_once: bool | None = None):
+                 pairs_once: bool | None = None, reorder_every: int | None = None):
         self.model = model
         self.device = model.device
         self.contact = contact or ContactLaw()
@@ -138,6 +152,11 @@ class Simulation:
         self._pairs = self._pair_scratch(capacity)
         for interaction in self.interactions:
             interaction.bind(self)
+        self.reorder_every = self._reorder_interval(reorder_every)
+        self.reorders = 0
+        self._next_reorder = self.reorder_every  # step count at which the next reorder is due
+        self._order_host: np.ndarray | None = None  # host copy of state.particle_order (None: identity)
+        self._model_private = False
         self._snapshot: State | None = None
         self._graph = None
         self._graph_steps = 0
@@ -146,6 +165,17 @@ class Simulation:
         self.steps_run = 0
 
     # set-up --------------------------------------------------------------------
+    def _reorder_interval(self, reorder_every: int | None) -> int:
+        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+        if reorder_every is None:
+            return 0 if (self.device.is_cpu or unable) else REORDER_EVERY_GPU
+        if int(reorder_every) < 0:
+            raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
+        if int(reorder_every) > 0 and unable:
+            raise ValueError(f"reorder_every = {reorder_every}: the interactions {unable} cannot be renumbered "
+                             "(they have no reorder method); pass reorder_every=0")
+        return int(reorder_every)
+
     def _measure_capacity(self) -> tuple[int, float]:
         """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow
         anyway), and the mean initial neighbour count."""
@@ -294,10 +324,68 @@ class Simulation:
                     after(self)
             done += chunk
             self.steps_run += chunk
+            if self.reorder_every and self.state.step_count >= self._next_reorder:
+                self.reorder()
             if progress is not None:
                 progress(self, done)
         wp.synchronize_device(self.device)
         self.wall_seconds += time.perf_counter() - start
+
+    def reorder(self) -> None:
+        """Renumber the particles in the spatial order of their cells now (between steps; see
+        warpdem.reorder). The next step rebuilds the neighbour lists; the physics is unchanged
+        (float32 sums may run in another order)."""
+        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+        if unable:
+            raise ValueError(f"the interactions {unable} cannot be renumbered (they have no reorder method)")
+        self._own_model()
+        s, p = self.state, self._pairs
+        r = spatial_order(s.particle_position, self.grid.inverse_cell_size)
+        if self.pairs_once:  # the higher owner's copy of a pair's history is stale: refresh it first
+            wp.launch(copy_from_lower_owner, dim=self.model.particle_count, device=self.device,
+                      inputs=[p["lower"], p["mirror"], s.neighbor_index],
+                      outputs=[s.contact_tangential, s.contact_rolling])
+        for interaction in self.interactions:
+            interaction.reorder(self, r)
+        r.slots(s.neighbor_count, s.neighbor_index, [s.contact_tangential, s.contact_rolling],
+                odd=[s.contact_tangential, s.contact_rolling])
+        for name in State._per_particle:
+            if name != "neighbor_count":  # (gathered with its lists)
+                r.gather(getattr(s, name))
+        for name in State._wall:
+            r.gather(getattr(s, name))
+        self._reorder_model(r)
+        s.rebuild_flag.fill_(1)
+        self._order_host = None
+        self.reorders += 1
+        if self.reorder_every:
+            self._next_reorder = (self.state.step_count // self.reorder_every + 1) * self.reorder_every
+
+    def _own_model(self) -> None:
+        """Give this run its own copy of the model's per-particle device arrays (a reorder permutes them;
+        the model passed in stays as it was). The captured graph is dropped once, for the new arrays."""
+        if self._model_private:
+            return
+        m = self.model
+        self.model = dataclasses.replace(m, **{name: wp.clone(getattr(m, name)) for name in _MODEL_PARTICLE_ARRAYS})
+        self._model_private = True
+        self._graph = None
+
+    def _reorder_model(self, r: Reordering) -> None:
+        for name in _MODEL_PARTICLE_ARRAYS:
+            r.gather(getattr(self.model, name))
+
+    def particle_order(self) -> np.ndarray | None:
+        """Original index of the particle in each slot, (N,) int32, or None while that is the identity."""
+        if self.reorders == 0 and not self._model_private:
+            return None
+        if self._order_host is None:
+            self._order_host = self.state.particle_order.numpy()
+        return self._order_host
+
+    def to_original(self, values: np.ndarray) -> np.ndarray:
+        """Host values per slot, (N, ...), as a copy in the original (builder's) particle order."""
+        return to_original(self.particle_order(), values)
 
     def _grow_buckets(self, needed: int) -> None:
         """Roll back to the snapshot and give the cell grid's buckets room for ``needed`` entries (x2)."""
@@ -349,6 +437,14 @@ class Simulation:
             raise ValueError(f"saved state has arrays {sorted(arrays)}, this run has {sorted(mine)}")
         for name, array in mine.items():
             array.assign(arrays[name])
+        order = np.asarray(arrays["particle_order"])
+        if self._model_private or not np.array_equal(order, np.arange(len(order))):
+            self._own_model()
+            for name, key in _MODEL_PARTICLE_ARRAYS.items():
+                getattr(self.model, name).assign(self.model.host[key][order])
+        self._order_host = None
+        if self.reorder_every:
+            self._next_reorder = (self.state.step_count // self.reorder_every + 1) * self.reorder_every
         self._launch_mirror(self.state)
         self._graph = None
         self._snapshot = None
@@ -360,16 +456,16 @@ class Simulation:
         return self.state.step_count * self.dt
 
     def positions(self) -> np.ndarray:
-        """Particle centres [m], (N, 3) (a copy)."""
-        return self.state.particle_position.numpy().copy()
+        """Particle centres [m], (N, 3) (a copy), in the original particle order."""
+        return self.to_original(self.state.particle_position.numpy())
 
     def velocities(self) -> np.ndarray:
-        """Particle velocities [m/s], (N, 3)."""
-        return self.state.particle_velocity.numpy().copy()
+        """Particle velocities [m/s], (N, 3), in the original particle order."""
+        return self.to_original(self.state.particle_velocity.numpy())
 
     def angular_velocities(self) -> np.ndarray:
-        """Particle angular velocities [rad/s], (N, 3)."""
-        return self.state.particle_angular_velocity.numpy().copy()
+        """Particle angular velocities [rad/s], (N, 3), in the original particle order."""
+        return self.to_original(self.state.particle_angular_velocity.numpy())
 
     def kinetic_energy(self) -> float:
         """Translational plus rotational kinetic energy [J] (float64 sum on the host)."""
@@ -386,8 +482,8 @@ class Simulation:
 
     def contact_count(self) -> int:
         """Sphere-sphere pairs that overlap now (counted on the host from the neighbour lists)."""
-        pos = self.positions()
-        r = self.model.host["radius"]
+        pos = self.state.particle_position.numpy()  # (slot order, as the lists)
+        r = self.model.particle_radius.numpy()
         count = self.state.neighbor_count.numpy()
         index = self.state.neighbor_index.numpy()
         total = 0
@@ -416,6 +512,8 @@ class Simulation:
             "neighbor_capacity": self.state.neighbor_capacity,
             "capacity_growths": self.capacity_growths,
             "pairs_once": self.pairs_once,
+            "reorder_every": self.reorder_every,
+            "reorders": self.reorders,
             "steps": self.state.step_count,
             "rebuilds": self.state.rebuild_count,
             "wall_seconds": self.wall_seconds,
@@ -427,6 +525,11 @@ class Simulation:
         """One line naming every part that runs."""
         r = self.report()
         return " ".join(f"{k}={v}" for k, v in r["parts"].items())
+
+
+# the model's per-particle device arrays and their host copies (Model.host)
+_MODEL_PARTICLE_ARRAYS = {"particle_radius": "radius", "particle_mass": "mass", "particle_inertia": "inertia",
+                          "particle_material": "material", "particle_dynamic": "dynamic"}
 
 
 def _carry_history(source: State, target: State) -> None:

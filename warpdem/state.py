@@ -76,11 +76,14 @@ class State:
         counters: [steps taken, neighbour-list rebuilds], int32 (2,).
         rebuild_flag: 1 when the list must be rebuilt before the next force evaluation, int32 (1,).
         status: Guard flags written by the kernels (see warpdem.guards), int32 (11,).
+        particle_order: Original (builder's) index of the particle held in each slot, int32 (N,)
+            (the identity until a spatial reorder, warpdem.reorder).
         extra: Arrays that interactions (tools, bonds) add to the state, by name.
     """
 
     _per_particle = ("particle_position", "particle_position_error", "particle_velocity", "particle_angular_velocity",
-                     "particle_force", "particle_torque", "position_at_rebuild", "neighbor_count", "wall_near")
+                     "particle_force", "particle_torque", "position_at_rebuild", "neighbor_count", "wall_near",
+                     "particle_order")
     _contact = ("neighbor_index", "contact_tangential", "contact_rolling")
     _wall = ("wall_tangential", "wall_rolling")
     _scalars = ("counters", "rebuild_flag", "status")
@@ -102,6 +105,7 @@ class State:
         self.position_at_rebuild = wp.array(host["position"], dtype=wp.vec3, device=device)
         self.neighbor_count = wp.zeros(n, dtype=wp.int32, device=device)
         self.wall_near = wp.zeros(n, dtype=wp.int32, device=device)
+        self.particle_order = wp.array(np.arange(n, dtype=np.int32), dtype=wp.int32, device=device)
         self.allocate_contacts(self.neighbor_capacity)
         walls = max(model.wall_count, 1)
         self.wall_tangential = wp.zeros((walls, n), dtype=wp.vec3, device=device)

@@ -193,6 +193,13 @@ class Tool:
         """Find the particles within r + skin + margin of the tool (launches only)."""
         self._launch_candidates(sim)
 
+    def reorder(self, sim, reordering) -> None:
+        """Permute the per-particle contact history and scratch with the particles (warpdem.reorder)."""
+        x = sim.state.extra
+        for array in (x[self._keys["tangential"]], x[self._keys["rolling"]], x[self._keys["normal"]],
+                      self._near, self._force, self._torque):
+            reordering.gather(array)
+
     def apply(self, sim) -> None:
         """Tool contact forces of this step and the reaction on the tool (launches only)."""
         s, m = sim.state, sim.model

@@ -207,6 +207,7 @@ def bonds_with(
 def new_bond(
     table: BondTable,
     particle_material: wp.array(dtype=wp.int32),
+    particle_order: wp.array(dtype=wp.int32),
     seed: int,
     i: int,
     j: int,
@@ -222,9 +223,12 @@ def new_bond(
     bond_normal_strength: wp.array2d(dtype=float),
     bond_shear_strength: wp.array2d(dtype=float),
 ):
-    """Write an unloaded, intact bond with partner j into slot s of particle i, its strengths drawn."""
+    """Write an unloaded, intact bond with partner j into slot s of particle i, its strengths drawn
+    from the pair's original indices (particle_order: the same draw whatever the current numbering)."""
     a = wp.min(i, j)
     b = wp.max(i, j)
+    first = wp.min(particle_order[i], particle_order[j])
+    second = wp.max(particle_order[i], particle_order[j])
     pair = particle_material[a] * table.material_count + particle_material[b]
     bond_partner[s, i] = j
     bond_state[s, i] = BOND_INTACT
@@ -235,9 +239,9 @@ def new_bond(
     bond_twist_moment[s, i] = 0.0
     bond_bend_moment[s, i] = wp.vec3(0.0)
     bond_normal_strength[s, i] = bond_strength_draw(
-        seed, a, b, 0, table.normal_strength[pair], table.normal_strength_spread[pair])
+        seed, first, second, 0, table.normal_strength[pair], table.normal_strength_spread[pair])
     bond_shear_strength[s, i] = bond_strength_draw(
-        seed, a, b, 1, table.shear_strength[pair], table.shear_strength_spread[pair])
+        seed, first, second, 1, table.shear_strength[pair], table.shear_strength_spread[pair])
 
 
 @wp.kernel
@@ -255,6 +259,7 @@ def create_bonds(
     count_only: int,
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
+    particle_order: wp.array(dtype=wp.int32),
     counters: wp.array(dtype=wp.int32),
     bucket_fill: wp.array(dtype=wp.int32),
     bucket_items: wp.array2d(dtype=wp.int32),
@@ -300,7 +305,7 @@ def create_bonds(
                     if bonds_with(table, particle_position, particle_radius, particle_material, bonding_gap, i, j,
                                   old_count, bond_partner):
                         if count_only == 0 and count < capacity:
-                            new_bond(table, particle_material, seed, i, j, count, bond_partner, bond_state,
+                            new_bond(table, particle_material, particle_order, seed, i, j, count, bond_partner, bond_state,
                                      bond_failure_step, bond_failure_position, bond_normal_force, bond_shear_force,
                                      bond_twist_moment, bond_bend_moment, bond_normal_strength, bond_shear_strength)
                         count += 1
