@@ -53,7 +53,7 @@ class LaunchTimer:
             t0 = time.perf_counter()
             out = timer._copy(*args, **kwargs)
             wp.synchronize_device(timer.device)
-            timer.add("wp.copy (rebuild: previous lists)", time.perf_counter() - t0)
+            timer.add("wp.copy", time.perf_counter() - t0)
             return out
 
         wp.launch, wp.copy = launch, copy
@@ -67,23 +67,37 @@ class LaunchTimer:
         self.calls[name] += 1
 
 
+PAIRS_ONCE = {"auto": None, "on": True, "off": False}
+
+
+def add_case_arguments(parser, *, case: str, n: int) -> None:
+    """``--case``, ``--n`` (case S) and ``--pairs-once auto|on|off`` (-> ``args.pairs_once`` None / True / False),
+    the arguments of :func:`build_case`."""
+    parser.add_argument("--case", default=case, choices=["T", "T_narrow", "S"])
+    parser.add_argument("--n", type=int, default=n, help="case S: particles")
+    parser.add_argument("--pairs-once", type=lambda v: PAIRS_ONCE[v], default=None, metavar="{auto,on,off}",
+                        help="auto (default), on or off: Simulation(pairs_once=...)")
+
+
+def build_case(case: str, n: int, device, pairs_once: bool | None = None):
+    """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state; ``n`` unused)."""
+    if case == "S":
+        return build_case_s(n, "poly", device, pairs_once=pairs_once)
+    sim, _, _ = build_case_t(case, device, pairs_once=pairs_once)
+    return sim
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--case", default="T_narrow", choices=["T", "T_narrow", "S"])
-    p.add_argument("--n", type=int, default=30_000, help="case S: particles")
+    add_case_arguments(p, case="T_narrow", n=30_000)
     p.add_argument("--warm", type=int, default=500, help="steps run (graph) before profiling")
     p.add_argument("--steps", type=int, default=100, help="steps profiled kernel by kernel")
     p.add_argument("--device", default="cpu")
-    p.add_argument("--pairs-once", type=lambda v: {"auto": None, "on": True, "off": False}[v], default=None,
-                   help="auto (default), on or off: Simulation(pairs_once=...)")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
     device = wp.get_device(args.device)
-    if args.case == "S":
-        sim = build_case_s(args.n, "poly", args.device, pairs_once=args.pairs_once)
-    else:
-        sim, _, _ = build_case_t(args.case, args.device, pairs_once=args.pairs_once)
+    sim = build_case(args.case, args.n, args.device, args.pairs_once)
     n = sim.model.particle_count
     sim.step(args.warm)
     rebuilds0 = sim.state.rebuild_count
