@@ -1,12 +1,20 @@
 """GPU benchmarks (../shared/BENCHMARKS.md, "GPU"): case S at growing N, determinism, bytes moved.
 
     PYTHONPATH=$PWD python3 tools/bench_gpu.py [--sizes 100000 1000000 4000000 16000000] [--steps 2000]
+        [--tool-cases | --only-tool-cases] [--pairs-once auto|on|off|both] [--t-steps N]
 
 For each size: build case S (poly radii), warm up 50 steps (compiles and captures the
 CUDA graph), then time --steps steps with wp.synchronize() around them. Also runs the
 100k case twice to check that results are bitwise identical run to run, and estimates
 the bytes each particle-step moves (from the measured neighbour and contact counts)
 against the card's bandwidth. Prints a table and one JSON line per case.
+
+``--tool-cases`` adds cases T and T_narrow (and bonded S); ``--only-tool-cases`` runs just those
+(no S sweep, no determinism check). ``--pairs-once`` applies to the T / T_narrow runs (``both``:
+each runs twice, pairs evaluated twice then once; the rows say which in "pairs_once").
+``--t-steps N`` shortens those runs (and the bonded one, ``--bonded-n`` particles) to at most
+N steps for quick timing: the mean force over the peers' window is then partial or null
+("window_coverage" < 1).
 """
 
 from __future__ import annotations
@@ -24,15 +32,14 @@ import warp as wp
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench import CASE_S_BONDING_GAP, build_case_s, mouldboard_bonds  # noqa: E402
 from case_t import build_case_t  # noqa: E402
+from ncu_parse import PEAK_BANDWIDTH  # noqa: E402
+from profile_step import PAIRS_ONCE  # noqa: E402
 
 from warpdem.bonds import Bonds  # noqa: E402
 
 # peers' mean force of the particles on the tool over the steady window (shared/peers/results/summary.md) [N]
 PEER_FORCE = {"T": {"window": (0.15, 0.40), "liggghts": (-61.7, -20.8)},
               "T_narrow": {"window": (0.15, 0.30), "liggghts": (-78.1, -29.5), "yade": (-78.7, -29.8)}}
-
-PEAK_BANDWIDTH = {"H100": 3.35e12, "H200": 4.8e12}  # [B/s], HBM3 / HBM3e
-
 
 def card_name(device) -> str:
     name = device.name
@@ -88,29 +95,38 @@ def run_size(n: int, steps: int, device) -> dict:
     return result
 
 
-def run_case_t(case: str, steps: int, device, fine_tool: float | None = None) -> dict:
+def _rounded(value: float, digits: int = 2) -> float | None:
+    """``round``, but None for NaN (strict JSON has no NaN)."""
+    return None if not np.isfinite(value) else round(float(value), digits)
+
+
+def run_case_t(case: str, steps: int, device, fine_tool: float | None = None, pairs_once: bool | None = None) -> dict:
     """Case T or T_narrow from the peers' start state; mean tool force over the peers' steady window."""
+    warm = min(50, steps // 2)  # steps untimed (compile, capture)
     t0 = time.perf_counter()
-    sim, tool, _ = build_case_t(case, device, tool_resolution=fine_tool)
-    sim.step(50)
+    sim, tool, _ = build_case_t(case, device, tool_resolution=fine_tool, pairs_once=pairs_once)
+    sim.step(warm)
     wp.synchronize_device(device)
     setup = time.perf_counter() - t0
     t0 = time.perf_counter()
-    sim.step(steps - 50)
+    sim.step(steps - warm)
     wp.synchronize_device(device)
     wall = time.perf_counter() - t0
     n = sim.model.particle_count
-    rate = n * (steps - 50) / wall
+    rate = n * (steps - warm) / wall
     h = tool.force_history()
     lo, hi = PEER_FORCE[case]["window"]
     sel = (h["time"] >= lo - 1e-12) & (h["time"] <= hi + 1e-12)
     mean = h["force"][sel].mean(axis=0) if sel.any() else np.full(3, np.nan)
+    coverage = float(np.clip((min(steps * sim.dt, hi) - lo) / (hi - lo), 0.0, 1.0))
     return {
-        "case": case + ("_fine_tool" if fine_tool else ""), "n": n, "steps": steps, "device": str(device),
-        "card": card_name(device), "triangles": len(tool.triangles), "wall_s": round(wall, 3), "setup_s": round(setup, 2),
+        "case": case + ("_fine_tool" if fine_tool else ""), "n": n, "steps": steps, "pairs_once": sim.pairs_once,
+        "device": str(device), "card": card_name(device), "triangles": len(tool.triangles),
+        "wall_s": round(wall, 3), "setup_s": round(setup, 2),
         "particle_steps_per_s": float(f"{rate:.4g}"), "ns_per_particle_step": round(1e9 / rate, 4),
         "rebuilds": sim.state.rebuild_count, "neighbor_capacity": sim.state.neighbor_capacity,
-        "window_s": [lo, hi], "mean_Fx_N": round(float(mean[0]), 2), "mean_Fz_N": round(float(mean[2]), 2),
+        "window_s": [lo, hi], "window_coverage": round(coverage, 3),
+        "mean_Fx_N": _rounded(mean[0]), "mean_Fz_N": _rounded(mean[2]),
         "peers": {k: v for k, v in PEER_FORCE[case].items() if k != "window"},
     }
 
@@ -157,31 +173,47 @@ def main(argv=None) -> int:
     p.add_argument("--tool-cases", action="store_true",
                    help="also case T (20,000 steps), T_narrow (15,000 steps, and with a 56k-triangle blade) "
                         "and bonded case S at 1M (needs the peers' data: WARPDEM_PEERS)")
+    p.add_argument("--only-tool-cases", action="store_true",
+                   help="just the --tool-cases runs: no case-S size sweep, no determinism check")
+    p.add_argument("--pairs-once", choices=["auto", "on", "off", "both"], default="auto",
+                   help="Simulation(pairs_once=...) of the T / T_narrow runs; both: each runs off, then on")
+    p.add_argument("--t-steps", type=int, default=None,
+                   help="at most this many steps in each tool-case run (T, T_narrow, bonded S; quick timing: "
+                        "the window mean is then partial or null)")
+    p.add_argument("--bonded-n", type=int, default=1_000_000, help="particles of the bonded case-S run")
     args = p.parse_args(argv)
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no greeting or module-load lines among the JSON lines
     wp.init()
     device = wp.get_device(args.device)
     print(f"device {device} ({device.name})", file=sys.stderr)
     rows = []
-    for n in args.sizes:
+    for n in ([] if args.only_tool_cases else args.sizes):
         try:
             row = run_size(n, args.steps, device)
         except Exception as exc:  # out of memory on the card: report it and go on
             row = {"case": "S", "n": n, "error": f"{type(exc).__name__}: {exc}"}
         rows.append(row)
         print(json.dumps(row), flush=True)
-    print(json.dumps(determinism(device)), flush=True)
-    if args.tool_cases:
-        for job in (lambda: run_case_t("T_narrow", 15_000, device), lambda: run_case_t("T", 20_000, device),
-                    lambda: run_case_t("T_narrow", 3_000, device, fine_tool=0.00106),
-                    lambda: run_case_t("T_narrow", 3_000, device),
-                    lambda: run_bonded_s(1_000_000, 2000, device)):
+    if not args.only_tool_cases:
+        print(json.dumps(determinism(device)), flush=True)
+    if args.tool_cases or args.only_tool_cases:
+        pairs = [False, True] if args.pairs_once == "both" else [PAIRS_ONCE[args.pairs_once]]
+
+        def t_steps(steps: int) -> int:
+            return steps if args.t_steps is None else max(1, min(steps, args.t_steps))
+
+        jobs = [lambda po=po, case=case, steps=steps, fine=fine: run_case_t(case, t_steps(steps), device, fine, po)
+                for case, steps, fine in (("T_narrow", 15_000, None), ("T", 20_000, None),
+                                          ("T_narrow", 3_000, 0.00106), ("T_narrow", 3_000, None))
+                for po in pairs]
+        for job in [*jobs, lambda: run_bonded_s(args.bonded_n, t_steps(2000), device)]:
             try:
                 row = job()
             except Exception as exc:
                 row = {"error": f"{type(exc).__name__}: {exc}"}
             print(json.dumps(row), flush=True)
-    print("\n| N | steps | wall s | particle-steps/s | ns/p-step | B/p-step | of floor |", file=sys.stderr)
+    if rows:
+        print("\n| N | steps | wall s | particle-steps/s | ns/p-step | B/p-step | of floor |", file=sys.stderr)
     for r in rows:
         if "error" in r:
             print(f"| {r['n']:,} | - | - | {r['error']} | | | |", file=sys.stderr)
