@@ -100,11 +100,13 @@ def _rounded(value: float, digits: int = 2) -> float | None:
     return None if not np.isfinite(value) else round(float(value), digits)
 
 
-def run_case_t(case: str, steps: int, device, fine_tool: float | None = None, pairs_once: bool | None = None) -> dict:
+def run_case_t(case: str, steps: int, device, fine_tool: float | None = None, pairs_once: bool | None = None,
+               reorder_every: int | None = None, shuffle: int | None = None) -> dict:
     """Case T or T_narrow from the peers' start state; mean tool force over the peers' steady window."""
     warm = min(50, steps // 2)  # steps untimed (compile, capture)
     t0 = time.perf_counter()
-    sim, tool, _ = build_case_t(case, device, tool_resolution=fine_tool, pairs_once=pairs_once)
+    sim, tool, _ = build_case_t(case, device, tool_resolution=fine_tool, pairs_once=pairs_once,
+                                reorder_every=reorder_every, shuffle=shuffle)
     sim.step(warm)
     wp.synchronize_device(device)
     setup = time.perf_counter() - t0
@@ -121,6 +123,7 @@ def run_case_t(case: str, steps: int, device, fine_tool: float | None = None, pa
     coverage = float(np.clip((min(steps * sim.dt, hi) - lo) / (hi - lo), 0.0, 1.0))
     return {
         "case": case + ("_fine_tool" if fine_tool else ""), "n": n, "steps": steps, "pairs_once": sim.pairs_once,
+        "reorder_every": sim.reorder_every, "reorders": sim.reorders, "shuffled": shuffle is not None,
         "device": str(device), "card": card_name(device), "triangles": len(tool.triangles),
         "wall_s": round(wall, 3), "setup_s": round(setup, 2),
         "particle_steps_per_s": float(f"{rate:.4g}"), "ns_per_particle_step": round(1e9 / rate, 4),
@@ -180,7 +183,15 @@ def main(argv=None) -> int:
     p.add_argument("--t-steps", type=int, default=None,
                    help="at most this many steps in each tool-case run (T, T_narrow, bonded S; quick timing: "
                         "the window mean is then partial or null)")
-    p.add_argument("--bonded-n", type=int, default=1_000_000, help="particles of the bonded case-S run")
+    p.add_argument("--reorder-every", type=int, nargs="+", default=[-1],
+                   help="Simulation(reorder_every=...) of the T / T_narrow runs, one run per value (-1: the default)")
+    p.add_argument("--shuffle", type=int, default=None,
+                   help="T / T_narrow: list the particles in a random order of this seed first")
+    p.add_argument("--bonded-n", type=int, default=1_000_000, help="particles of the bonded case-S run (0: none)")
+    p.add_argument("--t-cases", nargs="+", default=["T_narrow", "T", "T_narrow_fine", "T_narrow_3000"],
+                   choices=["T_narrow", "T", "T_narrow_fine", "T_narrow_3000"],
+                   help="which tool-case runs (T_narrow 15,000 steps, T 20,000, T_narrow with a 56k-triangle "
+                        "blade 3,000, T_narrow 3,000)")
     args = p.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING  # no greeting or module-load lines among the JSON lines
     wp.init()
@@ -202,11 +213,16 @@ def main(argv=None) -> int:
         def t_steps(steps: int) -> int:
             return steps if args.t_steps is None else max(1, min(steps, args.t_steps))
 
-        jobs = [lambda po=po, case=case, steps=steps, fine=fine: run_case_t(case, t_steps(steps), device, fine, po)
-                for case, steps, fine in (("T_narrow", 15_000, None), ("T", 20_000, None),
-                                          ("T_narrow", 3_000, 0.00106), ("T_narrow", 3_000, None))
-                for po in pairs]
-        for job in [*jobs, lambda: run_bonded_s(args.bonded_n, t_steps(2000), device)]:
+        reorders = [None if every < 0 else every for every in args.reorder_every]
+        cases = {"T_narrow": ("T_narrow", 15_000, None), "T": ("T", 20_000, None),
+                 "T_narrow_fine": ("T_narrow", 3_000, 0.00106), "T_narrow_3000": ("T_narrow", 3_000, None)}
+        jobs = [lambda po=po, case=case, steps=steps, fine=fine, every=every:
+                run_case_t(case, t_steps(steps), device, fine, po, every, args.shuffle)
+                for case, steps, fine in (cases[name] for name in args.t_cases)
+                for po in pairs for every in reorders]
+        if args.bonded_n > 0:
+            jobs.append(lambda: run_bonded_s(args.bonded_n, t_steps(2000), device))
+        for job in jobs:
             try:
                 row = job()
             except Exception as exc:

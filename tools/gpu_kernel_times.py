@@ -125,7 +125,7 @@ def main(argv=None) -> int:
     wp.init()
     device = wp.get_device(args.device)
     t0 = time.perf_counter()
-    sim = build_case(args.case, args.n, device, args.pairs_once)
+    sim = build_case(args.case, args.n, device, args.pairs_once, args.reorder_every, args.shuffle)
     n = sim.model.particle_count
     sim.step(args.warm)
     wp.synchronize_device(device)

@@ -77,13 +77,17 @@ def add_case_arguments(parser, *, case: str, n: int) -> None:
     parser.add_argument("--n", type=int, default=n, help="case S: particles")
     parser.add_argument("--pairs-once", type=lambda v: PAIRS_ONCE[v], default=None, metavar="{auto,on,off}",
                         help="auto (default), on or off: Simulation(pairs_once=...)")
+    parser.add_argument("--reorder-every", type=int, default=None,
+                        help="Simulation(reorder_every=...): steps between spatial reorders (default: the device's)")
+    parser.add_argument("--shuffle", type=int, default=None, help="case T: list the particles in a random order (seed)")
 
 
-def build_case(case: str, n: int, device, pairs_once: bool | None = None):
+def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorder_every: int | None = None,
+               shuffle: int | None = None):
     """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state; ``n`` unused)."""
     if case == "S":
-        return build_case_s(n, "poly", device, pairs_once=pairs_once)
-    sim, _, _ = build_case_t(case, device, pairs_once=pairs_once)
+        return build_case_s(n, "poly", device, pairs_once=pairs_once, reorder_every=reorder_every)
+    sim, _, _ = build_case_t(case, device, pairs_once=pairs_once, reorder_every=reorder_every, shuffle=shuffle)
     return sim
 
 
@@ -97,7 +101,7 @@ def main(argv=None) -> int:
     wp.config.quiet = True
     wp.init()
     device = wp.get_device(args.device)
-    sim = build_case(args.case, args.n, args.device, args.pairs_once)
+    sim = build_case(args.case, args.n, args.device, args.pairs_once, args.reorder_every, args.shuffle)
     n = sim.model.particle_count
     sim.step(args.warm)
     rebuilds0 = sim.state.rebuild_count

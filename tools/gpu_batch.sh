@@ -1,0 +1,58 @@
+#!/usr/bin/env bash
+# One GPU session's measurements, stage by stage, every output into $OUT (the device call's folder).
+#
+#   source .gpu_b/install.sh && export WARPDEM_PEERS=$PWD/.peers PYTHONPATH=$PWD:$PYTHONPATH
+#   bash tools/gpu_batch.sh profile tools      # first call
+#   bash tools/gpu_batch.sh sizes sweep tests  # second call, same warm machine
+#
+# Stages: profile (per-kernel times of T, T_narrow, S 1M; ncu bytes of T and S), tools (case T /
+# T_narrow timing with pairs once/twice and reorder off/on, shuffled start; full-length force
+# runs), sizes (case S 100k-16M), sweep (the paper-sized sweep run), tests (physics tests on cuda:0).
+# Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
+set -u
+OUT="${OUT:-/tmp/gpu_out}"
+mkdir -p "$OUT"
+py=python3
+nvidia-smi --query-gpu=name,memory.total,clocks.max.sm --format=csv,noheader
+for stage in "$@"; do
+    echo "== $stage $(date +%T)"
+    case "$stage" in
+    profile)
+        for c in T T_narrow; do
+            $py tools/gpu_kernel_times.py --case $c --warm 200 --steps 200 > "$OUT/kt_$c.json" 2> "$OUT/kt_$c.md"
+            tail -1 "$OUT/kt_$c.json" | cut -c1-1500
+        done
+        $py tools/gpu_kernel_times.py --case S --n 1000000 --warm 200 --steps 200 > "$OUT/kt_S.json" 2> "$OUT/kt_S.md"
+        tail -1 "$OUT/kt_S.json" | cut -c1-1500
+        bash tools/ncu_bytes.sh "$OUT/ncu_T.csv" --case T --steps 10 --warm 50 > "$OUT/ncu_T.txt" 2>&1
+        tail -25 "$OUT/ncu_T.txt"
+        bash tools/ncu_bytes.sh "$OUT/ncu_S.csv" --case S --n 1000000 --steps 10 --warm 50 > "$OUT/ncu_S.txt" 2>&1
+        tail -25 "$OUT/ncu_S.txt"
+        ;;
+    tools)
+        $py tools/bench_gpu.py --only-tool-cases --pairs-once both --reorder-every 0 500 --t-steps 3000 \
+            --bonded-n 1000000 > "$OUT/tools_short.jsonl" 2> "$OUT/tools_short.err"
+        cat "$OUT/tools_short.jsonl"
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T T_narrow --t-steps 3000 --shuffle 1 \
+            --reorder-every 0 500 --bonded-n 0 2>/dev/null
+        ;;
+    forces)
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 > "$OUT/tools_full.jsonl" 2> "$OUT/tools_full.err"
+        cat "$OUT/tools_full.jsonl"
+        ;;
+    sizes)
+        $py tools/bench_gpu.py --sizes 100000 1000000 4000000 16000000 > "$OUT/sizes.jsonl" 2> "$OUT/sizes.err"
+        cat "$OUT/sizes.jsonl"; tail -8 "$OUT/sizes.err"
+        ;;
+    sweep)
+        $py tools/run_sweep_paper.py --device cuda:0 --out "$OUT/sweep" > "$OUT/sweep.txt" 2>&1
+        tail -3 "$OUT/sweep.txt"
+        ;;
+    tests)
+        WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -x tests > "$OUT/tests.txt" 2>&1
+        tail -15 "$OUT/tests.txt"
+        ;;
+    *) echo "unknown stage $stage" ;;
+    esac
+done
+echo "== done $(date +%T)"
