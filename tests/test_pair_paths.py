@@ -1,8 +1,10 @@
-"""The two ways to the sphere-sphere forces (kernels/forces.py) give the same physics.
+"""The three ways to the sphere-sphere forces (kernels/forces.py) give the same physics.
 
 ``pairs_once=True`` (each pair evaluated once by its lower-index owner, then a gather) and
 ``pairs_once=False`` (each pair evaluated by both owners) differ only in the order of the
-float32 sums, and each is reproducible bit for bit.
+float32 sums, and each is reproducible bit for bit. ``contact_path="slot"`` (a thread per
+list slot, then a gather in slot order) adds the very same numbers in the very same order as
+``pairs_once=False``.
 """
 
 import numpy as np
@@ -13,7 +15,7 @@ from warpdem.packing import lattice_bed
 from helpers import DEVICE, material
 
 
-def dense_block(pairs_once: bool, rolling: str = "epsd") -> Simulation:
+def dense_block(pairs_once: bool | None, rolling: str = "epsd", contact_path: str | None = None) -> Simulation:
     """6 x 6 x 6 spheres (r 4-5 mm) on an 8.5 mm lattice: most neighbours overlap at the start."""
     counts, spacing = (6, 6, 6), 0.0085
     positions, radii = lattice_bed(counts, 0.0105, 0.004, 0.005, seed=7)
@@ -23,7 +25,7 @@ def dense_block(pairs_once: bool, rolling: str = "epsd") -> Simulation:
     b.add_particles(positions, radii, m)
     b.add_box_walls((0.0, 0.0, 0.0), np.array(counts) * spacing + 0.001, m)
     return Simulation(b.finalize(DEVICE), dt=2e-6, contact=ContactLaw(rolling=rolling),
-                      pairs_once=pairs_once, check_interval=50)
+                      pairs_once=pairs_once, contact_path=contact_path, check_interval=50)
 
 
 def test_pairs_once_matches_both_owners():
@@ -52,3 +54,27 @@ def test_pairs_once_is_reproducible():
         runs.append((sim.positions(), sim.velocities(), sim.angular_velocities()))
     for a, b in zip(*runs):
         assert np.array_equal(a, b)
+
+
+def test_slot_threads_match_particle_threads():
+    """Same pair formula, same summation order: equal to float32 round-off of fused multiply-adds
+    (one ulp of the largest force), step after step, with the rolling history in play."""
+    slot, particle = dense_block(None, contact_path="slot"), dense_block(False)
+    assert slot.report()["contact_path"] == "slot" and particle.report()["contact_path"] == "particle"
+    slot.step(1)
+    particle.step(1)
+    f1, f2 = slot.state.particle_force.numpy(), particle.state.particle_force.numpy()
+    assert np.abs(f1 - f2).max() <= 1e-6 * np.abs(f2).max()
+    slot.step(199)
+    particle.step(199)
+    assert np.abs(slot.positions() - particle.positions()).max() < 1e-8  # [m]
+    assert np.abs(slot.velocities() - particle.velocities()).max() <= 1e-4 * np.abs(particle.velocities()).max()
+
+
+def test_contact_path_is_checked():
+    import pytest
+
+    with pytest.raises(ValueError, match="contact_path = 'pairs'"):
+        dense_block(None, contact_path="pairs")
+    with pytest.raises(ValueError, match="contradicts"):
+        dense_block(True, contact_path="slot")

@@ -66,7 +66,8 @@ def case_s_lattice(n: int) -> tuple[int, int, int]:
 
 
 def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | None = None,
-                 interactions=(), pairs_once: bool | None = None, reorder_every: int | None = None) -> Simulation:
+                 interactions=(), pairs_once: bool | None = None, reorder_every: int | None = None,
+                 **simulation_options) -> Simulation:
     counts = case_s_lattice(n)
     r_min = 0.004 if variant == "poly" else 0.005
     positions, radii = lattice_bed(counts, CASE_S_SPACING, r_min, 0.005, seed=seed)
@@ -77,7 +78,8 @@ def build_case_s(n: int, variant: str, device, seed: int = 4242, skin: float | N
     builder.add_box_walls(lower, upper, mat)
     model = builder.finalize(device=device)
     return Simulation(model, dt=CASE_S_DT, contact=ContactLaw(normal="hertz", tangential="history"), skin=skin,
-                      interactions=interactions, pairs_once=pairs_once, reorder_every=reorder_every)
+                      interactions=interactions, pairs_once=pairs_once, reorder_every=reorder_every,
+                      **simulation_options)
 
 
 def run_case_s(args, bonded: bool = False) -> dict:

@@ -52,11 +52,13 @@ def fine_blade(meta: dict, resolution: float):
 
 def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolution: float | None = None,
                  skin: float | None = None, check_interval: int = 500, interactions=(),
-                 pairs_once: bool | None = None, reorder_every: int | None = None, shuffle: int | None = None):
+                 pairs_once: bool | None = None, reorder_every: int | None = None, shuffle: int | None = None,
+                 **simulation_options):
     """The simulation and the blade of case T (``"T"``) or T_narrow; returns (sim, tool, meta).
 
     ``interactions``: more interactions after the blade (e.g. bonds). ``shuffle``: list the
-    particles in a random order of this seed (to measure what memory order costs)."""
+    particles in a random order of this seed (to measure what memory order costs).
+    ``simulation_options``: more keyword arguments of Simulation (e.g. contact_path)."""
     positions, radii, meta, vertices, triangles = load_case_t(case)
     if shuffle is not None:
         order = np.random.default_rng(shuffle).permutation(len(radii))
@@ -74,5 +76,5 @@ def build_case_t(case: str, device="cpu", *, record_every: int = 50, tool_resolu
                 reference_point=edge, record_every=record_every)
     sim = Simulation(model, dt=CASE_T_DT, contact=ContactLaw(normal="hertz", tangential="history"),
                      skin=skin, check_interval=check_interval, interactions=[tool, *interactions],
-                     pairs_once=pairs_once, reorder_every=reorder_every)
+                     pairs_once=pairs_once, reorder_every=reorder_every, **simulation_options)
     return sim, tool, meta

@@ -24,10 +24,22 @@ for stage in "$@"; do
         done
         $py tools/gpu_kernel_times.py --case S --n 1000000 --warm 200 --steps 200 > "$OUT/kt_S.json" 2> "$OUT/kt_S.md"
         tail -1 "$OUT/kt_S.json" | cut -c1-1500
+        for c in T S; do
+            bash tools/ncu_bytes.sh "$OUT/ncu_$c.csv" --case $c --n 1000000 --steps 10 --warm 50 > "$OUT/ncu_$c.txt" 2>&1
+            grep "^|" "$OUT/ncu_$c.txt"
+            rm -f "$OUT"/ncu_$c.ncu-rep "$OUT"/ncu_$c.csv.log
+        done
+        ;;
+    variants)
+        $py tools/bench_variants.py kernels --cases S T T_narrow --registers 0 64 80 96 --steps 2000 2>&1 \
+            | tee "$OUT/variants.jsonl" | grep '"bench"'
+        ;;
+    reorder)
+        $py tools/bench_variants.py reorder --cases T T_narrow S --steps 2000 2>&1 | grep '"bench"'
+        ;;
+    ncu_t)
         bash tools/ncu_bytes.sh "$OUT/ncu_T.csv" --case T --steps 10 --warm 50 > "$OUT/ncu_T.txt" 2>&1
-        tail -25 "$OUT/ncu_T.txt"
-        bash tools/ncu_bytes.sh "$OUT/ncu_S.csv" --case S --n 1000000 --steps 10 --warm 50 > "$OUT/ncu_S.txt" 2>&1
-        tail -25 "$OUT/ncu_S.txt"
+        grep "^|" "$OUT/ncu_T.txt"; rm -f "$OUT"/ncu_T.ncu-rep "$OUT"/ncu_T.csv.log
         ;;
     tools)
         $py tools/bench_gpu.py --only-tool-cases --pairs-once both --reorder-every 0 500 --t-steps 3000 \

@@ -29,7 +29,7 @@ import warp as wp
 from .contact_law import ContactLaw
 from .guards import ContactOverflow, check_time_step, read_status
 from .kernels.contact_laws import ContactLawParts
-from .kernels.forces import PairLoad, contact_forces, gather_forces, pair_forces
+from .kernels.forces import PairLoad, contact_forces, gather_forces, gather_slot_forces, pair_forces, slot_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
 from .kernels.neighbors import build_neighbor_list, build_neighbor_mirror, save_previous_lists
 from .model import Model
@@ -38,10 +38,11 @@ from .neighbor_search import CellGrid
 from .reorder import Reordering, spatial_order, to_original
 from .state import STATUS_CLEAR, State, contact_slots
 
-__all__ = ["Simulation", "Interaction", "DENSE_NEIGHBORS", "REORDER_EVERY_GPU"]
+__all__ = ["Simulation", "Interaction", "CONTACT_PATHS", "DENSE_NEIGHBORS"]
 
-REORDER_EVERY_GPU = 2000
-"""Default steps between spatial reorders on a GPU (tools/BENCHMARKS.md, "Reorder")."""
+CONTACT_PATHS = ("particle", "once", "slot")
+"""Ways to the sphere-sphere forces (kernels/forces.py): a thread per particle evaluating each pair
+twice (once per owner), each pair once then a gather, or a thread per list slot then a gather."""
 
 DENSE_NEIGHBORS = 4.0
 """Mean listed neighbours per particle at the first build from which pairs_once is the CPU default
@@ -97,18 +98,22 @@ class Simulation:
             at the first build, e.g. a settled bed), where it is faster, else False (on a GPU, and
             for a loose start such as case S, where the extra pass costs more than it saves).
             Where True on the CPU the contact arrays are particle-major (state.contact_slots).
+        contact_path: One of :data:`CONTACT_PATHS` ("once" is pairs_once=True, "particle" False;
+            "slot": a thread per neighbour-list slot, then a gather, for a GPU with a bed too
+            small to fill it). Default: as pairs_once.
         reorder_every: Renumber the particles in the spatial order of their cells (warpdem.reorder)
             at the end of the first checked interval that reaches each multiple of this many steps
-            (0: never). Default: ``REORDER_EVERY_GPU`` on a GPU, 0 on the CPU (whose caches gain
-            little). Needs every interaction to support it (see :class:`Interaction`); results are
-            always reported in the original numbering.
+            (0: never, the default). Pays where a bed's particle data outgrows the caches and
+            its memory order has been scrambled (tools/BENCHMARKS.md, "Reorder"). Needs every
+            interaction to support it (see :class:`Interaction`); results are always reported
+            in the original numbering.
     """
 
     def __init__(self, model: Model, *, dt: float, contact: ContactLaw | None = None, skin: float | None = None,
                  neighbor_capacity: int | None = None, dt_fraction_limit: float = 0.4,
                  allow_large_dt: bool = False, overlap_limit: float = 0.5, check_interval: int = 500,
                  use_graph: bool | None = None, rebuild_every: int = 0, interactions=(),
-                 pairs_once: bool | None = None, reorder_every: int | None = None):
+                 pairs_once: bool | None = None, reorder_every: int | None = None, contact_path: str | None = None):
         self.model = model
         self.device = model.device
         self.contact = contact or ContactLaw()
@@ -134,7 +139,7 @@ class Simulation:
         self.gravity = wp.vec3(*model.gravity)
         self.interactions = list(interactions)
         self._pairs: dict[str, wp.array] | None = None
-        self.pairs_once = self.particle_major = False  # until the first build has been measured
+        self.contact_path, self.particle_major = "particle", False  # until the first build has been measured
 
         n = model.particle_count
         self.cell_size = 2.0 * model.particle_radius_max + self.skin
@@ -143,9 +148,7 @@ class Simulation:
         self.grid = CellGrid(n, self.cell_size, self.device, extent=self.grid_extent)
         measured, mean_neighbors = self._measure_capacity()
         capacity = neighbor_capacity or measured
-        if pairs_once is None:
-            pairs_once = self.device.is_cpu and mean_neighbors >= DENSE_NEIGHBORS
-        self.pairs_once = bool(pairs_once)
+        self.contact_path = self._choose_contact_path(contact_path, pairs_once, mean_neighbors)
         self.particle_major = self.pairs_once and self.device.is_cpu
         self.state = State(model, capacity, particle_major=self.particle_major)
         self._previous = self._contact_scratch(capacity)
@@ -165,10 +168,56 @@ class Simulation:
         self.steps_run = 0
 
     # set-up --------------------------------------------------------------------
+    def _choose_contact_path(self, contact_path: str | None, pairs_once: bool | None, mean_neighbors: float) -> str:
+        if contact_path is not None:
+            if contact_path not in CONTACT_PATHS:
+                raise ValueError(f"contact_path = {contact_path!r}: use one of {', '.join(CONTACT_PATHS)}")
+            if pairs_once is not None and pairs_once != (contact_path == "once"):
+                raise ValueError(f"pairs_once = {pairs_once} contradicts contact_path = {contact_path!r}: give one")
+            return contact_path
+        if pairs_once is not None:
+            return "once" if pairs_once else "particle"
+        if self.device.is_cpu:
+            return "once" if mean_neighbors >= DENSE_NEIGHBORS else "particle"
+        return "particle"
+
+    @property
+    def pairs_once(self) -> bool:
+        """Each sphere pair evaluated once (contact_path "once"), not by both owners."""
+        return self.contact_path == "once"
+
+    def _reorder_interval(self, reorder_every: int | None) -> int:
+        every = 0 if reorder_every is None else int(reorder_every)
+        if every < 0:
+            raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
+        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+        if every > 0 and unable:
+            raise ValueError(f"reorder_every = {reorder_every}: the interactions {unable} cannot be renumbered "
+                             "(they have no reorder method); pass reorder_every=0")
+        return every
+
+    def _choose_contact_path(self, contact_path: str | None, pairs_once: bool | None, mean_neighbors: float) -> str:
+        if contact_path is not None:
+            if contact_path not in CONTACT_PATHS:
+                raise ValueError(f"contact_path = {contact_path!r}: use one of {', '.join(CONTACT_PATHS)}")
+            if pairs_once is not None and pairs_once != (contact_path == "once"):
+                raise ValueError(f"pairs_once = {pairs_once} contradicts contact_path = {contact_path!r}: give one")
+            return contact_path
+        if pairs_once is not None:
+            return "once" if pairs_once else "particle"
+        if self.device.is_cpu:
+            return "once" if mean_neighbors >= DENSE_NEIGHBORS else "particle"
+        return "particle"
+
+    @property
+    def pairs_once(self) -> bool:
+        """Each sphere pair evaluated once (contact_path "once"), not by both owners."""
+        return self.contact_path == "once"
+
     def _reorder_interval(self, reorder_every: int | None) -> int:
         unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
         if reorder_every is None:
-            return 0 if (self.device.is_cpu or unable) else REORDER_EVERY_GPU
+            return 0
         if int(reorder_every) < 0:
             raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
         if int(reorder_every) > 0 and unable:
@@ -209,10 +258,11 @@ class Simulation:
         """Arrays of the pairs-once path: lower-partner counts and mirror slots (set at each build),
         the force on a and the torque on b of each pair."""
         n, device = self.model.particle_count, self.device
-        slots = capacity if self.pairs_once else 1  # (not read when pairs are evaluated twice)
+        slots = capacity if self.pairs_once else 1  # (read only when pairs are evaluated once)
         out = {"lower": wp.zeros(n, dtype=wp.int32, device=device),
                "mirror": contact_slots(slots, n, wp.int32, device, self.particle_major)}
-        out["load"] = contact_slots(slots, n, PairLoad, device, self.particle_major)
+        loads = capacity if self.contact_path != "particle" else 1
+        out["load"] = contact_slots(loads, n, PairLoad, device, self.particle_major)
         return out
 
     def _launch_mirror(self, state: State) -> None:
@@ -257,9 +307,18 @@ class Simulation:
         history = [s.contact_tangential, s.contact_rolling, s.wall_tangential, s.wall_rolling]
         out = [s.particle_force, s.particle_torque, s.status]
         p = self._pairs
-        if not self.pairs_once:
+        if self.contact_path == "particle":
             wp.launch(contact_forces, dim=m.particle_count, device=self.device,
                       inputs=[*model_args, s.wall_near, s.counters, *history], outputs=out)
+        elif self.contact_path == "slot":
+            wp.launch(slot_forces, dim=(s.neighbor_capacity, m.particle_count), device=self.device, inputs=[
+                self.parts, m.pair_table_device, *particles, self.dt, self.overlap_limit, *motion,
+                s.neighbor_count, s.neighbor_index, s.counters, s.contact_tangential, s.contact_rolling,
+            ], outputs=[p["load"], s.status])
+            wp.launch(gather_slot_forces, dim=m.particle_count, device=self.device, inputs=[
+                self.parts, m.pair_table_device, *particles, *walls, self.dt, self.overlap_limit, *motion,
+                s.neighbor_count, p["load"], s.wall_near, s.counters, *history[2:],
+            ], outputs=out)
         else:
             wp.launch(pair_forces, dim=m.particle_count, device=self.device,
                       inputs=[*model_args, p["lower"], s.wall_near, s.counters, *history], outputs=[p["load"], *out])
@@ -512,6 +571,7 @@ class Simulation:
             "neighbor_capacity": self.state.neighbor_capacity,
             "capacity_growths": self.capacity_growths,
             "pairs_once": self.pairs_once,
+            "contact_path": self.contact_path,
             "reorder_every": self.reorder_every,
             "reorders": self.reorders,
             "steps": self.state.step_count,

@@ -15,6 +15,11 @@ Two ways to the forces (the same physics; float32 sums in another order):
   lower-index partners, found through ``neighbor_mirror`` (lists are sorted by index,
   lower partners first, see kernels.neighbors). It costs a pass, and a store and a load
   of two vectors per pair in contact.
+- :func:`slot_forces` then :func:`gather_slot_forces`: one thread per list slot (s, i)
+  evaluates that pair as in :func:`contact_forces` (both owners, body a the lower index) and
+  stores particle i's share in the slot; one thread per particle then sums its slots in
+  order and adds its walls. Many more threads than particles: a GPU hides the latency of
+  the partner's loads where a bed has too few particles to fill the card.
 """
 
 import warp as wp
@@ -347,3 +352,91 @@ def gather_forces(
                 torque += wp.vec3(load[3], load[4], load[5])
         particle_force[i] = force
         particle_torque[i] = torque
+
+
+@wp.kernel
+def slot_forces(
+    # Model:
+    parts: ContactLawParts,
+    table: PairTable,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    neighbor_count: wp.array(dtype=wp.int32),
+    neighbor_index: wp.array2d(dtype=wp.int32),
+    counters: wp.array(dtype=wp.int32),
+    # State in/out:
+    contact_tangential: wp.array2d(dtype=wp.vec3),
+    contact_rolling: wp.array2d(dtype=wp.vec3),
+    # Out:
+    slot_load: wp.array2d(dtype=PairLoad),
+    status: wp.array(dtype=wp.int32),
+):
+    """Thread (s, i): the pair in slot s of particle i's list; stores the force [N] and torque [N m]
+    on i in slot_load[s, i] (zero when apart)."""
+    s, i = wp.tid()
+    if s >= neighbor_count[i]:
+        return
+    j = neighbor_index[s, i]
+    f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
+                                   particle_material, dt, overlap_limit, counters[0], particle_position,
+                                   particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
+                                   s, i, contact_tangential, contact_rolling, status)
+    if i < j:
+        slot_load[s, i] = PairLoad(f[0], f[1], f[2], ta[0], ta[1], ta[2])
+    else:
+        slot_load[s, i] = PairLoad(-f[0], -f[1], -f[2], tb[0], tb[1], tb[2])
+
+
+@wp.kernel
+def gather_slot_forces(
+    # Model:
+    parts: ContactLawParts,
+    table: PairTable,
+    particle_radius: wp.array(dtype=float),
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    wall_count: int,
+    wall_point: wp.array(dtype=wp.vec3),
+    wall_normal: wp.array(dtype=wp.vec3),
+    wall_material: wp.array(dtype=wp.int32),
+    dt: float,
+    overlap_limit: float,
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    neighbor_count: wp.array(dtype=wp.int32),
+    slot_load: wp.array2d(dtype=PairLoad),
+    wall_near: wp.array(dtype=wp.int32),
+    counters: wp.array(dtype=wp.int32),
+    # State in/out:
+    wall_tangential: wp.array2d(dtype=wp.vec3),
+    wall_rolling: wp.array2d(dtype=wp.vec3),
+    # Out:
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    status: wp.array(dtype=wp.int32),
+):
+    """Particle i: the sum of its slots (in slot order, as :func:`contact_forces` adds them) and its walls."""
+    i = wp.tid()
+    force = wp.vec3(0.0)
+    torque = wp.vec3(0.0)
+    for s in range(neighbor_count[i]):
+        load = slot_load[s, i]
+        force += wp.vec3(load[0], load[1], load[2])
+        torque += wp.vec3(load[3], load[4], load[5])
+    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
+                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, counters[0],
+                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
+                                  wall_tangential, wall_rolling, status, i, force, torque)
+    particle_force[i] = force
+    particle_torque[i] = torque
