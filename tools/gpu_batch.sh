@@ -31,11 +31,12 @@ for stage in "$@"; do
         done
         ;;
     variants)
-        $py tools/bench_variants.py kernels --cases S T T_narrow --registers 0 64 80 96 --steps 2000 2>&1 \
-            | tee "$OUT/variants.jsonl" | grep '"bench"'
+        $py tools/bench_variants.py kernels --cases S T T_narrow --paths particle slot --registers 0 64 80 \
+            --steps 1000 2>&1 | grep '"bench"'
+        $py tools/bench_variants.py kernels --cases T T_narrow --paths once --registers 0 --steps 1000 2>&1 | grep '"bench"'
         ;;
     reorder)
-        $py tools/bench_variants.py reorder --cases T T_narrow S --steps 2000 2>&1 | grep '"bench"'
+        $py tools/bench_variants.py reorder --cases T T_narrow --steps 1000 2>&1 | grep '"bench"'
         ;;
     ncu_t)
         bash tools/ncu_bytes.sh "$OUT/ncu_T.csv" --case T --steps 10 --warm 50 > "$OUT/ncu_T.txt" 2>&1
@@ -49,7 +50,7 @@ for stage in "$@"; do
             --reorder-every 0 500 --bonded-n 0 2>/dev/null
         ;;
     forces)
-        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 > "$OUT/tools_full.jsonl" 2> "$OUT/tools_full.err"
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 1000000 > "$OUT/tools_full.jsonl" 2> "$OUT/tools_full.err"
         cat "$OUT/tools_full.jsonl"
         ;;
     sizes)
