@@ -38,11 +38,16 @@ from .neighbor_search import CellGrid
 from .reorder import Reordering, spatial_order, to_original
 from .state import STATUS_CLEAR, State, contact_slots
 
-__all__ = ["Simulation", "Interaction", "CONTACT_PATHS", "DENSE_NEIGHBORS"]
+__all__ = ["Simulation", "Interaction", "CONTACT_PATHS", "DENSE_NEIGHBORS", "SLOT_THREADS_BELOW"]
 
 CONTACT_PATHS = ("particle", "once", "slot")
 """Ways to the sphere-sphere forces (kernels/forces.py): a thread per particle evaluating each pair
 twice (once per owner), each pair once then a gather, or a thread per list slot then a gather."""
+
+SLOT_THREADS_BELOW = 65_536
+"""On a GPU, a dense bed of fewer particles than this takes the "slot" contact path (a thread per
+list slot), larger ones and loose beds the "particle" path. Measured on an H100: T_narrow (28,757)
+2.84 against 3.08 ns/p-step, case T (181,704) 1.20 against 1.06 (tools/BENCHMARKS.md)."""
 
 DENSE_NEIGHBORS = 4.0
 """Mean listed neighbours per particle at the first build from which pairs_once is the CPU default
@@ -97,10 +102,12 @@ class Simulation:
             the CPU for a dense start (at least ``DENSE_NEIGHBORS`` listed neighbours per particle
             at the first build, e.g. a settled bed), where it is faster, else False (on a GPU, and
             for a loose start such as case S, where the extra pass costs more than it saves).
+            If contact_path is given too, the two must agree.
             Where True on the CPU the contact arrays are particle-major (state.contact_slots).
         contact_path: One of :data:`CONTACT_PATHS` ("once" is pairs_once=True, "particle" False;
             "slot": a thread per neighbour-list slot, then a gather, for a GPU with a bed too
-            small to fill it). Default: as pairs_once.
+            small to fill it). Default: as pairs_once on the CPU; on a GPU "slot" for a dense bed
+            of fewer than ``SLOT_THREADS_BELOW`` particles, else "particle".
         reorder_every: Renumber the particles in the spatial order of their cells (warpdem.reorder)
             at the end of the first checked interval that reaches each multiple of this many steps
             (0: never, the default). Pays where a bed's particle data outgrows the caches and
@@ -177,9 +184,10 @@ class Simulation:
             return contact_path
         if pairs_once is not None:
             return "once" if pairs_once else "particle"
+        dense = mean_neighbors >= DENSE_NEIGHBORS
         if self.device.is_cpu:
-            return "once" if mean_neighbors >= DENSE_NEIGHBORS else "particle"
-        return "particle"
+            return "once" if dense else "particle"
+        return "slot" if dense and self.model.particle_count < SLOT_THREADS_BELOW else "particle"
 
     @property
     def pairs_once(self) -> bool:
@@ -205,9 +213,10 @@ class Simulation:
             return contact_path
         if pairs_once is not None:
             return "once" if pairs_once else "particle"
+        dense = mean_neighbors >= DENSE_NEIGHBORS
         if self.device.is_cpu:
-            return "once" if mean_neighbors >= DENSE_NEIGHBORS else "particle"
-        return "particle"
+            return "once" if dense else "particle"
+        return "slot" if dense and self.model.particle_count < SLOT_THREADS_BELOW else "particle"
 
     @property
     def pairs_once(self) -> bool:

@@ -204,7 +204,9 @@ def wall_contacts(
     return force, torque
 
 
-@wp.kernel
+# at most 80 registers a thread (the compiler takes 104): 3 blocks of 256 threads per multiprocessor
+# instead of 2; measured on an H100, case S 1M +20 %, case T +10 % (tools/BENCHMARKS.md)
+@wp.kernel(cuda_max_registers=80)
 def contact_forces(
     # Model:
     parts: ContactLawParts,
