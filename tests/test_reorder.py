@@ -25,7 +25,7 @@ BONDS = BondParameters(normal_stiffness=2e9, shear_stiffness=1e9, normal_strengt
                        normal_strength_spread=3e5, shear_strength_spread=3e5)
 
 
-def loaded_bed(pairs_once: bool, reorder_every: int, shuffle_seed: int = 3):
+def loaded_bed(pairs_once: bool, reorder_every: int, shuffle_seed: int = 3, rolling: str = "epsd"):
     """6 x 6 x 6 overlapping spheres (r 4-5 mm) in a box, listed in a shuffled order, rolling
     resistance with history (EPSD), the upper half bonded, a plate pushed into the side at 0.5 m/s."""
     counts, spacing = (6, 6, 6), 0.0085
@@ -41,7 +41,7 @@ def loaded_bed(pairs_once: bool, reorder_every: int, shuffle_seed: int = 3):
     plate = Tool("plate", *box((face - 0.01, 0.0005, 0.0005), (face, size[1] - 0.0005, 0.04)), m,
                  motion=ToolMotion(velocity=(0.5, 0.0, 0.0)), record_every=10)
     bonds = Bonds(BONDS, gap=0.001)
-    sim = Simulation(b.finalize(DEVICE), dt=2e-6, contact=ContactLaw(rolling="epsd"), pairs_once=pairs_once,
+    sim = Simulation(b.finalize(DEVICE), dt=2e-6, contact=ContactLaw(rolling=rolling), pairs_once=pairs_once,
                      check_interval=50, interactions=[plate, bonds], reorder_every=reorder_every)
     return sim, plate, bonds, order
 
@@ -54,17 +54,19 @@ def neighbour_spread(sim) -> float:
     return float(np.median(np.abs(owner - partner)))
 
 
-@pytest.mark.parametrize("pairs_once", [False, True])
-def test_a_reordered_run_is_the_same_run(pairs_once):
+@pytest.mark.parametrize("pairs_once, rolling", [(False, "epsd"), (True, "epsd"), (True, "none")])
+def test_a_reordered_run_is_the_same_run(pairs_once, rolling):
     runs = []
     for every in (0, 100):
-        sim, plate, bonds, _ = loaded_bed(pairs_once, every)
+        sim, plate, bonds, _ = loaded_bed(pairs_once, every, rolling=rolling)
         sim.step(20)
         bonds.create(sim)
         sim.step(380)
         runs.append((sim, plate, bonds))
     (plain, plain_plate, plain_bonds), (moved, moved_plate, moved_bonds) = runs
     assert plain.reorders == 0 and moved.reorders == 4  # at the interval ends 120, 220, 320 and 400
+    # without rolling history the contact slots keep no rolling row per slot (memory)
+    assert moved.state.contact_rolling.shape[0] == (moved.state.neighbor_capacity if rolling == "epsd" else 1)
     assert plain.contact_count() > 300 and plain_bonds.bond_count() > 100
     # float32 round-off of sums taken in another order, over 380 steps of a loaded bed
     assert np.abs(moved.positions() - plain.positions()).max() < 1e-8  # [m]

@@ -144,6 +144,7 @@ class Simulation:
         self.parts.rolling = self.contact.rolling_id
         self.parts.rolling_damping_ratio = self.contact.rolling_damping_ratio
         self.gravity = wp.vec3(*model.gravity)
+        self._rolling_history = self.contact.rolling == "epsd"  # else one row of rolling slots (State)
         self.interactions = list(interactions)
         self._pairs: dict[str, wp.array] | None = None
         self.contact_path, self.particle_major = "particle", False  # until the first build has been measured
@@ -157,7 +158,7 @@ class Simulation:
         capacity = neighbor_capacity or measured
         self.contact_path = self._choose_contact_path(contact_path, pairs_once, mean_neighbors)
         self.particle_major = self.pairs_once and self.device.is_cpu
-        self.state = State(model, capacity, particle_major=self.particle_major)
+        self.state = State(model, capacity, particle_major=self.particle_major, rolling_history=self._rolling_history)
         self._previous = self._contact_scratch(capacity)
         self._pairs = self._pair_scratch(capacity)
         for interaction in self.interactions:
@@ -260,7 +261,7 @@ class Simulation:
             "count": wp.zeros(n, dtype=wp.int32, device=device),
             "index": contact_slots(capacity, n, wp.int32, device, self.particle_major),
             "tangential": contact_slots(capacity, n, wp.vec3, device, self.particle_major),
-            "rolling": contact_slots(capacity, n, wp.vec3, device, self.particle_major),
+            "rolling": contact_slots(capacity if self._rolling_history else 1, n, wp.vec3, device, self.particle_major),
         }
 
     def _pair_scratch(self, capacity: int) -> dict[str, wp.array]:

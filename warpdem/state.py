@@ -69,7 +69,8 @@ class State:
         neighbor_count: Entries used in each particle's neighbour list, int32 (N,).
         neighbor_index: Neighbour particle indices, int32 (K, N).
         contact_tangential: Tangential displacement xi of each listed pair [m], vec3 (K, N).
-        contact_rolling: EPSD rolling spring torque of each listed pair [N m], vec3 (K, N).
+        contact_rolling: EPSD rolling spring torque of each listed pair [N m], vec3 (K, N); (1, N)
+            and never read where the contact law keeps no rolling history (``rolling_history``).
         wall_tangential, wall_rolling: The same per (wall, particle), vec3 (W, N).
         wall_near: Bit w set if wall w is within reach of the particle (set at each build), int32 (N,).
         position_at_rebuild: Centres at the last neighbour-list build [m], vec3 (N,).
@@ -88,13 +89,15 @@ class State:
     _wall = ("wall_tangential", "wall_rolling")
     _scalars = ("counters", "rebuild_flag", "status")
 
-    def __init__(self, model: Model, neighbor_capacity: int, particle_major: bool = False):
+    def __init__(self, model: Model, neighbor_capacity: int, particle_major: bool = False,
+                 rolling_history: bool = True):
         n = model.particle_count
         device = model.device
         self.device = device
         self.particle_count = n
         self.neighbor_capacity = int(neighbor_capacity)
         self.particle_major = bool(particle_major)  # layout of the contact arrays (contact_slots)
+        self.rolling_history = bool(rolling_history)  # contact_rolling has a row per slot
         host = model.host
         self.particle_position = wp.array(host["position"], dtype=wp.vec3, device=device)
         self.particle_position_error = wp.zeros(n, dtype=wp.vec3, device=device)
@@ -121,7 +124,8 @@ class State:
         self.neighbor_capacity = int(capacity)
         self.neighbor_index = contact_slots(capacity, n, wp.int32, device, self.particle_major)
         self.contact_tangential = contact_slots(capacity, n, wp.vec3, device, self.particle_major)
-        self.contact_rolling = contact_slots(capacity, n, wp.vec3, device, self.particle_major)
+        self.contact_rolling = contact_slots(capacity if self.rolling_history else 1, n, wp.vec3, device,
+                                             self.particle_major)
 
     def arrays(self) -> dict[str, wp.array]:
         """Every array of the state by name (extra arrays included)."""
@@ -143,6 +147,7 @@ class State:
         clone.particle_count = self.particle_count
         clone.neighbor_capacity = self.neighbor_capacity
         clone.particle_major = self.particle_major
+        clone.rolling_history = self.rolling_history
         clone.extra = {}
         for name, array in self.arrays().items():
             if name in self._contact:

@@ -81,6 +81,8 @@ def build_neighbor_list(
             neighbor_index[m + 1, i] = neighbor_index[m, i]
             m -= 1
         neighbor_index[m + 1, i] = item
+    # (the rolling history has one row, never read, unless the contact law keeps one: State)
+    rolling_slots = wp.min(contact_rolling.shape[0], previous_rolling.shape[0])
     for k in range(used):
         j = neighbor_index[k, i]
         xi = wp.vec3(0.0)
@@ -88,9 +90,11 @@ def build_neighbor_list(
         for s in range(old_count):
             if previous_index[s, i] == j:
                 xi = previous_tangential[s, i]
-                roll = previous_rolling[s, i]
+                if s < rolling_slots:
+                    roll = previous_rolling[s, i]
         contact_tangential[k, i] = xi
-        contact_rolling[k, i] = roll
+        if k < rolling_slots:
+            contact_rolling[k, i] = roll
     if count > capacity:
         wp.atomic_max(status, 0, count)
         wp.atomic_min(status, 1, i)
@@ -148,7 +152,9 @@ def save_previous_lists(
     i = wp.tid()
     count = neighbor_count[i]
     previous_count[i] = count
+    rolling_slots = wp.min(contact_rolling.shape[0], previous_rolling.shape[0])
     for s in range(count):
         previous_index[s, i] = neighbor_index[s, i]
         previous_tangential[s, i] = contact_tangential[s, i]
-        previous_rolling[s, i] = contact_rolling[s, i]
+        if s < rolling_slots:
+            previous_rolling[s, i] = contact_rolling[s, i]

@@ -78,7 +78,7 @@ def negate_swapped_pairs(count: wp.array(dtype=wp.int32), partner: wp.array2d(dt
                          old_to_new: wp.array(dtype=wp.int32), values: wp.array2d(dtype=Any)):
     """In the old numbering: negate values[s, i] where the pair (i, partner) changes its lower body."""
     i = wp.tid()
-    for s in range(wp.min(count[i], partner.shape[0])):
+    for s in range(wp.min(wp.min(count[i], partner.shape[0]), values.shape[0])):
         j = partner[s, i]
         if (i < j) != (old_to_new[i] < old_to_new[j]):
             values[s, i] = -values[s, i]
@@ -96,9 +96,11 @@ def copy_from_lower_owner(
     """Pairs evaluated once keep their history in the lower owner's slot only: copy it into the
     higher owner's slot (reads slots past neighbor_lower, writes slots before it: no race)."""
     i = wp.tid()
+    rolling_slots = contact_rolling.shape[0]  # 1 where the contact law keeps no rolling history (State)
     for s in range(neighbor_lower[i]):
         m = neighbor_mirror[s, i]
         if m >= 0:
             j = neighbor_index[s, i]
             contact_tangential[s, i] = contact_tangential[m, j]
-            contact_rolling[s, i] = contact_rolling[m, j]
+            if m < rolling_slots and s < rolling_slots:
+                contact_rolling[s, i] = contact_rolling[m, j]
