@@ -86,6 +86,7 @@ def run_size(n: int, steps: int, device) -> dict:
         "rebuilds": sim.state.rebuild_count, "neighbor_capacity": sim.state.neighbor_capacity,
         "neighbors_per_particle": round(float(counts.mean()), 3),
         "contacts_per_particle": None if contacts is None else round(per_particle, 3),
+        "card_memory_in_use_GB": round((device.total_memory - device.free_memory) / 1e9, 2) if device.is_cuda else None,
     }
     if traffic is not None:
         result["bytes_per_particle_step"] = round(traffic, 1)
