@@ -14,7 +14,7 @@ from warpdem.mesh_io import MeshError, MeshWarning, load_tool_mesh, validate_mes
 from warpdem.tool import Tool, ToolError, ToolMotion
 from warpdem.tool_shapes import flat_blade, rectangle
 
-from helpers import material
+from helpers import DEVICE, material
 
 SQUARE = "v 0 0 0\nv 0.1 0 0\nv 0.1 0.1 0\nv 0 0.1 0\n"
 
@@ -116,7 +116,7 @@ def bound(tools, normal="hertz", extra_materials=()):
     for m in extra_materials:
         b.add_material(m)
     b.add_particle((0, 0, 0.1), 0.005, "soil")
-    return Simulation(b.finalize("cpu"), dt=2e-5, contact=ContactLaw(normal=normal), interactions=tools)
+    return Simulation(b.finalize(DEVICE), dt=2e-5, contact=ContactLaw(normal=normal), interactions=tools)
 
 
 def test_tool_material_missing_from_pair_table():

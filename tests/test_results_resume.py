@@ -12,6 +12,8 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
 
+from helpers import DEVICE
+
 from warpdem import cli
 from warpdem.build import build_simulation, make_bed
 from warpdem.results import ResultsWriter, read_frame
@@ -50,13 +52,13 @@ def stop_at(frame):
 @pytest.fixture(scope="module")
 def uninterrupted(tmp_path_factory):
     folder = tmp_path_factory.mktemp("whole")
-    return run_scene(small_scene(), folder, device="cpu", previews=False)
+    return run_scene(small_scene(), folder, device=DEVICE, previews=False)
 
 
 def test_frames_equal_the_simulation_state_bitwise(uninterrupted):
     scene = small_scene()
-    bed = make_bed(scene, device="cpu", cache_dir=uninterrupted.folder)  # the cached bed of the run
-    sim, _, bed = build_simulation(scene, bed, device="cpu")
+    bed = make_bed(scene, device=DEVICE, cache_dir=uninterrupted.folder)  # the cached bed of the run
+    sim, _, bed = build_simulation(scene, bed, device=DEVICE)
     spf = scene.run.steps_per_frame
     stage = Usd.Stage.Open(str(uninterrupted.usd))
     assert stage.GetTimeCodesPerSecond() == pytest.approx(1.0 / scene.run.output_interval)
@@ -104,12 +106,12 @@ def test_one_layer_per_chunk_and_a_report(uninterrupted):
 def test_a_stopped_run_keeps_its_complete_chunks_and_resume_finishes_it(tmp_path, uninterrupted):
     scene = small_scene()
     with pytest.raises(Stop):
-        run_scene(scene, tmp_path, device="cpu", on_frame=stop_at(4), previews=False)
+        run_scene(scene, tmp_path, device=DEVICE, on_frame=stop_at(4), previews=False)
     stage = Usd.Stage.Open(str(tmp_path / "result.usda"))  # readable, with the complete chunk (frames 0-2)
     assert stage.GetEndTimeCode() == 2
     assert np.array_equal(read_frame(tmp_path / "result.usda", 2)["positions"],
                           read_frame(uninterrupted.usd, 2)["positions"])
-    run_scene(scene, tmp_path, device="cpu", resume=True, previews=False)
+    run_scene(scene, tmp_path, device=DEVICE, resume=True, previews=False)
     for frame in range(scene.run.frame_count + 1):
         a, b = read_frame(tmp_path / "result.usda", frame), read_frame(uninterrupted.usd, frame)
         for key in a:
@@ -120,10 +122,10 @@ def test_a_stopped_run_keeps_its_complete_chunks_and_resume_finishes_it(tmp_path
 def test_resume_refuses_a_changed_scene(tmp_path):
     scene = small_scene()
     with pytest.raises(Stop):
-        run_scene(scene, tmp_path, device="cpu", on_frame=stop_at(4), previews=False)
+        run_scene(scene, tmp_path, device=DEVICE, on_frame=stop_at(4), previews=False)
     changed = dataclasses.replace(scene, run=dataclasses.replace(scene.run, dt=3e-5))
     with pytest.raises(ValueError, match="the scene differs from the one of the stopped run"):
-        run_scene(changed, tmp_path, device="cpu", resume=True, previews=False)
+        run_scene(changed, tmp_path, device=DEVICE, resume=True, previews=False)
 
 
 def test_cli_returns_1_on_a_failure_and_resume_finishes_the_run(tmp_path, monkeypatch, capsys, uninterrupted):
@@ -137,11 +139,11 @@ def test_cli_returns_1_on_a_failure_and_resume_finishes_the_run(tmp_path, monkey
         return add_frame(self, frame, *args, **kwargs)
 
     monkeypatch.setattr(ResultsWriter, "add_frame", failing)
-    assert cli.main(["run", str(scene_file), "-o", str(out)]) == 1
+    assert cli.main(["run", str(scene_file), "-o", str(out), "--device", DEVICE]) == 1
     err = capsys.readouterr().err
     assert "the run failed: RuntimeError: disk on fire" in err and "--resume" in err
     monkeypatch.setattr(ResultsWriter, "add_frame", add_frame)
-    assert cli.main(["run", str(scene_file), "-o", str(out), "--resume"]) == 0
+    assert cli.main(["run", str(scene_file), "-o", str(out), "--resume", "--device", DEVICE]) == 0
     printed = capsys.readouterr().out
     assert f"USD : {out / 'result.usda'}" in printed and "CSV :" in printed and "PNG :" in printed
     assert (out / "side_view.png").stat().st_size > 0
@@ -171,8 +173,8 @@ def test_resume_with_a_longer_duration_extends_a_finished_run(tmp_path, uninterr
     """7 frames (the last chunk partial), then --resume to 8 frames: the same frames as 8 in one go."""
     scene = small_scene()
     shorter = dataclasses.replace(scene, run=dataclasses.replace(scene.run, duration=0.035))
-    run_scene(shorter, tmp_path, device="cpu", previews=False)
-    run_scene(scene, tmp_path, device="cpu", resume=True, previews=False)
+    run_scene(shorter, tmp_path, device=DEVICE, previews=False)
+    run_scene(scene, tmp_path, device=DEVICE, resume=True, previews=False)
     for frame in range(scene.run.frame_count + 1):
         assert np.array_equal(read_frame(tmp_path / "result.usda", frame)["positions"],
                               read_frame(uninterrupted.usd, frame)["positions"]), frame

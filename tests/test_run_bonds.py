@@ -15,6 +15,7 @@ import pytest
 from pxr import Usd
 
 from test_results_resume import Stop, small_scene, stop_at
+from helpers import DEVICE
 
 from warpdem.build import bonds_of, build_simulation, make_bed
 from warpdem.results import BONDS_CSV_HEADER, read_frame
@@ -43,7 +44,7 @@ def read_bonds_csv(path):
 @pytest.fixture(scope="module")
 def bonded(tmp_path_factory):
     folder = tmp_path_factory.mktemp("bonded")
-    return run_scene(bonded_scene(), folder, device="cpu", previews=False, progress=quiet())
+    return run_scene(bonded_scene(), folder, device=DEVICE, previews=False, progress=quiet())
 
 
 def test_bonds_are_made_after_settling_and_the_run_names_the_model(bonded):
@@ -98,10 +99,10 @@ def test_a_resumed_bonded_run_equals_the_uninterrupted_one_bitwise(tmp_path, bon
     point, forces.csv and bonds.csv row is the same as in one go."""
     scene = bonded_scene()
     with pytest.raises(Stop):
-        run_scene(scene, tmp_path, device="cpu", on_frame=stop_at(4), previews=False, progress=quiet())
+        run_scene(scene, tmp_path, device=DEVICE, on_frame=stop_at(4), previews=False, progress=quiet())
     with np.load(tmp_path / "checkpoint.npz") as data:
         assert {"state.bond_partner", "state.bond_state", "state.bond_normal_force"} <= set(data.files)
-    resumed = run_scene(scene, tmp_path, device="cpu", resume=True, previews=False, progress=quiet())
+    resumed = run_scene(scene, tmp_path, device=DEVICE, resume=True, previews=False, progress=quiet())
     for frame in range(scene.run.frame_count + 1):
         a, b = read_frame(resumed.usd, frame), read_frame(bonded.usd, frame)
         assert set(a) == set(b)
@@ -115,8 +116,8 @@ def test_a_resumed_bonded_run_equals_the_uninterrupted_one_bitwise(tmp_path, bon
 def test_bonds_made_at_a_time_into_the_run():
     """create_time = 0.02 s: no bond before (scheduled on the device), then the pairs then within the gap."""
     scene = bonded_scene(create_time=0.02)
-    bed = make_bed(scene, device="cpu")
-    sim, _, _ = build_simulation(scene, bed, device="cpu")
+    bed = make_bed(scene, device=DEVICE)
+    sim, _, _ = build_simulation(scene, bed, device=DEVICE)
     bonds = bonds_of(sim)
     assert bonds.create_at_time == 0.02
     sim.step(int(round(0.02 / scene.run.dt)))  # steps 0 .. 499: the creation is due at step 500

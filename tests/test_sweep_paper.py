@@ -5,6 +5,9 @@ import sys
 from pathlib import Path
 
 import pytest
+import warp as wp
+
+from helpers import DEVICE
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT / "tools"))
@@ -30,9 +33,9 @@ def test_the_paper_sized_set_up():
 
 
 def test_quick_run_prints_its_figures_and_can_be_repeated_from_its_scene(tmp_path, capsys):
-    assert run_sweep_paper.main(["--quick", "--out", str(tmp_path)]) == 0
+    assert run_sweep_paper.main(["--quick", "--out", str(tmp_path), "--device", DEVICE]) == 0
     figures = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert figures["device"] == "cpu" and figures["triangles"] == 55_412
+    assert figures["device"] == str(wp.get_device(DEVICE)) and figures["triangles"] == 55_412
     assert figures["n"] == pytest.approx(30_000, rel=0.03)
     assert figures["steps"] == {"settle": 1_000, "run": 3_500} and figures["travel_m"] == pytest.approx(0.07)
     assert set(figures["wall_s"]) == {"settle", "build", "run", "output"}
