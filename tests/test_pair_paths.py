@@ -15,7 +15,8 @@ from warpdem.packing import lattice_bed
 from helpers import DEVICE, material
 
 
-def dense_block(pairs_once: bool | None, rolling: str = "epsd", contact_path: str | None = None) -> Simulation:
+def dense_block(pairs_once: bool | None, rolling: str = "epsd", contact_path: str | None = None,
+                interactions=()) -> Simulation:
     """6 x 6 x 6 spheres (r 4-5 mm) on an 8.5 mm lattice: most neighbours overlap at the start."""
     counts, spacing = (6, 6, 6), 0.0085
     positions, radii = lattice_bed(counts, 0.0105, 0.004, 0.005, seed=7)
@@ -25,7 +26,7 @@ def dense_block(pairs_once: bool | None, rolling: str = "epsd", contact_path: st
     b.add_particles(positions, radii, m)
     b.add_box_walls((0.0, 0.0, 0.0), np.array(counts) * spacing + 0.001, m)
     return Simulation(b.finalize(DEVICE), dt=2e-6, contact=ContactLaw(rolling=rolling),
-                      pairs_once=pairs_once, contact_path=contact_path, check_interval=50)
+                      pairs_once=pairs_once, contact_path=contact_path, check_interval=50, interactions=interactions)
 
 
 def test_pairs_once_matches_both_owners():
@@ -78,3 +79,25 @@ def test_contact_path_is_checked():
         dense_block(None, contact_path="pairs")
     with pytest.raises(ValueError, match="contradicts"):
         dense_block(True, contact_path="slot")
+
+
+def test_bond_slot_threads_match_particle_threads():
+    """With contact_path="slot" the bonds also run a thread per slot, then a sum in slot order: the
+    same numbers as a thread per particle (bonds that carry load and some that break)."""
+    from warpdem.bonds import BondParameters, Bonds
+
+    runs = []
+    for path in ("slot", "particle"):
+        bonds = Bonds(BondParameters(normal_stiffness=2e9, shear_stiffness=1e9, normal_strength=8e5,
+                                     shear_strength=8e5, normal_strength_spread=3e5, shear_strength_spread=3e5),
+                      gap=0.001)
+        sim = dense_block(None, contact_path=path, interactions=[bonds])
+        bonds.create(sim)
+        sim.step(300)
+        runs.append((sim, bonds.report()))
+    (slot, r1), (particle, r2) = runs
+    assert r2["bonds"] > 300 and 0 < r2["intact"] < r2["bonds"]  # loaded, and some broke
+    assert np.array_equal(r1["state"], r2["state"])
+    assert np.abs(slot.positions() - particle.positions()).max() < 1e-8  # [m]
+    scale = np.abs(r2["normal_force"]).max()
+    assert np.abs(r1["normal_force"] - r2["normal_force"]).max() <= 1e-4 * scale

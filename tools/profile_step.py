@@ -73,7 +73,8 @@ PAIRS_ONCE = {"auto": None, "on": True, "off": False}
 def add_case_arguments(parser, *, case: str, n: int) -> None:
     """``--case``, ``--n`` (case S) and ``--pairs-once auto|on|off`` (-> ``args.pairs_once`` None / True / False),
     the arguments of :func:`build_case`."""
-    parser.add_argument("--case", default=case, choices=["T", "T_narrow", "S"])
+    parser.add_argument("--case", default=case, choices=["T", "T_narrow", "S", "sweep"],
+                        help="sweep: the paper-sized sweep run (tools/run_sweep_paper.py; its bed settles first)")
     parser.add_argument("--n", type=int, default=n, help="case S: particles")
     parser.add_argument("--pairs-once", type=lambda v: PAIRS_ONCE[v], default=None, metavar="{auto,on,off}",
                         help="auto (default), on or off: Simulation(pairs_once=...)")
@@ -87,6 +88,15 @@ def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorde
     """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state; ``n`` unused)."""
     if case == "S":
         return build_case_s(n, "poly", device, pairs_once=pairs_once, reorder_every=reorder_every)
+    if case == "sweep":
+        from run_sweep_paper import paper_scene
+
+        from warpdem.build import build_simulation, make_bed
+
+        scene = paper_scene()
+        sim, _, _ = build_simulation(scene, make_bed(scene, device=device), device=device, pairs_once=pairs_once,
+                                     reorder_every=reorder_every)
+        return sim
     sim, _, _ = build_case_t(case, device, pairs_once=pairs_once, reorder_every=reorder_every, shuffle=shuffle)
     return sim
 

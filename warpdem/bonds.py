@@ -39,7 +39,9 @@ from .kernels.bonds import (
     BOND_STATUS_NEEDED,
     BOND_STATUS_SIZE,
     BondTable,
+    add_bond_slots,
     bond_forces,
+    bond_slot_forces,
     bond_section,
     bonding_due,
     create_bonds,
@@ -217,6 +219,7 @@ class Bonds:
             extra[name] = wp.zeros((self.capacity, n), dtype=dtype, device=sim.device)
         extra["bond_status"] = wp.zeros(BOND_STATUS_SIZE, dtype=wp.int32, device=sim.device)
         self._due = wp.zeros(1, dtype=wp.int32, device=sim.device)
+        self._allocate_slot_loads(sim)
         # the bonding search's cell grid (allocated here: a scheduled creation runs inside the captured loop)
         self._grid = CellGrid(n, 2.0 * model.particle_radius_max + self.gap, sim.device, extent=sim.grid_extent)
         if self.create_at_time is not None:
@@ -232,15 +235,29 @@ class Bonds:
             wp.launch(bonding_due, dim=1, device=sim.device,
                       inputs=[s.counters, self._creation_step, x["bond_status"]], outputs=[self._due])
             wp.capture_if(self._due, on_true=lambda: self._launch_create(sim, self.gap, count_only=False))
-        wp.launch(bond_forces, dim=m.particle_count, device=sim.device, inputs=[
+        slot_inputs = [
             self.table, m.particle_radius, m.particle_material, sim.dt,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters,
             x["bond_count"], x["bond_partner"], x["bond_normal_strength"], x["bond_shear_strength"],
-        ], outputs=[
-            x["bond_state"], x["bond_failure_step"], x["bond_failure_position"],
-            x["bond_normal_force"], x["bond_shear_force"], x["bond_twist_moment"], x["bond_bend_moment"],
-            s.particle_force, s.particle_torque, x["bond_status"],
-        ])
+        ]
+        slot_state = [x["bond_state"], x["bond_failure_step"], x["bond_failure_position"],
+                      x["bond_normal_force"], x["bond_shear_force"], x["bond_twist_moment"], x["bond_bend_moment"]]
+        if sim.contact_path == "slot":  # a thread per bond slot, as the contacts (a GPU and a small bed)
+            loads = self._loads
+            wp.launch(bond_slot_forces, dim=x["bond_partner"].shape, device=sim.device, inputs=slot_inputs,
+                      outputs=[*slot_state, *loads, x["bond_status"]])
+            wp.launch(add_bond_slots, dim=m.particle_count, device=sim.device,
+                      inputs=[x["bond_count"], *loads], outputs=[s.particle_force, s.particle_torque])
+        else:
+            wp.launch(bond_forces, dim=m.particle_count, device=sim.device, inputs=slot_inputs,
+                      outputs=[*slot_state, s.particle_force, s.particle_torque, x["bond_status"]])
+
+    def _allocate_slot_loads(self, sim) -> None:
+        """Scratch of the thread-per-slot path: each slot's force [N] and torque [N m] on its particle
+        (allocated between steps, never inside a captured step)."""
+        shape = (self.capacity, sim.model.particle_count) if sim.contact_path == "slot" else (1, 1)
+        self._loads = (wp.zeros(shape, dtype=wp.vec3, device=sim.device),
+                       wp.zeros(shape, dtype=wp.vec3, device=sim.device))
 
     def on_rebuild(self, sim) -> None:
         """Nothing: bond slots do not depend on the neighbour list."""
@@ -348,6 +365,7 @@ class Bonds:
             new[: old.shape[0]] = old
             x[name] = wp.array(new, dtype=dtype, device=sim.device)
         self.capacity = capacity
+        self._allocate_slot_loads(sim)
         sim.state_changed()
 
     # reading results (host synchronisations) ------------------------------------------------

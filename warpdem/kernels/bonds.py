@@ -316,6 +316,87 @@ def create_bonds(
             bond_status[BOND_STATUS_CREATION_STEP] = counters[0]
 
 
+@wp.func
+def bond_slot(
+    table: BondTable,
+    particle_radius: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    bond_partner: wp.array2d(dtype=wp.int32),
+    bond_normal_strength: wp.array2d(dtype=float),
+    bond_shear_strength: wp.array2d(dtype=float),
+    bond_state: wp.array2d(dtype=wp.int32),
+    bond_failure_step: wp.array2d(dtype=wp.int32),
+    bond_failure_position: wp.array2d(dtype=wp.vec3),
+    bond_normal_force: wp.array2d(dtype=float),
+    bond_shear_force: wp.array2d(dtype=wp.vec3),
+    bond_twist_moment: wp.array2d(dtype=float),
+    bond_bend_moment: wp.array2d(dtype=wp.vec3),
+    bond_status: wp.array(dtype=wp.int32),
+    s: int,
+    i: int,
+):
+    """Advance the bond in slot s of particle i (intact ones only) and return its force [N] and
+    torque [N m] on i (zero once broken, or for a broken bond)."""
+    force = wp.vec3(0.0)
+    torque = wp.vec3(0.0)
+    if bond_state[s, i] != BOND_INTACT:
+        return force, torque
+    j = bond_partner[s, i]
+    a = wp.min(i, j)
+    b = wp.max(i, j)
+    ra = particle_radius[a]
+    rb = particle_radius[b]
+    xa = particle_position[a]
+    d = xa - particle_position[b]
+    dist = wp.length(d)
+    n = d / wp.max(dist, 1.0e-30)
+    # the bond centre lies halfway across the surface gap (or overlap)
+    half_gap = 0.5 * (dist - ra - rb)
+    arm_a = ra + half_gap
+    arm_b = rb + half_gap
+    wa = particle_angular_velocity[a]
+    wb = particle_angular_velocity[b]
+    v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
+    pair = particle_material[a] * table.material_count + particle_material[b]
+    radius_bond = table.radius_multiplier[pair] * wp.min(ra, rb)
+    f_n, f_t, m_n, m_t = bond_increment(
+        n, v_rel, wa - wb, 0.5 * wp.dot(wa + wb, n),
+        table.normal_stiffness[pair], table.shear_stiffness[pair], radius_bond,
+        bond_normal_force[s, i], bond_shear_force[s, i], bond_twist_moment[s, i], bond_bend_moment[s, i], dt)
+    sigma, tau = bond_stresses(f_n, f_t, m_n, m_t, radius_bond)
+    state = bond_failure(sigma, tau, bond_normal_strength[s, i], bond_shear_strength[s, i])
+    if state != BOND_INTACT:
+        bond_state[s, i] = state
+        bond_failure_step[s, i] = counters[0]
+        bond_failure_position[s, i] = xa - arm_a * n
+        if i == a:
+            wp.atomic_add(bond_status, BOND_STATUS_BROKEN, 1)
+        f_n = 0.0
+        f_t = wp.vec3(0.0)
+        m_n = 0.0
+        m_t = wp.vec3(0.0)
+    bond_normal_force[s, i] = f_n
+    bond_shear_force[s, i] = f_t
+    bond_twist_moment[s, i] = m_n
+    bond_bend_moment[s, i] = m_t
+    # loads on a: F = F_n n + F_t, moment M_n n + M_t plus that of F_t at r_a = -arm_a n;
+    # on b: the opposite force and moment, plus that of -F_t at r_b = +arm_b n
+    moment = m_n * n + m_t
+    n_cross_ft = wp.cross(n, f_t)
+    if i == a:
+        force = f_n * n + f_t
+        torque = moment - arm_a * n_cross_ft
+    else:
+        force = -(f_n * n + f_t)
+        torque = -moment - arm_b * n_cross_ft
+    return force, torque
+
+
 @wp.kernel
 def bond_forces(
     # Model:
@@ -348,57 +429,77 @@ def bond_forces(
     i = wp.tid()
     force = wp.vec3(0.0)
     torque = wp.vec3(0.0)
-    m_count = table.material_count
     for s in range(bond_count[i]):
-        if bond_state[s, i] != BOND_INTACT:
-            continue
-        j = bond_partner[s, i]
-        a = wp.min(i, j)
-        b = wp.max(i, j)
-        ra = particle_radius[a]
-        rb = particle_radius[b]
-        xa = particle_position[a]
-        d = xa - particle_position[b]
-        dist = wp.length(d)
-        n = d / wp.max(dist, 1.0e-30)
-        # the bond centre lies halfway across the surface gap (or overlap)
-        half_gap = 0.5 * (dist - ra - rb)
-        arm_a = ra + half_gap
-        arm_b = rb + half_gap
-        wa = particle_angular_velocity[a]
-        wb = particle_angular_velocity[b]
-        v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
-        pair = particle_material[a] * m_count + particle_material[b]
-        radius_bond = table.radius_multiplier[pair] * wp.min(ra, rb)
-        f_n, f_t, m_n, m_t = bond_increment(
-            n, v_rel, wa - wb, 0.5 * wp.dot(wa + wb, n),
-            table.normal_stiffness[pair], table.shear_stiffness[pair], radius_bond,
-            bond_normal_force[s, i], bond_shear_force[s, i], bond_twist_moment[s, i], bond_bend_moment[s, i], dt)
-        sigma, tau = bond_stresses(f_n, f_t, m_n, m_t, radius_bond)
-        state = bond_failure(sigma, tau, bond_normal_strength[s, i], bond_shear_strength[s, i])
-        if state != BOND_INTACT:
-            bond_state[s, i] = state
-            bond_failure_step[s, i] = counters[0]
-            bond_failure_position[s, i] = xa - arm_a * n
-            if i == a:
-                wp.atomic_add(bond_status, BOND_STATUS_BROKEN, 1)
-            f_n = 0.0
-            f_t = wp.vec3(0.0)
-            m_n = 0.0
-            m_t = wp.vec3(0.0)
-        bond_normal_force[s, i] = f_n
-        bond_shear_force[s, i] = f_t
-        bond_twist_moment[s, i] = m_n
-        bond_bend_moment[s, i] = m_t
-        # loads on a: F = F_n n + F_t, moment M_n n + M_t plus that of F_t at r_a = -arm_a n;
-        # on b: the opposite force and moment, plus that of -F_t at r_b = +arm_b n
-        moment = m_n * n + m_t
-        n_cross_ft = wp.cross(n, f_t)
-        if i == a:
-            force += f_n * n + f_t
-            torque += moment - arm_a * n_cross_ft
-        else:
-            force -= f_n * n + f_t
-            torque += -moment - arm_b * n_cross_ft
+        f, t = bond_slot(table, particle_radius, particle_material, dt, particle_position, particle_velocity,
+                         particle_angular_velocity, counters, bond_partner, bond_normal_strength,
+                         bond_shear_strength, bond_state, bond_failure_step, bond_failure_position,
+                         bond_normal_force, bond_shear_force, bond_twist_moment, bond_bend_moment, bond_status, s, i)
+        force += f
+        torque += t
+    particle_force[i] = particle_force[i] + force
+    particle_torque[i] = particle_torque[i] + torque
+
+
+@wp.kernel
+def bond_slot_forces(
+    # Model:
+    table: BondTable,
+    particle_radius: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    # State in:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    bond_count: wp.array(dtype=wp.int32),
+    bond_partner: wp.array2d(dtype=wp.int32),
+    bond_normal_strength: wp.array2d(dtype=float),
+    bond_shear_strength: wp.array2d(dtype=float),
+    # State in/out:
+    bond_state: wp.array2d(dtype=wp.int32),
+    bond_failure_step: wp.array2d(dtype=wp.int32),
+    bond_failure_position: wp.array2d(dtype=wp.vec3),
+    bond_normal_force: wp.array2d(dtype=float),
+    bond_shear_force: wp.array2d(dtype=wp.vec3),
+    bond_twist_moment: wp.array2d(dtype=float),
+    bond_bend_moment: wp.array2d(dtype=wp.vec3),
+    # Out:
+    bond_force: wp.array2d(dtype=wp.vec3),
+    bond_torque: wp.array2d(dtype=wp.vec3),
+    bond_status: wp.array(dtype=wp.int32),
+):
+    """Thread (s, i): the bond in slot s of particle i, its force [N] and torque [N m] on i stored in the slot
+    (a thread per slot: for a GPU with too few particles to fill it; :func:`add_bond_slots` sums them)."""
+    s, i = wp.tid()
+    if s >= bond_count[i]:
+        return
+    f, t = bond_slot(table, particle_radius, particle_material, dt, particle_position, particle_velocity,
+                     particle_angular_velocity, counters, bond_partner, bond_normal_strength,
+                     bond_shear_strength, bond_state, bond_failure_step, bond_failure_position,
+                     bond_normal_force, bond_shear_force, bond_twist_moment, bond_bend_moment, bond_status, s, i)
+    bond_force[s, i] = f
+    bond_torque[s, i] = t
+
+
+@wp.kernel
+def add_bond_slots(
+    bond_count: wp.array(dtype=wp.int32),
+    bond_force: wp.array2d(dtype=wp.vec3),
+    bond_torque: wp.array2d(dtype=wp.vec3),
+    # In/out:
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+):
+    """Particle i adds the loads of its bond slots, in slot order (the sums of :func:`bond_forces`)."""
+    i = wp.tid()
+    count = bond_count[i]
+    if count == 0:
+        return
+    force = wp.vec3(0.0)
+    torque = wp.vec3(0.0)
+    for s in range(count):
+        force += bond_force[s, i]
+        torque += bond_torque[s, i]
     particle_force[i] = particle_force[i] + force
     particle_torque[i] = particle_torque[i] + torque
