@@ -33,18 +33,19 @@ from bench import build_case_s  # noqa: E402
 from case_t import build_case_t  # noqa: E402
 
 import warpdem.simulation as simulation  # noqa: E402
-from warpdem.kernels import forces  # noqa: E402
+from warpdem.kernels.contact_kernels import ContactKernels  # noqa: E402
 
 PAIR_KERNELS = ("contact_forces", "slot_forces", "pair_forces")
-_variants: dict[tuple[str, int], wp.Kernel] = {}
+_variants: dict[tuple[str, str, int], wp.Kernel] = {}
 
 
-def variant(name: str, registers: int) -> wp.Kernel:
-    """The engine's kernel ``name`` compiled with at most ``registers`` registers a thread (0: as it is)."""
-    kernel = getattr(forces, name)
+def variant(kernels: ContactKernels, name: str, registers: int) -> wp.Kernel:
+    """The engine's kernel ``name`` of this part set compiled with at most ``registers`` registers a thread
+    (0: as it is)."""
+    kernel = getattr(kernels, name)
     if registers == 0:
         return kernel
-    key = (name, registers)
+    key = (kernels.module.name, name, registers)
     if key not in _variants:
         _variants[key] = wp.kernel(kernel.func, cuda_max_registers=registers, module="unique",
                                    name=f"{name}_r{registers}")
@@ -53,14 +54,18 @@ def variant(name: str, registers: int) -> wp.Kernel:
 
 @contextmanager
 def registers_limited(registers: int):
-    saved = {name: getattr(simulation, name) for name in PAIR_KERNELS}
+    """Simulations built inside get the sphere-pair kernels of their part set limited to ``registers``."""
+    engine = simulation.contact_kernels
+
+    def limited(parts) -> ContactKernels:
+        kernels = engine(parts)
+        return kernels._replace(**{name: variant(kernels, name, registers) for name in PAIR_KERNELS})
+
+    simulation.contact_kernels = limited
     try:
-        for name in PAIR_KERNELS:
-            setattr(simulation, name, variant(name, registers))
         yield
     finally:
-        for name, kernel in saved.items():
-            setattr(simulation, name, kernel)
+        simulation.contact_kernels = engine
 
 
 def build(case: str, n: int, device, **kw):

@@ -28,8 +28,9 @@ import warp as wp
 
 from .contact_law import ContactLaw
 from .guards import ContactOverflow, check_time_step, read_status
-from .kernels.contact_laws import ContactLawParts
-from .kernels.forces import PairLoad, contact_forces, gather_forces, gather_slot_forces, pair_forces, slot_forces
+from .kernels.contact_kernels import contact_kernels
+from .kernels.contact_laws import ContactLawSettings, PartIds
+from .kernels.forces import PairLoad, gather_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
 from .kernels.neighbors import build_neighbor_list, build_neighbor_mirror, save_previous_lists
 from .model import Model
@@ -131,11 +132,11 @@ class Simulation:
         self.check_interval = max(1, int(check_interval))
         self.rebuild_every = max(0, int(rebuild_every))
         self.use_graph = True if use_graph is None else bool(use_graph)
-        self.parts = ContactLawParts()
-        self.parts.normal = self.contact.normal_id
-        self.parts.tangential = self.contact.tangential_id
-        self.parts.rolling = self.contact.rolling_id
-        self.parts.rolling_damping_ratio = self.contact.rolling_damping_ratio
+        # the parts are compile-time constants of the contact kernels, their settings run-time arguments
+        self.contact_kernels = contact_kernels(
+            PartIds(self.contact.normal_id, self.contact.tangential_id, self.contact.rolling_id))
+        self.contact_settings = ContactLawSettings()
+        self.contact_settings.rolling_damping_ratio = self.contact.rolling_damping_ratio
         self.gravity = wp.vec3(*model.gravity)
         self.interactions = list(interactions)
         self._pairs: dict[str, wp.array] | None = None
@@ -300,27 +301,25 @@ class Simulation:
         particles = [m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material]
         walls = [m.wall_count, m.wall_point, m.wall_normal, m.wall_material]
         motion = [s.particle_position, s.particle_velocity, s.particle_angular_velocity]
-        model_args = [self.parts, m.pair_table_device, m.particle_radius, m.particle_mass, m.particle_inertia,
-                      m.particle_material, m.wall_count, m.wall_point, m.wall_normal, m.wall_material,
-                      self.dt, self.overlap_limit, s.particle_position, s.particle_velocity,
-                      s.particle_angular_velocity, s.neighbor_count, s.neighbor_index]
+        model_args = [self.contact_settings, m.pair_table_device, *particles, *walls, self.dt, self.overlap_limit,
+                      *motion, s.neighbor_count, s.neighbor_index]
         history = [s.contact_tangential, s.contact_rolling, s.wall_tangential, s.wall_rolling]
         out = [s.particle_force, s.particle_torque, s.status]
-        p = self._pairs
+        p, k = self._pairs, self.contact_kernels
         if self.contact_path == "particle":
-            wp.launch(contact_forces, dim=m.particle_count, device=self.device,
+            wp.launch(k.contact_forces, dim=m.particle_count, device=self.device,
                       inputs=[*model_args, s.wall_near, s.counters, *history], outputs=out)
         elif self.contact_path == "slot":
-            wp.launch(slot_forces, dim=(s.neighbor_capacity, m.particle_count), device=self.device, inputs=[
-                self.parts, m.pair_table_device, *particles, self.dt, self.overlap_limit, *motion,
+            wp.launch(k.slot_forces, dim=(s.neighbor_capacity, m.particle_count), device=self.device, inputs=[
+                self.contact_settings, m.pair_table_device, *particles, self.dt, self.overlap_limit, *motion,
                 s.neighbor_count, s.neighbor_index, s.counters, s.contact_tangential, s.contact_rolling,
             ], outputs=[p["load"], s.status])
-            wp.launch(gather_slot_forces, dim=m.particle_count, device=self.device, inputs=[
-                self.parts, m.pair_table_device, *particles, *walls, self.dt, self.overlap_limit, *motion,
+            wp.launch(k.gather_slot_forces, dim=m.particle_count, device=self.device, inputs=[
+                self.contact_settings, m.pair_table_device, *particles, *walls, self.dt, self.overlap_limit, *motion,
                 s.neighbor_count, p["load"], s.wall_near, s.counters, *history[2:],
             ], outputs=out)
         else:
-            wp.launch(pair_forces, dim=m.particle_count, device=self.device,
+            wp.launch(k.pair_forces, dim=m.particle_count, device=self.device,
                       inputs=[*model_args, p["lower"], s.wall_near, s.counters, *history], outputs=[p["load"], *out])
             wp.launch(gather_forces, dim=m.particle_count, device=self.device, inputs=[
                 s.neighbor_index, p["lower"], p["mirror"], p["load"],

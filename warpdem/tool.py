@@ -33,7 +33,6 @@ from .kernels.tool_contacts import (
     ToolMotionParams,
     tool_candidates,
     tool_check_travel,
-    tool_contact_forces,
     tool_mark_built,
     tool_record,
 )
@@ -207,8 +206,8 @@ class Tool:
             s.counters, self._built_step, sim.dt, self.speed_bound, self.margin], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        wp.launch(tool_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
-            sim.parts, m.pair_table_device, self.mesh.id, self._motion, self.material_index,
+        wp.launch(sim.contact_kernels.tool_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
+            sim.contact_settings, m.pair_table_device, self.mesh.id, self._motion, self.material_index,
             m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
             sim.dt, sim.overlap_limit,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,

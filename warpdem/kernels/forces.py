@@ -20,11 +20,18 @@ Two ways to the forces (the same physics; float32 sums in another order):
   stores particle i's share in the slot; one thread per particle then sums its slots in
   order and adds its walls. Many more threads than particles: a GPU hides the latency of
   the partner's loads where a bed has too few particles to fill the card.
+
+The kernels that evaluate contacts are specialised on the contact-law parts:
+:func:`define_sphere_kernels` defines them for one part set; the orchestration gets them
+from :func:`warpdem.kernels.contact_kernels.contact_kernels`. :func:`gather_forces` reads no
+contact law and is defined once.
 """
+
+from typing import NamedTuple
 
 import warp as wp
 
-from .contact_laws import ROLLING_EPSD, ContactLawParts, PairTable, contact_pair
+from .contact_laws import ContactLawSettings, PairTable, PartIds
 
 wp.set_module_options({"enable_backward": False})
 
@@ -72,260 +79,6 @@ def touching(dist: float, overlap: float):
     return overlap > 0.0 and dist > 0.0
 
 
-@wp.func
-def sphere_pair(
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    step: int,
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    a: int,
-    b: int,
-    s: int,
-    i: int,
-    contact_tangential: wp.array2d(dtype=wp.vec3),
-    contact_rolling: wp.array2d(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-):
-    """The pair (a < b) held in slot s of particle i's list: force on a, torques on a and b
-    (zero when apart) and 1 if they touch (:func:`touching`); updates the slot's history and
-    flags an overlap above the limit."""
-    with_rolling_history = parts.rolling == ROLLING_EPSD
-    d, dist, overlap = pair_gap(particle_position, particle_radius, a, b)
-    ra = particle_radius[a]
-    rb = particle_radius[b]
-    f = wp.vec3(0.0)
-    ta = wp.vec3(0.0)
-    tb = wp.vec3(0.0)
-    touch = touching(dist, overlap)
-    if touch:
-        n = d / dist
-        arm_a = ra - 0.5 * overlap
-        arm_b = rb - 0.5 * overlap
-        wa = particle_angular_velocity[a]
-        wb = particle_angular_velocity[b]
-        v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
-        ma = particle_mass[a]
-        mb = particle_mass[b]
-        ia = particle_inertia[a] + ma * ra * ra
-        ib = particle_inertia[b] + mb * rb * rb
-        pair = particle_material[a] * table.material_count + particle_material[b]
-        roll_in = wp.vec3(0.0)
-        if with_rolling_history:
-            roll_in = contact_rolling[s, i]
-        f, ta, tb, xi, roll = contact_pair(
-            parts, table, pair, n, overlap, v_rel, wa - wb,
-            ra * rb / (ra + rb), ma * mb / (ma + mb), ia * ib / (ia + ib), arm_a, arm_b,
-            contact_tangential[s, i], roll_in, dt,
-        )
-        contact_tangential[s, i] = xi
-        if with_rolling_history:
-            contact_rolling[s, i] = roll
-        ratio = overlap / wp.min(ra, rb)
-        if ratio > overlap_limit:
-            flag_overlap(status, step, i, ratio, OVERLAP_WITH_PARTICLE)
-    else:
-        # the pair is apart: its history is dropped (written only if there is one)
-        if wp.length_sq(contact_tangential[s, i]) > 0.0:
-            contact_tangential[s, i] = wp.vec3(0.0)
-        if with_rolling_history:
-            if wp.length_sq(contact_rolling[s, i]) > 0.0:
-                contact_rolling[s, i] = wp.vec3(0.0)
-    return f, ta, tb, touch
-
-
-@wp.func
-def wall_contacts(
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    wall_count: int,
-    wall_point: wp.array(dtype=wp.vec3),
-    wall_normal: wp.array(dtype=wp.vec3),
-    wall_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    step: int,
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    wall_near: wp.array(dtype=wp.int32),
-    wall_tangential: wp.array2d(dtype=wp.vec3),
-    wall_rolling: wp.array2d(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-    i: int,
-    force_in: wp.vec3,
-    torque_in: wp.vec3,
-):
-    """Adds particle i's wall contacts to (force_in, torque_in), wall by wall: body a is the
-    particle, b the wall (infinite mass, R* = r). Only walls whose bit is set in wall_near
-    (at the neighbour-list build) are looked at."""
-    force = force_in
-    torque = torque_in
-    x = particle_position[i]
-    r = particle_radius[i]
-    m = particle_mass[i]
-    near = wall_near[i]
-    for w in range(wall_count):
-        if (near >> w) & 1 == 0:
-            continue
-        n = wall_normal[w]
-        dist = wp.dot(x - wall_point[w], n)
-        overlap = r - dist
-        if overlap > 0.0:
-            arm = r - overlap
-            omega = particle_angular_velocity[i]
-            v_rel = particle_velocity[i] + wp.cross(omega, -arm * n)
-            pair = particle_material[i] * table.material_count + wall_material[w]
-            f, ta, tb, xi, roll = contact_pair(
-                parts, table, pair, n, overlap, v_rel, omega,
-                r, m, particle_inertia[i] + m * r * r, arm, 0.0,
-                wall_tangential[w, i], wall_rolling[w, i], dt,
-            )
-            force += f
-            torque += ta
-            wall_tangential[w, i] = xi
-            wall_rolling[w, i] = roll
-            if overlap > overlap_limit * r:
-                flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_WALL)
-        else:
-            wall_tangential[w, i] = wp.vec3(0.0)
-            wall_rolling[w, i] = wp.vec3(0.0)
-    return force, torque
-
-
-@wp.kernel
-def contact_forces(
-    # Model:
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    wall_count: int,
-    wall_point: wp.array(dtype=wp.vec3),
-    wall_normal: wp.array(dtype=wp.vec3),
-    wall_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    # State in:
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    neighbor_count: wp.array(dtype=wp.int32),
-    neighbor_index: wp.array2d(dtype=wp.int32),
-    wall_near: wp.array(dtype=wp.int32),
-    counters: wp.array(dtype=wp.int32),
-    # State in/out:
-    contact_tangential: wp.array2d(dtype=wp.vec3),
-    contact_rolling: wp.array2d(dtype=wp.vec3),
-    wall_tangential: wp.array2d(dtype=wp.vec3),
-    wall_rolling: wp.array2d(dtype=wp.vec3),
-    # State out:
-    particle_force: wp.array(dtype=wp.vec3),
-    particle_torque: wp.array(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-):
-    """Each pair evaluated by both owners (see the module docstring)."""
-    i = wp.tid()
-    force = wp.vec3(0.0)
-    torque = wp.vec3(0.0)
-    step = counters[0]
-    for s in range(neighbor_count[i]):
-        j = neighbor_index[s, i]
-        f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
-                                       particle_material, dt, overlap_limit, step, particle_position,
-                                       particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
-                                       s, i, contact_tangential, contact_rolling, status)
-        if i < j:
-            force += f
-            torque += ta
-        else:
-            force -= f
-            torque += tb
-    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
-                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, step,
-                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
-                                  wall_tangential, wall_rolling, status, i, force, torque)
-    particle_force[i] = force
-    particle_torque[i] = torque
-
-
-@wp.kernel
-def pair_forces(
-    # Model:
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    wall_count: int,
-    wall_point: wp.array(dtype=wp.vec3),
-    wall_normal: wp.array(dtype=wp.vec3),
-    wall_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    # State in:
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    neighbor_count: wp.array(dtype=wp.int32),
-    neighbor_index: wp.array2d(dtype=wp.int32),
-    neighbor_lower: wp.array(dtype=wp.int32),
-    wall_near: wp.array(dtype=wp.int32),
-    counters: wp.array(dtype=wp.int32),
-    # State in/out:
-    contact_tangential: wp.array2d(dtype=wp.vec3),
-    contact_rolling: wp.array2d(dtype=wp.vec3),
-    wall_tangential: wp.array2d(dtype=wp.vec3),
-    wall_rolling: wp.array2d(dtype=wp.vec3),
-    # Out:
-    pair_load: wp.array2d(dtype=PairLoad),
-    particle_force: wp.array(dtype=wp.vec3),
-    particle_torque: wp.array(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-):
-    """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
-    partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
-    [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
-    its walls."""
-    i = wp.tid()
-    force = wp.vec3(0.0)
-    torque = wp.vec3(0.0)
-    step = counters[0]
-    for s in range(neighbor_lower[i], neighbor_count[i]):
-        j = neighbor_index[s, i]
-        f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
-                                       particle_material, dt, overlap_limit, step, particle_position,
-                                       particle_velocity, particle_angular_velocity, i, j, s, i,
-                                       contact_tangential, contact_rolling, status)
-        if touch:
-            force += f
-            torque += ta
-            pair_load[s, i] = PairLoad(f[0], f[1], f[2], tb[0], tb[1], tb[2])
-        elif wp.length_sq(pair_load[s, i]) != 0.0:
-            # apart: the slot is zero (written only if it was not; the build zeroes new slots)
-            pair_load[s, i] = PairLoad()
-    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
-                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, step,
-                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
-                                  wall_tangential, wall_rolling, status, i, force, torque)
-    particle_force[i] = force
-    particle_torque[i] = torque
-
-
 @wp.kernel
 def gather_forces(
     neighbor_index: wp.array2d(dtype=wp.int32),
@@ -354,89 +107,361 @@ def gather_forces(
         particle_torque[i] = torque
 
 
-@wp.kernel
-def slot_forces(
-    # Model:
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    # State in:
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    neighbor_count: wp.array(dtype=wp.int32),
-    neighbor_index: wp.array2d(dtype=wp.int32),
-    counters: wp.array(dtype=wp.int32),
-    # State in/out:
-    contact_tangential: wp.array2d(dtype=wp.vec3),
-    contact_rolling: wp.array2d(dtype=wp.vec3),
-    # Out:
-    slot_load: wp.array2d(dtype=PairLoad),
-    status: wp.array(dtype=wp.int32),
-):
-    """Thread (s, i): the pair in slot s of particle i's list; stores the force [N] and torque [N m]
-    on i in slot_load[s, i] (zero when apart)."""
-    s, i = wp.tid()
-    if s >= neighbor_count[i]:
-        return
-    j = neighbor_index[s, i]
-    f, ta, tb, touch = sphere_pair(parts, table, particle_radius, particle_mass, particle_inertia,
-                                   particle_material, dt, overlap_limit, counters[0], particle_position,
-                                   particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
-                                   s, i, contact_tangential, contact_rolling, status)
-    if i < j:
-        slot_load[s, i] = PairLoad(f[0], f[1], f[2], ta[0], ta[1], ta[2])
-    else:
-        slot_load[s, i] = PairLoad(-f[0], -f[1], -f[2], tb[0], tb[1], tb[2])
+class SphereKernels(NamedTuple):
+    """The sphere-sphere and sphere-wall kernels of one part set (see the module docstring)."""
+
+    contact_forces: wp.Kernel
+    pair_forces: wp.Kernel
+    slot_forces: wp.Kernel
+    gather_slot_forces: wp.Kernel
 
 
-@wp.kernel
-def gather_slot_forces(
-    # Model:
-    parts: ContactLawParts,
-    table: PairTable,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    wall_count: int,
-    wall_point: wp.array(dtype=wp.vec3),
-    wall_normal: wp.array(dtype=wp.vec3),
-    wall_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    # State in:
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    neighbor_count: wp.array(dtype=wp.int32),
-    slot_load: wp.array2d(dtype=PairLoad),
-    wall_near: wp.array(dtype=wp.int32),
-    counters: wp.array(dtype=wp.int32),
-    # State in/out:
-    wall_tangential: wp.array2d(dtype=wp.vec3),
-    wall_rolling: wp.array2d(dtype=wp.vec3),
-    # Out:
-    particle_force: wp.array(dtype=wp.vec3),
-    particle_torque: wp.array(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-):
-    """Particle i: the sum of its slots (in slot order, as :func:`contact_forces` adds them) and its walls."""
-    i = wp.tid()
-    force = wp.vec3(0.0)
-    torque = wp.vec3(0.0)
-    for s in range(neighbor_count[i]):
-        load = slot_load[s, i]
-        force += wp.vec3(load[0], load[1], load[2])
-        torque += wp.vec3(load[3], load[4], load[5])
-    force, torque = wall_contacts(parts, table, particle_radius, particle_mass, particle_inertia, particle_material,
-                                  wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, counters[0],
-                                  particle_position, particle_velocity, particle_angular_velocity, wall_near,
-                                  wall_tangential, wall_rolling, status, i, force, torque)
-    particle_force[i] = force
-    particle_torque[i] = torque
+def define_sphere_kernels(parts: PartIds, contact_pair: wp.Function, module: wp.Module) -> SphereKernels:
+    """The part-dependent functions and kernels of this module for the parts ``parts``, registered in
+    ``module``; ``contact_pair`` is :func:`contact_laws.define_contact_pair` of the same parts."""
+    with_rolling_history = parts.keeps_rolling_history
+
+    @wp.func(module=module)
+    def sphere_pair(
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        step: int,
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        a: int,
+        b: int,
+        s: int,
+        i: int,
+        contact_tangential: wp.array2d(dtype=wp.vec3),
+        contact_rolling: wp.array2d(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """The pair (a < b) held in slot s of particle i's list: force on a, torques on a and b
+        (zero when apart) and 1 if they touch (:func:`touching`); updates the slot's history and
+        flags an overlap above the limit."""
+        d, dist, overlap = pair_gap(particle_position, particle_radius, a, b)
+        ra = particle_radius[a]
+        rb = particle_radius[b]
+        f = wp.vec3(0.0)
+        ta = wp.vec3(0.0)
+        tb = wp.vec3(0.0)
+        touch = touching(dist, overlap)
+        if touch:
+            n = d / dist
+            arm_a = ra - 0.5 * overlap
+            arm_b = rb - 0.5 * overlap
+            wa = particle_angular_velocity[a]
+            wb = particle_angular_velocity[b]
+            v_rel = (particle_velocity[a] + wp.cross(wa, -arm_a * n)) - (particle_velocity[b] + wp.cross(wb, arm_b * n))
+            ma = particle_mass[a]
+            mb = particle_mass[b]
+            ia = particle_inertia[a] + ma * ra * ra
+            ib = particle_inertia[b] + mb * rb * rb
+            pair = particle_material[a] * table.material_count + particle_material[b]
+            roll_in = wp.vec3(0.0)
+            if wp.static(with_rolling_history):
+                roll_in = contact_rolling[s, i]
+            f, ta, tb, xi, roll = contact_pair(
+                settings, table, pair, n, overlap, v_rel, wa - wb,
+                ra * rb / (ra + rb), ma * mb / (ma + mb), ia * ib / (ia + ib), arm_a, arm_b,
+                contact_tangential[s, i], roll_in, dt,
+            )
+            contact_tangential[s, i] = xi
+            if wp.static(with_rolling_history):
+                contact_rolling[s, i] = roll
+            ratio = overlap / wp.min(ra, rb)
+            if ratio > overlap_limit:
+                flag_overlap(status, step, i, ratio, OVERLAP_WITH_PARTICLE)
+        else:
+            # the pair is apart: its history is dropped (written only if there is one)
+            if wp.length_sq(contact_tangential[s, i]) > 0.0:
+                contact_tangential[s, i] = wp.vec3(0.0)
+            if wp.static(with_rolling_history):
+                if wp.length_sq(contact_rolling[s, i]) > 0.0:
+                    contact_rolling[s, i] = wp.vec3(0.0)
+        return f, ta, tb, touch
+
+    @wp.func(module=module)
+    def wall_contacts(
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        step: int,
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        wall_near: wp.array(dtype=wp.int32),
+        wall_tangential: wp.array2d(dtype=wp.vec3),
+        wall_rolling: wp.array2d(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+        i: int,
+        force_in: wp.vec3,
+        torque_in: wp.vec3,
+    ):
+        """Adds particle i's wall contacts to (force_in, torque_in), wall by wall: body a is the
+        particle, b the wall (infinite mass, R* = r). Only walls whose bit is set in wall_near
+        (at the neighbour-list build) are looked at."""
+        force = force_in
+        torque = torque_in
+        x = particle_position[i]
+        r = particle_radius[i]
+        m = particle_mass[i]
+        near = wall_near[i]
+        for w in range(wall_count):
+            if (near >> w) & 1 == 0:
+                continue
+            n = wall_normal[w]
+            dist = wp.dot(x - wall_point[w], n)
+            overlap = r - dist
+            if overlap > 0.0:
+                arm = r - overlap
+                omega = particle_angular_velocity[i]
+                v_rel = particle_velocity[i] + wp.cross(omega, -arm * n)
+                pair = particle_material[i] * table.material_count + wall_material[w]
+                roll_in = wp.vec3(0.0)
+                if wp.static(with_rolling_history):
+                    roll_in = wall_rolling[w, i]
+                f, ta, tb, xi, roll = contact_pair(
+                    settings, table, pair, n, overlap, v_rel, omega,
+                    r, m, particle_inertia[i] + m * r * r, arm, 0.0,
+                    wall_tangential[w, i], roll_in, dt,
+                )
+                force += f
+                torque += ta
+                wall_tangential[w, i] = xi
+                if wp.static(with_rolling_history):
+                    wall_rolling[w, i] = roll
+                if overlap > overlap_limit * r:
+                    flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_WALL)
+            else:
+                wall_tangential[w, i] = wp.vec3(0.0)
+                if wp.static(with_rolling_history):
+                    wall_rolling[w, i] = wp.vec3(0.0)
+        return force, torque
+
+    @wp.kernel(name="contact_forces", module=module)
+    def contact_forces(
+        # Model:
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        neighbor_index: wp.array2d(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        contact_tangential: wp.array2d(dtype=wp.vec3),
+        contact_rolling: wp.array2d(dtype=wp.vec3),
+        wall_tangential: wp.array2d(dtype=wp.vec3),
+        wall_rolling: wp.array2d(dtype=wp.vec3),
+        # State out:
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """Each pair evaluated by both owners (see the module docstring)."""
+        i = wp.tid()
+        force = wp.vec3(0.0)
+        torque = wp.vec3(0.0)
+        step = counters[0]
+        for s in range(neighbor_count[i]):
+            j = neighbor_index[s, i]
+            f, ta, tb, touch = sphere_pair(settings, table, particle_radius, particle_mass, particle_inertia,
+                                           particle_material, dt, overlap_limit, step, particle_position,
+                                           particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
+                                           s, i, contact_tangential, contact_rolling, status)
+            if i < j:
+                force += f
+                torque += ta
+            else:
+                force -= f
+                torque += tb
+        force, torque = wall_contacts(settings, table, particle_radius, particle_mass, particle_inertia,
+                                      particle_material, wall_count, wall_point, wall_normal, wall_material, dt,
+                                      overlap_limit, step, particle_position, particle_velocity,
+                                      particle_angular_velocity, wall_near, wall_tangential, wall_rolling, status, i,
+                                      force, torque)
+        particle_force[i] = force
+        particle_torque[i] = torque
+
+    @wp.kernel(name="pair_forces", module=module)
+    def pair_forces(
+        # Model:
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        neighbor_index: wp.array2d(dtype=wp.int32),
+        neighbor_lower: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        contact_tangential: wp.array2d(dtype=wp.vec3),
+        contact_rolling: wp.array2d(dtype=wp.vec3),
+        wall_tangential: wp.array2d(dtype=wp.vec3),
+        wall_rolling: wp.array2d(dtype=wp.vec3),
+        # Out:
+        pair_load: wp.array2d(dtype=PairLoad),
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
+        partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
+        [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
+        its walls."""
+        i = wp.tid()
+        force = wp.vec3(0.0)
+        torque = wp.vec3(0.0)
+        step = counters[0]
+        for s in range(neighbor_lower[i], neighbor_count[i]):
+            j = neighbor_index[s, i]
+            f, ta, tb, touch = sphere_pair(settings, table, particle_radius, particle_mass, particle_inertia,
+                                           particle_material, dt, overlap_limit, step, particle_position,
+                                           particle_velocity, particle_angular_velocity, i, j, s, i,
+                                           contact_tangential, contact_rolling, status)
+            if touch:
+                force += f
+                torque += ta
+                pair_load[s, i] = PairLoad(f[0], f[1], f[2], tb[0], tb[1], tb[2])
+            elif wp.length_sq(pair_load[s, i]) != 0.0:
+                # apart: the slot is zero (written only if it was not; the build zeroes new slots)
+                pair_load[s, i] = PairLoad()
+        force, torque = wall_contacts(settings, table, particle_radius, particle_mass, particle_inertia,
+                                      particle_material, wall_count, wall_point, wall_normal, wall_material, dt,
+                                      overlap_limit, step, particle_position, particle_velocity,
+                                      particle_angular_velocity, wall_near, wall_tangential, wall_rolling, status, i,
+                                      force, torque)
+        particle_force[i] = force
+        particle_torque[i] = torque
+
+    @wp.kernel(name="slot_forces", module=module)
+    def slot_forces(
+        # Model:
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        neighbor_index: wp.array2d(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        contact_tangential: wp.array2d(dtype=wp.vec3),
+        contact_rolling: wp.array2d(dtype=wp.vec3),
+        # Out:
+        slot_load: wp.array2d(dtype=PairLoad),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """Thread (s, i): the pair in slot s of particle i's list; stores the force [N] and torque [N m]
+        on i in slot_load[s, i] (zero when apart)."""
+        s, i = wp.tid()
+        if s >= neighbor_count[i]:
+            return
+        j = neighbor_index[s, i]
+        f, ta, tb, touch = sphere_pair(settings, table, particle_radius, particle_mass, particle_inertia,
+                                       particle_material, dt, overlap_limit, counters[0], particle_position,
+                                       particle_velocity, particle_angular_velocity, wp.min(i, j), wp.max(i, j),
+                                       s, i, contact_tangential, contact_rolling, status)
+        if i < j:
+            slot_load[s, i] = PairLoad(f[0], f[1], f[2], ta[0], ta[1], ta[2])
+        else:
+            slot_load[s, i] = PairLoad(-f[0], -f[1], -f[2], tb[0], tb[1], tb[2])
+
+    @wp.kernel(name="gather_slot_forces", module=module)
+    def gather_slot_forces(
+        # Model:
+        settings: ContactLawSettings,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        slot_load: wp.array2d(dtype=PairLoad),
+        wall_near: wp.array(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        wall_tangential: wp.array2d(dtype=wp.vec3),
+        wall_rolling: wp.array2d(dtype=wp.vec3),
+        # Out:
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """Particle i: the sum of its slots (in slot order, as :func:`contact_forces` adds them) and its walls."""
+        i = wp.tid()
+        force = wp.vec3(0.0)
+        torque = wp.vec3(0.0)
+        for s in range(neighbor_count[i]):
+            load = slot_load[s, i]
+            force += wp.vec3(load[0], load[1], load[2])
+            torque += wp.vec3(load[3], load[4], load[5])
+        force, torque = wall_contacts(settings, table, particle_radius, particle_mass, particle_inertia,
+                                      particle_material, wall_count, wall_point, wall_normal, wall_material, dt,
+                                      overlap_limit, counters[0], particle_position, particle_velocity,
+                                      particle_angular_velocity, wall_near, wall_tangential, wall_rolling, status, i,
+                                      force, torque)
+        particle_force[i] = force
+        particle_torque[i] = torque
+
+    return SphereKernels(contact_forces, pair_forces, slot_forces, gather_slot_forces)

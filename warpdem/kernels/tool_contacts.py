@@ -23,7 +23,10 @@ the closer one (documented limitation: LIGGGHTS-style per-triangle contacts with
 edge/corner de-duplication would be needed there).
 
 The contact law is :func:`contact_pair` with body a = the particle and body b = the
-tool (infinite mass, R* = r), exactly as for the plane walls in :mod:`.forces`.
+tool (infinite mass, R* = r), exactly as for the plane walls in :mod:`.forces`. Like the
+sphere kernels, :func:`tool_contact_forces` is specialised on the contact-law parts
+(:func:`define_tool_contact_forces`, built by :mod:`.contact_kernels`); the other kernels
+here read no contact law and are defined once.
 
 Gather style: each thread writes only its own particle's force, torque and history.
 The per-tool total is a fixed-order reduction (warpdem.reduction, then
@@ -34,7 +37,7 @@ associative, so the map too is exact and independent of thread order.
 
 import warp as wp
 
-from .contact_laws import ContactLawParts, PairTable, contact_pair
+from .contact_laws import ContactLawSettings, PairTable, PartIds
 from .forces import OVERLAP_WITH_TOOL, flag_overlap
 
 wp.set_module_options({"enable_backward": False})
@@ -135,110 +138,121 @@ def tool_check_travel(counters: wp.array(dtype=wp.int32), built_step: wp.array(d
         rebuild[0] = 1
 
 
-@wp.kernel
-def tool_contact_forces(
-    # Model:
-    parts: ContactLawParts,
-    table: PairTable,
-    mesh: wp.uint64,
-    motion: ToolMotionParams,
-    tool_material: int,
-    particle_radius: wp.array(dtype=float),
-    particle_mass: wp.array(dtype=float),
-    particle_inertia: wp.array(dtype=float),
-    particle_material: wp.array(dtype=wp.int32),
-    dt: float,
-    overlap_limit: float,
-    # State in:
-    particle_position: wp.array(dtype=wp.vec3),
-    particle_velocity: wp.array(dtype=wp.vec3),
-    particle_angular_velocity: wp.array(dtype=wp.vec3),
-    counters: wp.array(dtype=wp.int32),
-    near: wp.array(dtype=wp.int32),
-    # State in/out:
-    tool_tangential: wp.array(dtype=wp.vec3),
-    tool_rolling: wp.array(dtype=wp.vec3),
-    tool_normal: wp.array(dtype=wp.vec3),
-    triangle_load: wp.array2d(dtype=wp.int64),
-    particle_force: wp.array(dtype=wp.vec3),
-    particle_torque: wp.array(dtype=wp.vec3),
-    # Out:
-    force_on_tool: wp.array(dtype=wp.vec3),
-    torque_on_tool: wp.array(dtype=wp.vec3),
-    status: wp.array(dtype=wp.int32),
-):
-    """Adds each particle's tool contact to its force and torque; writes the reaction on the tool.
+def define_tool_contact_forces(parts: PartIds, contact_pair: wp.Function, module: wp.Module) -> wp.Kernel:
+    """:func:`tool_contact_forces` for the parts ``parts``, registered in ``module``; ``contact_pair``
+    is :func:`contact_laws.define_contact_pair` of the same parts."""
+    with_rolling_history = parts.keeps_rolling_history
 
-    tool_tangential: xi [m] (world frame); tool_rolling: EPSD torque [N m]; tool_normal:
-    last contact normal in the tool frame [-] (zero when apart); triangle_load: impulse on
-    each triangle in the tool frame, in units of LOAD_QUANTUM [N s]; force_on_tool [N] and
-    torque_on_tool [N m] (about the moving reference point): this particle's reaction.
-    """
-    i = wp.tid()
-    if near[i] == 0:
-        return  # zeroed by tool_candidates when it found the particle not near
-    in_contact = int(0)
-    if near[i] != 0:
-        step = counters[0]
-        t = float(step) * dt
-        q = tool_rotation(motion, t)
-        shift = tool_translation(motion, q, t)
-        x = particle_position[i]
-        r = particle_radius[i]
-        x_local = wp.quat_rotate_inv(q, x - shift)
-        query = wp.mesh_query_point_no_sign(mesh, x_local, r)
-        if query.result:
-            c_local = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
-            d_local = x_local - c_local
-            dist = wp.length(d_local)
-            n_prev = tool_normal[i]
-            overlap = r - dist
-            n_local = wp.vec3(0.0)
-            if dist > 1.0e-6 * r:
-                n_local = d_local / dist
-                if wp.dot(n_local, n_prev) < 0.0 and dist < 0.5 * r:
-                    # the centre has crossed the surface: push it back to the side it came from.
-                    # (A flip with the centre still far from the surface is no crossing: in an
-                    # acute concave corner the closest point jumps between faces whose normals
-                    # are more than 90 degrees apart; that contact is taken as it is.)
-                    n_local = -n_local
-                    overlap = r + dist
-            else:
-                n_local = wp.mesh_eval_face_normal(mesh, query.face)
-                if wp.dot(n_local, n_prev) < 0.0:
-                    n_local = -n_local
-            if overlap > 0.0:
-                in_contact = 1
-                n = wp.quat_rotate(q, n_local)
-                contact = wp.quat_rotate(q, c_local) + shift
-                arm = wp.max(r - overlap, 0.0)
-                omega = particle_angular_velocity[i]
-                # velocity of the tool surface at the contact point
-                centre = motion.pivot + motion.velocity * t
-                v_tool = motion.velocity + wp.cross(motion.angular_velocity, contact - centre)
-                v_rel = particle_velocity[i] + wp.cross(omega, -arm * n) - v_tool
-                m = particle_mass[i]
-                pair = particle_material[i] * table.material_count + tool_material
-                f, ta, tb, xi, roll = contact_pair(
-                    parts, table, pair, n, overlap, v_rel, omega - motion.angular_velocity,
-                    r, m, particle_inertia[i] + m * r * r, arm, 0.0,
-                    tool_tangential[i], tool_rolling[i], dt,
-                )
-                particle_force[i] = particle_force[i] + f
-                particle_torque[i] = particle_torque[i] + ta
-                tool_tangential[i] = xi
-                tool_rolling[i] = roll
-                tool_normal[i] = n_local
-                reference = wp.quat_rotate(q, motion.reference_point) + shift
-                force_on_tool[i] = -f
-                torque_on_tool[i] = wp.cross(contact - reference, -f) + tb
-                impulse = wp.quat_rotate_inv(q, -f) * (dt * LOAD_SCALE)
-                for k in range(3):
-                    wp.atomic_add(triangle_load, query.face, k, wp.int64(wp.round(impulse[k])))
-                if overlap > overlap_limit * r:
-                    flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_TOOL)
-    if in_contact == 0:
-        tool_apart(i, tool_tangential, tool_rolling, tool_normal, force_on_tool, torque_on_tool)
+    @wp.kernel(name="tool_contact_forces", module=module)
+    def tool_contact_forces(
+        # Model:
+        settings: ContactLawSettings,
+        table: PairTable,
+        mesh: wp.uint64,
+        motion: ToolMotionParams,
+        tool_material: int,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        counters: wp.array(dtype=wp.int32),
+        near: wp.array(dtype=wp.int32),
+        # State in/out:
+        tool_tangential: wp.array(dtype=wp.vec3),
+        tool_rolling: wp.array(dtype=wp.vec3),
+        tool_normal: wp.array(dtype=wp.vec3),
+        triangle_load: wp.array2d(dtype=wp.int64),
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        # Out:
+        force_on_tool: wp.array(dtype=wp.vec3),
+        torque_on_tool: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """Adds each particle's tool contact to its force and torque; writes the reaction on the tool.
+
+        tool_tangential: xi [m] (world frame); tool_rolling: EPSD torque [N m]; tool_normal:
+        last contact normal in the tool frame [-] (zero when apart); triangle_load: impulse on
+        each triangle in the tool frame, in units of LOAD_QUANTUM [N s]; force_on_tool [N] and
+        torque_on_tool [N m] (about the moving reference point): this particle's reaction.
+        """
+        i = wp.tid()
+        if near[i] == 0:
+            return  # zeroed by tool_candidates when it found the particle not near
+        in_contact = int(0)
+        if near[i] != 0:
+            step = counters[0]
+            t = float(step) * dt
+            q = tool_rotation(motion, t)
+            shift = tool_translation(motion, q, t)
+            x = particle_position[i]
+            r = particle_radius[i]
+            x_local = wp.quat_rotate_inv(q, x - shift)
+            query = wp.mesh_query_point_no_sign(mesh, x_local, r)
+            if query.result:
+                c_local = wp.mesh_eval_position(mesh, query.face, query.u, query.v)
+                d_local = x_local - c_local
+                dist = wp.length(d_local)
+                n_prev = tool_normal[i]
+                overlap = r - dist
+                n_local = wp.vec3(0.0)
+                if dist > 1.0e-6 * r:
+                    n_local = d_local / dist
+                    if wp.dot(n_local, n_prev) < 0.0 and dist < 0.5 * r:
+                        # the centre has crossed the surface: push it back to the side it came from.
+                        # (A flip with the centre still far from the surface is no crossing: in an
+                        # acute concave corner the closest point jumps between faces whose normals
+                        # are more than 90 degrees apart; that contact is taken as it is.)
+                        n_local = -n_local
+                        overlap = r + dist
+                else:
+                    n_local = wp.mesh_eval_face_normal(mesh, query.face)
+                    if wp.dot(n_local, n_prev) < 0.0:
+                        n_local = -n_local
+                if overlap > 0.0:
+                    in_contact = 1
+                    n = wp.quat_rotate(q, n_local)
+                    contact = wp.quat_rotate(q, c_local) + shift
+                    arm = wp.max(r - overlap, 0.0)
+                    omega = particle_angular_velocity[i]
+                    # velocity of the tool surface at the contact point
+                    centre = motion.pivot + motion.velocity * t
+                    v_tool = motion.velocity + wp.cross(motion.angular_velocity, contact - centre)
+                    v_rel = particle_velocity[i] + wp.cross(omega, -arm * n) - v_tool
+                    m = particle_mass[i]
+                    pair = particle_material[i] * table.material_count + tool_material
+                    roll_in = wp.vec3(0.0)
+                    if wp.static(with_rolling_history):
+                        roll_in = tool_rolling[i]
+                    f, ta, tb, xi, roll = contact_pair(
+                        settings, table, pair, n, overlap, v_rel, omega - motion.angular_velocity,
+                        r, m, particle_inertia[i] + m * r * r, arm, 0.0,
+                        tool_tangential[i], roll_in, dt,
+                    )
+                    particle_force[i] = particle_force[i] + f
+                    particle_torque[i] = particle_torque[i] + ta
+                    tool_tangential[i] = xi
+                    if wp.static(with_rolling_history):
+                        tool_rolling[i] = roll
+                    tool_normal[i] = n_local
+                    reference = wp.quat_rotate(q, motion.reference_point) + shift
+                    force_on_tool[i] = -f
+                    torque_on_tool[i] = wp.cross(contact - reference, -f) + tb
+                    impulse = wp.quat_rotate_inv(q, -f) * (dt * LOAD_SCALE)
+                    for k in range(3):
+                        wp.atomic_add(triangle_load, query.face, k, wp.int64(wp.round(impulse[k])))
+                    if overlap > overlap_limit * r:
+                        flag_overlap(status, step, i, overlap / r, OVERLAP_WITH_TOOL)
+        if in_contact == 0:
+            tool_apart(i, tool_tangential, tool_rolling, tool_normal, force_on_tool, torque_on_tool)
+
+    return tool_contact_forces
 
 
 @wp.kernel
