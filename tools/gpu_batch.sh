@@ -38,6 +38,15 @@ for stage in "$@"; do
     reorder)
         $py tools/bench_variants.py reorder --cases T T_narrow --steps 1000 2>&1 | grep '"bench"'
         ;;
+    final)
+        $py tools/bench_gpu.py --sizes 1000000 4000000 16000000 2>/dev/null
+        $py tools/bench_variants.py kernels --cases S T T_narrow --paths particle slot --registers 0 --steps 1000 2>&1 \
+            | grep '"bench"'
+        $py tools/bench_variants.py kernels --cases S T --paths particle --registers 64 --steps 1000 2>&1 | grep '"bench"'
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 1000000 2>/dev/null
+        $py tools/gpu_kernel_times.py --case sweep --warm 3000 --steps 200 > "$OUT/kt_sweep.json" 2> "$OUT/kt_sweep.md"
+        grep "^|\|graph" "$OUT/kt_sweep.md"
+        ;;
     ncu_t)
         bash tools/ncu_bytes.sh "$OUT/ncu_T.csv" --case T --steps 10 --warm 50 > "$OUT/ncu_T.txt" 2>&1
         grep "^|" "$OUT/ncu_T.txt"; rm -f "$OUT"/ncu_T.ncu-rep "$OUT"/ncu_T.csv.log
@@ -62,8 +71,8 @@ for stage in "$@"; do
         tail -3 "$OUT/sweep.txt"
         ;;
     tests)
-        WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -x tests > "$OUT/tests.txt" 2>&1
-        tail -15 "$OUT/tests.txt"
+        WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider tests > "$OUT/tests.txt" 2>&1
+        grep -E "passed|failed|^FAILED|^ERROR" "$OUT/tests.txt" | tail -25
         ;;
     *) echo "unknown stage $stage" ;;
     esac
