@@ -255,10 +255,12 @@ def define_sphere_kernels(parts: PartIds, contact_pair: wp.Function, module: wp.
                     wall_rolling[w, i] = wp.vec3(0.0)
         return force, torque
 
-    # at most 80 registers a thread (the compiler took 104 before the kernels were specialised on the
-    # parts; EPSD rolling still takes 86): 3 blocks of 256 threads per multiprocessor instead of 2;
-    # measured on an H100, case S 1M +20 %, case T +10 % (tools/BENCHMARKS.md)
-    @wp.kernel(name="contact_forces", module=module, cuda_max_registers=80)
+    # at most 64 registers a thread (the compiler takes 71 for Hertz-Mindlin without rolling resistance,
+    # 86 with EPSD): 4 blocks of 256 threads per multiprocessor instead of 3 (or 2). Measured
+    # (tools/BENCHMARKS.md): H200, specialised kernels, case S 1M 6.32e9 -> 7.20e9 p-steps/s against a
+    # cap of 80, case T 0.995 -> 1.008 ns/p-step (even); H100, before the specialisation, the cap of 80
+    # against none: S +20 %, T +10 %. With EPSD rolling the cap is unmeasured.
+    @wp.kernel(name="contact_forces", module=module, cuda_max_registers=64)
     def contact_forces(
         # Model:
         settings: ContactLawSettings,
