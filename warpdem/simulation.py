@@ -206,36 +206,6 @@ class Simulation:
                              "(they have no reorder method); pass reorder_every=0")
         return every
 
-    def _choose_contact_path(self, contact_path: str | None, pairs_once: bool | None, mean_neighbors: float) -> str:
-        if contact_path is not None:
-            if contact_path not in CONTACT_PATHS:
-                raise ValueError(f"contact_path = {contact_path!r}: use one of {', '.join(CONTACT_PATHS)}")
-            if pairs_once is not None and pairs_once != (contact_path == "once"):
-                raise ValueError(f"pairs_once = {pairs_once} contradicts contact_path = {contact_path!r}: give one")
-            return contact_path
-        if pairs_once is not None:
-            return "once" if pairs_once else "particle"
-        dense = mean_neighbors >= DENSE_NEIGHBORS
-        if self.device.is_cpu:
-            return "once" if dense else "particle"
-        return "slot" if dense and self.model.particle_count < SLOT_THREADS_BELOW else "particle"
-
-    @property
-    def pairs_once(self) -> bool:
-        """Each sphere pair evaluated once (contact_path "once"), not by both owners."""
-        return self.contact_path == "once"
-
-    def _reorder_interval(self, reorder_every: int | None) -> int:
-        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
-        if reorder_every is None:
-            return 0
-        if int(reorder_every) < 0:
-            raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
-        if int(reorder_every) > 0 and unable:
-            raise ValueError(f"reorder_every = {reorder_every}: the interactions {unable} cannot be renumbered "
-                             "(they have no reorder method); pass reorder_every=0")
-        return int(reorder_every)
-
     def _measure_capacity(self) -> tuple[int, float]:
         """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow
         anyway), and the mean initial neighbour count."""
