@@ -1,7 +1,7 @@
 """GPU benchmarks (../shared/BENCHMARKS.md, "GPU"): case S at growing N, determinism, bytes moved.
 
     PYTHONPATH=$PWD python3 tools/bench_gpu.py [--sizes 100000 1000000 4000000 16000000] [--steps 2000]
-        [--tool-cases | --only-tool-cases] [--pairs-once auto|on|off|both] [--t-steps N]
+        [--tool-cases | --only-tool-cases] [--pairs-once auto|on|off|both] [--t-steps N] [--sweep]
 
 For each size: build case S (poly radii), warm up 50 steps (compiles and captures the
 CUDA graph), then time --steps steps with wp.synchronize() around them. Also runs the
@@ -14,7 +14,9 @@ against the card's bandwidth. Prints a table and one JSON line per case.
 each runs twice, pairs evaluated twice then once; the rows say which in "pairs_once").
 ``--t-steps N`` shortens those runs (and the bonded one, ``--bonded-n`` particles) to at most
 N steps for quick timing: the mean force over the peers' window is then partial or null
-("window_coverage" < 1).
+("window_coverage" < 1). ``--sweep`` adds the paper-sized sweep run end to end
+(tools/run_sweep_paper.py, in its own process; its JSON line is passed on).
+``--reorder-every`` / ``--shuffle`` / ``--t-cases``: see --help.
 """
 
 from __future__ import annotations
@@ -184,6 +186,8 @@ def main(argv=None) -> int:
     p.add_argument("--t-steps", type=int, default=None,
                    help="at most this many steps in each tool-case run (T, T_narrow, bonded S; quick timing: "
                         "the window mean is then partial or null)")
+    p.add_argument("--sweep", action="store_true",
+                   help="also the paper-sized sweep run end to end (tools/run_sweep_paper.py; its JSON line is passed on)")
     p.add_argument("--reorder-every", type=int, nargs="+", default=[-1],
                    help="Simulation(reorder_every=...) of the T / T_narrow runs, one run per value (-1: the default)")
     p.add_argument("--shuffle", type=int, default=None,
@@ -229,6 +233,12 @@ def main(argv=None) -> int:
             except Exception as exc:
                 row = {"error": f"{type(exc).__name__}: {exc}"}
             print(json.dumps(row), flush=True)
+    if args.sweep:
+        done = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "run_sweep_paper.py"),
+                               "--device", str(device)], capture_output=True, text=True)
+        last = done.stdout.strip().splitlines()[-1:] or [""]
+        print(last[0] if done.returncode == 0 else json.dumps(
+            {"case": "sweep_paper", "error": f"exit {done.returncode}: {done.stderr.strip()[-500:]}"}), flush=True)
     if rows:
         print("\n| N | steps | wall s | particle-steps/s | ns/p-step | B/p-step | of floor |", file=sys.stderr)
     for r in rows:
