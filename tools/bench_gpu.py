@@ -14,7 +14,7 @@ against the card's bandwidth. Prints a table and one JSON line per case.
 each runs twice, pairs evaluated twice then once; the rows say which in "pairs_once").
 ``--t-steps N`` shortens those runs (and the bonded one, ``--bonded-n`` particles) to at most
 N steps for quick timing: the mean force over the peers' window is then partial or null
-("window_coverage" < 1). ``--sweep`` adds the paper-sized sweep run end to end
+("window_coverage" < 1). ``--sweep full|quick`` adds the paper-sized sweep run end to end
 (tools/run_sweep_paper.py, in its own process; its JSON line is passed on).
 ``--reorder-every`` / ``--shuffle`` / ``--t-cases``: see --help.
 """
@@ -186,8 +186,9 @@ def main(argv=None) -> int:
     p.add_argument("--t-steps", type=int, default=None,
                    help="at most this many steps in each tool-case run (T, T_narrow, bonded S; quick timing: "
                         "the window mean is then partial or null)")
-    p.add_argument("--sweep", action="store_true",
-                   help="also the paper-sized sweep run end to end (tools/run_sweep_paper.py; its JSON line is passed on)")
+    p.add_argument("--sweep", choices=["full", "quick"], default=None,
+                   help="also the paper-sized sweep run end to end (tools/run_sweep_paper.py, quick: its --quick "
+                        "set-up; its JSON line is passed on)")
     p.add_argument("--reorder-every", type=int, nargs="+", default=[-1],
                    help="Simulation(reorder_every=...) of the T / T_narrow runs, one run per value (-1: the default)")
     p.add_argument("--shuffle", type=int, default=None,
@@ -234,8 +235,8 @@ def main(argv=None) -> int:
                 row = {"error": f"{type(exc).__name__}: {exc}"}
             print(json.dumps(row), flush=True)
     if args.sweep:
-        done = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / "run_sweep_paper.py"),
-                               "--device", str(device)], capture_output=True, text=True)
+        command = [sys.executable, str(Path(__file__).resolve().parent / "run_sweep_paper.py"), "--device", str(device)]
+        done = subprocess.run(command + (["--quick"] if args.sweep == "quick" else []), capture_output=True, text=True)
         last = done.stdout.strip().splitlines()[-1:] or [""]
         print(last[0] if done.returncode == 0 else json.dumps(
             {"case": "sweep_paper", "error": f"exit {done.returncode}: {done.stderr.strip()[-500:]}"}), flush=True)

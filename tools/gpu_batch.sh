@@ -59,7 +59,7 @@ for stage in "$@"; do
             --reorder-every 0 500 --bonded-n 0 2>/dev/null
         ;;
     forces)
-        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 1000000 > "$OUT/tools_full.jsonl" 2> "$OUT/tools_full.err"
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 1000000 --sweep full > "$OUT/tools_full.jsonl" 2> "$OUT/tools_full.err"
         cat "$OUT/tools_full.jsonl"
         ;;
     sizes)
