@@ -170,6 +170,21 @@ def determinism(device, n=100_000, steps=500) -> dict:
     return {"check": "determinism", "n": first.model.particle_count, "steps": steps, "identical": same}
 
 
+def determinism_dense(device, steps=1000) -> dict:
+    """T_narrow with the peers' bed and blade, twice, plus bonds: positions, tool force history and bond
+    states bitwise the same (the GPU default for this bed is the slot path, bonds included)."""
+    runs = []
+    for _ in range(2):
+        bonds = Bonds(mouldboard_bonds(), gap=0.0005)
+        sim, tool, _ = build_case_t("T_narrow", device, interactions=[bonds])
+        bonds.create(sim)
+        sim.step(steps)
+        runs.append((sim.positions(), tool.force_history()["force"], bonds.report()["state"], sim.contact_path))
+    (p1, f1, b1, path), (p2, f2, b2, _) = runs
+    same = bool(np.array_equal(p1, p2) and np.array_equal(f1, f2) and np.array_equal(b1, b2))
+    return {"check": "determinism", "case": "T_narrow+bonds", "contact_path": path, "steps": steps, "identical": same}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--sizes", type=int, nargs="+", default=[100_000, 1_000_000, 4_000_000, 16_000_000])
@@ -213,6 +228,7 @@ def main(argv=None) -> int:
         print(json.dumps(row), flush=True)
     if not args.only_tool_cases:
         print(json.dumps(determinism(device)), flush=True)
+        print(json.dumps(determinism_dense(device)), flush=True)
     if args.tool_cases or args.only_tool_cases:
         pairs = [False, True] if args.pairs_once == "both" else [PAIRS_ONCE[args.pairs_once]]
 
