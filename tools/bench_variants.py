@@ -29,8 +29,7 @@ from pathlib import Path
 import warp as wp
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench import build_case_s  # noqa: E402
-from case_t import build_case_t  # noqa: E402
+from profile_step import build_case  # noqa: E402
 
 import warpdem.simulation as simulation  # noqa: E402
 from warpdem.kernels.contact_kernels import ContactKernels  # noqa: E402
@@ -68,12 +67,6 @@ def registers_limited(registers: int):
         simulation.contact_kernels = engine
 
 
-def build(case: str, n: int, device, **kw):
-    if case == "S":
-        return build_case_s(n, "poly", device, **kw)
-    return build_case_t(case, device, **kw)[0]
-
-
 def timed_steps(sim, steps: int) -> float:
     """Seconds per step of ``steps`` graph-replayed steps."""
     wp.synchronize_device(sim.device)
@@ -90,7 +83,7 @@ def run_kernels(args, device) -> None:
                 row = {"bench": "kernels", "case": case, "contact_path": path, "max_registers": registers}
                 try:
                     with registers_limited(registers):
-                        sim = build(case, args.n, device, contact_path=path, reorder_every=0)
+                        sim = build_case(case, args.n, device, contact_path=path, reorder_every=0)
                         sim.step(args.warm)
                         seconds = timed_steps(sim, args.steps)
                     n = sim.model.particle_count
@@ -105,8 +98,7 @@ def run_kernels(args, device) -> None:
 def run_reorder(args, device) -> None:
     for case in args.cases:
         for shuffle in (None, 1):
-            sim = build(case, args.n, device, reorder_every=0, shuffle=shuffle) if case != "S" else \
-                build(case, args.n, device, reorder_every=0)
+            sim = build_case(case, args.n, device, reorder_every=0, shuffle=shuffle)
             sim.step(args.warm)
             before = timed_steps(sim, args.steps)
             reorder_s = []

@@ -84,10 +84,13 @@ def add_case_arguments(parser, *, case: str, n: int) -> None:
 
 
 def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorder_every: int | None = None,
-               shuffle: int | None = None):
-    """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state; ``n`` unused)."""
+               shuffle: int | None = None, **simulation_options):
+    """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state, listed in a
+    random order with ``shuffle``; ``n`` unused) or the paper-sized sweep; ``simulation_options``: more
+    keyword arguments of Simulation (e.g. contact_path)."""
     if case == "S":
-        return build_case_s(n, "poly", device, pairs_once=pairs_once, reorder_every=reorder_every)
+        return build_case_s(n, "poly", device, pairs_once=pairs_once, reorder_every=reorder_every,
+                            **simulation_options)
     if case == "sweep":
         from run_sweep_paper import paper_scene
 
@@ -95,9 +98,10 @@ def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorde
 
         scene = paper_scene()
         sim, _, _ = build_simulation(scene, make_bed(scene, device=device), device=device, pairs_once=pairs_once,
-                                     reorder_every=reorder_every)
+                                     reorder_every=reorder_every, **simulation_options)
         return sim
-    sim, _, _ = build_case_t(case, device, pairs_once=pairs_once, reorder_every=reorder_every, shuffle=shuffle)
+    sim, _, _ = build_case_t(case, device, pairs_once=pairs_once, reorder_every=reorder_every, shuffle=shuffle,
+                             **simulation_options)
     return sim
 
 

@@ -68,6 +68,8 @@ _SLOT_ARRAYS = {
     "bond_normal_strength": float,
     "bond_shear_strength": float,
 }
+# the slot arrays besides the partner index
+_SLOT_VALUES = tuple(name for name in _SLOT_ARRAYS if name != "bond_partner")
 # slot quantities that change sign with the choice of body a (the lower index): on a, or of a relative to b
 _ODD_SLOT_ARRAYS = ("bond_shear_force", "bond_bend_moment")
 
@@ -266,7 +268,7 @@ class Bonds:
         """Permute the bond slots with the particles and renumber the partners (warpdem.reorder); the
         shear force and bending moment, kept on the lower-index body, change sign where it swaps."""
         x = sim.state.extra
-        reordering.slots(x["bond_count"], x["bond_partner"], [x[name] for name in _SLOT_ARRAYS if name != "bond_partner"],
+        reordering.slots(x["bond_count"], x["bond_partner"], [x[name] for name in _SLOT_VALUES],
                          odd=[x[name] for name in _ODD_SLOT_ARRAYS])
 
     def after_interval(self, sim) -> None:
@@ -455,7 +457,7 @@ class Bonds:
         """Host copies of bond_count, bond_partner and the slot arrays ``names`` (default all), in the
         original particle numbering (warpdem.reorder), with each bond's quantities on its lower body."""
         extra = self._sim.state.extra
-        names = [n for n in _SLOT_ARRAYS if n != "bond_partner"] if names is None else list(names)
+        names = _SLOT_VALUES if names is None else names
         count, partner, arrays = slots_to_original(
             self._sim.particle_order(), extra["bond_count"].numpy(), extra["bond_partner"].numpy(),
             {name: extra[name].numpy() for name in names}, odd=_ODD_SLOT_ARRAYS)

@@ -33,11 +33,11 @@ from .kernels.contact_laws import ContactLawSettings, PartIds
 from .kernels.forces import PairLoad, gather_forces
 from .kernels.integrate import advance_counters, count_rebuild, integrate_particles
 from .kernels.neighbors import build_neighbor_list, build_neighbor_mirror, save_previous_lists
-from .model import Model
 from .kernels.reorder import copy_from_lower_owner
+from .model import Model
 from .neighbor_search import CellGrid
 from .reorder import Reordering, spatial_order, to_original
-from .state import STATUS_CLEAR, State, contact_slots
+from .state import STATUS_CLEAR, State, contact_slots, rolling_rows
 
 __all__ = ["Simulation", "Interaction", "CONTACT_PATHS", "DENSE_NEIGHBORS", "SLOT_THREADS_BELOW"]
 
@@ -200,11 +200,20 @@ class Simulation:
         every = 0 if reorder_every is None else int(reorder_every)
         if every < 0:
             raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
-        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+        unable = self._not_renumberable()
         if every > 0 and unable:
             raise ValueError(f"reorder_every = {reorder_every}: the interactions {unable} cannot be renumbered "
                              "(they have no reorder method); pass reorder_every=0")
         return every
+
+    def _not_renumberable(self) -> list[str]:
+        """Names of the interactions without a ``reorder`` method (they block a reorder)."""
+        return [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+
+    def _schedule_next_reorder(self) -> None:
+        """The next reorder is due at the next multiple of reorder_every steps (a host read of the counter)."""
+        if self.reorder_every:
+            self._next_reorder = (self.state.step_count // self.reorder_every + 1) * self.reorder_every
 
     def _measure_capacity(self) -> tuple[int, float]:
         """Slots for the initial neighbour counts with room to grow (the capacity grows on overflow
@@ -232,7 +241,8 @@ class Simulation:
             "count": wp.zeros(n, dtype=wp.int32, device=device),
             "index": contact_slots(capacity, n, wp.int32, device, self.particle_major),
             "tangential": contact_slots(capacity, n, wp.vec3, device, self.particle_major),
-            "rolling": contact_slots(capacity if self._rolling_history else 1, n, wp.vec3, device, self.particle_major),
+            "rolling": contact_slots(rolling_rows(capacity, self._rolling_history), n, wp.vec3, device,
+                                     self.particle_major),
         }
 
     def _pair_scratch(self, capacity: int) -> dict[str, wp.array]:
@@ -373,7 +383,7 @@ class Simulation:
         """Renumber the particles in the spatial order of their cells now (between steps; see
         warpdem.reorder). The next step rebuilds the neighbour lists; the physics is unchanged
         (float32 sums may run in another order)."""
-        unable = [getattr(i, "name", type(i).__name__) for i in self.interactions if not hasattr(i, "reorder")]
+        unable = self._not_renumberable()
         if unable:
             raise ValueError(f"the interactions {unable} cannot be renumbered (they have no reorder method)")
         self._own_model()
@@ -396,8 +406,7 @@ class Simulation:
         s.rebuild_flag.fill_(1)
         self._order_host = None
         self.reorders += 1
-        if self.reorder_every:
-            self._next_reorder = (self.state.step_count // self.reorder_every + 1) * self.reorder_every
+        self._schedule_next_reorder()
 
     def _own_model(self) -> None:
         """Give this run its own copy of the model's per-particle device arrays (a reorder permutes them;
@@ -481,8 +490,7 @@ class Simulation:
             for name, key in _MODEL_PARTICLE_ARRAYS.items():
                 getattr(self.model, name).assign(self.model.host[key][order])
         self._order_host = None
-        if self.reorder_every:
-            self._next_reorder = (self.state.step_count // self.reorder_every + 1) * self.reorder_every
+        self._schedule_next_reorder()
         self._launch_mirror(self.state)
         self._graph = None
         self._snapshot = None

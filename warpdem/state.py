@@ -13,7 +13,7 @@ import warp as wp
 
 from .model import Model
 
-__all__ = ["State", "STATUS_CLEAR", "contact_slots", "copy_array"]
+__all__ = ["State", "STATUS_CLEAR", "contact_slots", "copy_array", "rolling_rows"]
 
 INT_MAX = np.iinfo(np.int32).max
 # initial values of the status slots (see kernels.forces STATUS_*)
@@ -32,6 +32,12 @@ def contact_slots(capacity: int, particle_count: int, dtype, device, particle_ma
     if particle_major:
         return wp.zeros((particle_count, capacity), dtype=dtype, device=device).transpose()
     return wp.zeros((capacity, particle_count), dtype=dtype, device=device)
+
+
+def rolling_rows(capacity: int, rolling_history: bool) -> int:
+    """Rows of the per-slot rolling history: one a slot with EPSD rolling resistance, else a single
+    unread row (the kernels read it only for the slots it has)."""
+    return capacity if rolling_history else 1
 
 
 def copy_array(target: wp.array, source: wp.array) -> None:
@@ -124,7 +130,7 @@ class State:
         self.neighbor_capacity = int(capacity)
         self.neighbor_index = contact_slots(capacity, n, wp.int32, device, self.particle_major)
         self.contact_tangential = contact_slots(capacity, n, wp.vec3, device, self.particle_major)
-        self.contact_rolling = contact_slots(capacity if self.rolling_history else 1, n, wp.vec3, device,
+        self.contact_rolling = contact_slots(rolling_rows(capacity, self.rolling_history), n, wp.vec3, device,
                                              self.particle_major)
 
     def arrays(self) -> dict[str, wp.array]:

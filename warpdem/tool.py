@@ -37,10 +37,11 @@ from .kernels.tool_contacts import (
     tool_record,
 )
 from .materials import Material
-from .reduction import PairSum
 from .mesh_io import MeshError, triangle_areas, validate_mesh
+from .reduction import PairSum
 
 __all__ = ["Tool", "ToolMotion", "ToolError", "rotation_matrix", "place_mesh"]
+
 
 class ToolError(ValueError):
     """A tool that cannot be bound to a simulation; the message names the tool and what to do."""

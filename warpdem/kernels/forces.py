@@ -1,6 +1,6 @@
 """Warp kernels of the sphere-sphere and sphere-wall contact forces (gather style, no atomics).
 
-Two ways to the forces (the same physics; float32 sums in another order):
+Three ways to the forces (the same physics; float32 sums in another order):
 
 - :func:`contact_forces`: one thread per particle sums the contacts in its own neighbour
   list and against every wall, and writes its own force, torque and contact history. A
