@@ -172,9 +172,12 @@ def _info(args) -> int:
                         subsequent_indent=" " * 10))
     print(f"contact   {scene.contact.describe()}")
     print(f"materials {', '.join(m.name for m in scene.materials())}")
-    print(f"bin       {scene.bin.length} x {scene.bin.width} x {scene.bin.height} m; bed {scene.bed.kind}, "
-          f"fill {scene.bed.fill_height} m, radii {scene.bed.radius_min}-{scene.bed.radius_max} m, "
-          f"target porosity {scene.bed.target_porosity}")
+    if scene.bed.kind == "file":
+        _print_file_bed(scene, positions, radii)
+    else:
+        print(f"bin       {scene.bin.length} x {scene.bin.width} x {scene.bin.height} m; bed {scene.bed.kind}, "
+              f"fill {scene.bed.fill_height} m, radii {scene.bed.radius_min}-{scene.bed.radius_max} m, "
+              f"target porosity {scene.bed.target_porosity}")
     print(f"particles N = {n} placed; the run starts with these less the ones the tools overlap at their start "
           "(it prints its count)")
     for tool in scene.tools:
@@ -197,6 +200,25 @@ def _info(args) -> int:
     print(f"memory    about {(state_bytes + chunk_bytes) / 2**20:.0f} MiB (state {state_bytes / 2**20:.0f} MiB with "
           f"{slots} neighbour slots, output chunk {chunk_bytes / 2**20:.0f} MiB)")
     return EXIT_OK
+
+
+def _print_file_bed(scene, positions, radii) -> None:
+    """``warpdem info``'s lines of a bed of kind 'file': the file, its spheres, surface and porosity."""
+    import numpy as np
+
+    from .scene.build import bed_middle_porosity, placed_bed
+    from .scene.file_bed import bed_spheres
+
+    spheres = bed_spheres(scene.bed)
+    bed = placed_bed(positions, radii)
+    settle = (f"settles {scene.bed.settle_time:g} s first" if scene.bed.settle_time > 0 else "used as it is")
+    print(f"bin       {scene.bin.length} x {scene.bin.width} x {scene.bin.height} m; bed from the file "
+          f"{spheres.path} ({spheres.format}, lengths in {scene.bed.file_length_unit}), {settle}")
+    print(f"bed file  {spheres.count} spheres, radii {radii.min():.4g}-{radii.max():.4g} m, surface z = "
+          f"{bed.surface:.4g} m, porosity of its middle {bed_middle_porosity(scene, bed):.3f}")
+    if spheres.densities is not None and not np.allclose(spheres.densities, scene.soil.density, rtol=1e-3):
+        print(f"          the file's densities ({spheres.densities.min():g}-{spheres.densities.max():g} kg/m^3) are "
+              f"not used: the soil's density is {scene.soil.density:g} kg/m^3")
 
 
 def _import_tool(args) -> int:

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import lzma
 import os
 
 import numpy as np
@@ -23,6 +22,7 @@ from ..engine.simulation import Simulation
 from ..interactions.mesh_io import load_tool_mesh
 from ..interactions.tool import Tool, ToolMotion
 from ..interactions.tool_shapes import flat_blade
+from ..scene.file_bed import read_spheres
 
 PEERS = os.environ.get("WARPDEM_PEERS", os.path.join(os.path.dirname(__file__), "..", "..", "..", "shared", "peers"))
 """The peers' folder (../shared/peers of the project; WARPDEM_PEERS overrides)."""
@@ -43,12 +43,11 @@ def case_t_material(rolling_friction: float = 0.0) -> Material:
 def load_case_t(case: str, peers: str = PEERS):
     """(positions (N, 3) [m], radii (N,) [m], meta dict, blade vertices [m], blade triangles)."""
     stem = os.path.join(peers, "data", CASE_FILES[case])
-    with lzma.open(stem + ".txt.xz", "rt") as f:
-        data = np.loadtxt(f, comments="#")
+    spheres = read_spheres(stem + ".txt.xz", file_format="text")
     with open(stem + ".json") as f:
         meta = json.load(f)
     vertices, triangles = load_tool_mesh(stem + ".stl", units="m")
-    return data[:, :3], data[:, 3], meta, vertices, triangles
+    return spheres.positions.copy(), spheres.radii.copy(), meta, vertices, triangles
 
 
 def fine_blade(meta: dict, resolution: float):

@@ -11,7 +11,7 @@
 Set-up (docs/lab.md): the box of side ``side`` [m] is two open halves of height
 ``half_height`` [m] (triangle-mesh tools of the scene's wall material): the lower half
 (floor and four sides, z in [0, H]) and the upper half (four sides, z in [H, top]). The sample
-is a loose lattice of the scene's soil spheres (radii ``bed.radius_min``..``bed.radius_max``)
+is a loose lattice of the scene's soil spheres (radii ``bed.radius_min``..``bed.radius_max``, a file bed's range)
 that falls under gravity while the lid (a square of side ``side``, scene wall material)
 comes down under :class:`~warpdem.lab.servo.ServoDrive` to the target normal force
 sigma_n side^2; from ``settle_time`` [s] on, the lower half moves along +x at ``shear_speed``
@@ -31,6 +31,7 @@ from ..engine.model import ModelBuilder
 from ..engine.packing import lattice_bed
 from ..engine.simulation import Simulation
 from ..interactions.tool import Tool
+from ..scene.file_bed import bed_radius_range
 from .servo import DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["ShearBox", "ShearResult", "shear_test", "open_box_mesh", "lid_mesh"]
@@ -150,7 +151,7 @@ class ShearResult:
 
 def _sample(scene, box: ShearBox):
     """Lattice of the soil spheres over the box footprint, tall enough for ``fill`` of both halves."""
-    r0, r1 = float(scene.bed.radius_min), float(scene.bed.radius_max)
+    r0, r1 = bed_radius_range(scene.bed)
     nx = int(box.side // (2.1 * r1))
     spacing = box.side / nx
     mean_volume = 4.0 / 3.0 * math.pi * (r0 + r1) ** 3 / 8.0 * (1.0 + (r1 - r0) ** 2 / (r0 + r1) ** 2)

@@ -8,6 +8,8 @@
     loosening(n_before, n_after)                               # porosity increase [-]
     forward_movement_depth(before, after, tillage_z)           # [m] below tillage depth (seed 003)
     surface_profile(positions, radii, lower, upper, 20)        # y [m], surface height [m]
+    bed_surface(positions, radii)                              # height of a bed's surface [m]
+    overlapping_pairs(positions, radii)                        # i, j, overlap [m] of spheres that overlap
     bond_breakage(intact, bonds); breakage_map(points, lower, upper, (20, 10))
 
 Porosity clips spheres at the faces of the control volume by sampling: the box is cut into
@@ -23,7 +25,7 @@ import numpy as np
 
 __all__ = ["porosity", "solid_fraction", "occupancy", "porosity_cells", "layer_porosity", "loosening",
            "bulk_density", "displacement", "forward_movement_depth", "surface_profile", "bond_breakage",
-           "breakage_map"]
+           "breakage_map", "bed_surface", "overlapping_pairs"]
 
 
 def _box(lower, upper):
@@ -168,3 +170,52 @@ def breakage_map(points, lower, upper, bins, *, plane: str = "xz") -> np.ndarray
     counts, _, _ = np.histogram2d(p[:, axes[0]], p[:, axes[1]], bins=bins,
                                   range=[[lo[axes[0]], hi[axes[0]]], [lo[axes[1]], hi[axes[1]]]])
     return counts.astype(int)
+
+
+def bed_surface(positions, radii) -> float:
+    """Height of a bed's surface [m]: the 99th percentile of the particles' tops z + r (robust to a few strays)."""
+    positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    return float(np.percentile(positions[:, 2] + np.asarray(radii, dtype=np.float64).reshape(-1), 99.0))
+
+
+# the 13 neighbour cells of a cell that follow it (dx, dy, dz) > (0, 0, 0): each pair of cells once
+_LATER_CELLS = [(dx, dy, dz) for dx in (-1, 0, 1) for dy in (-1, 0, 1) for dz in (-1, 0, 1) if (dx, dy, dz) > (0, 0, 0)]
+
+
+def overlapping_pairs(positions, radii) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Every pair of spheres that overlap: indices i < j (K,) and overlaps delta = r_i + r_j - |x_i - x_j| > 0 [m] (K,).
+
+    Found on a grid of cells at least the largest diameter wide, so that every overlapping pair lies in one
+    cell or two neighbouring ones (memory of the order of 14 N candidate pairs). Positions must be finite.
+    """
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1)
+    n = len(r)
+    empty = (np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros(0))
+    if n < 2:
+        return empty
+    lo = p.min(axis=0)
+    side = max(2.0 * float(r.max()), float(np.ptp(p, axis=0).max()) / 2**20)  # at most 2^20 cells an axis
+    cell = np.floor((p - lo) / side).astype(np.int64) + 1  # one empty layer below: offsets never wrap
+    dims = cell.max(axis=0) + 2
+    key = (cell[:, 0] * dims[1] + cell[:, 1]) * dims[2] + cell[:, 2]
+    order = np.argsort(key, kind="stable")
+    sorted_key = key[order]
+    found_i, found_j = [], []
+    for dx, dy, dz in [(0, 0, 0)] + _LATER_CELLS:
+        other = key + (dx * dims[1] + dy) * dims[2] + dz
+        start = np.searchsorted(sorted_key, other, side="left")
+        count = np.searchsorted(sorted_key, other, side="right") - start
+        i = np.repeat(np.arange(n), count)
+        j = order[np.repeat(start, count) + np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)]
+        if (dx, dy, dz) == (0, 0, 0):
+            keep = i < j
+            i, j = i[keep], j[keep]
+        near = np.einsum("ij,ij->i", p[i] - p[j], p[i] - p[j]) < (r[i] + r[j]) ** 2
+        found_i.append(i[near])
+        found_j.append(j[near])
+    i, j = np.concatenate(found_i), np.concatenate(found_j)
+    i, j = np.minimum(i, j), np.maximum(i, j)
+    delta = r[i] + r[j] - np.linalg.norm(p[i] - p[j], axis=1)
+    keep = delta > 0
+    return i[keep], j[keep], delta[keep]

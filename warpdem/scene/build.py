@@ -6,8 +6,9 @@
     sim, tools, bed = build_simulation(scene, bed, device="cpu")
     bonds = bonds_of(sim)                                           # the Bonds interaction, or None
 
-The bed settles in a run of its own (bin walls, gravity, the scene's contact law) for
-``bed.settle_time``; the tool run then starts from the settled positions and velocities
+A bed is placed (poured, lattice) or read from its file (kind ``"file"``, :mod:`warpdem.scene.file_bed`),
+then settles in a run of its own (bin walls, gravity, the scene's contact law) for
+``bed.settle_time`` (0: used as placed); the tool run then starts from the settled positions and velocities
 (contact history starts afresh). Tools are placed on the settled surface: their lowest
 point ``depth`` below it. With ``scene.bonds``, the bonds are made once the tools are
 placed, before they move (or at ``bonds.create_time`` into the tool run, on the device).
@@ -25,13 +26,15 @@ import numpy as np
 from .files import atomic_save_npz
 from ..engine.model import ModelBuilder
 from ..engine.packing import lattice_bed
+from ..measure.soil import bed_surface
+from .file_bed import bed_radius_range, bed_spheres
 from .placement import placed_mesh, placement_problems
 from .tree import PairSpec, Scene, SceneError, ToolSpec
 from .validate import validate
 
 __all__ = ["Bed", "bed_placement", "bed_parameters", "bed_key", "bed_file", "bed_control_volume", "bed_report",
-           "bed_middle_porosity", "make_bed", "settle_to_porosity", "model_builder", "build_simulation", "tool_mesh", "make_tool",
-           "bed_surface", "make_bonds", "bond_parameters", "bonds_of"]
+           "bed_middle_porosity", "make_bed", "placed_bed", "settle_to_porosity", "model_builder", "build_simulation",
+           "tool_mesh", "make_tool", "bed_surface", "make_bonds", "bond_parameters", "bonds_of"]
 
 
 @dataclasses.dataclass
@@ -52,14 +55,12 @@ class Bed:
                    self.settled_for, self.surface)
 
 
-def bed_surface(positions: np.ndarray, radii: np.ndarray) -> float:
-    """Height of the bed surface [m]: the 99th percentile of the particles' tops (robust to a few strays)."""
-    return float(np.percentile(positions[:, 2] + radii, 99.0))
-
-
 def bed_placement(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
-    """Initial centres (N, 3) [m] and radii (N,) [m] of the bed, before settling."""
+    """Initial centres (N, 3) [m] and radii (N,) [m] of the bed, before settling (a file bed's: its file's)."""
     bed, b = scene.bed, scene.bin
+    if bed.kind == "file":
+        spheres = bed_spheres(bed)
+        return spheres.positions.copy(), spheres.radii.copy()
     if bed.kind == "lattice":
         spacing = bed.lattice_spacing()
         counts = (int(b.length // spacing), int(b.width // spacing), max(1, int(bed.fill_height // spacing)))
@@ -108,10 +109,15 @@ def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_ve
 def bed_parameters(scene: Scene) -> tuple:
     """Everything the settled bed depends on: the bed spec, the bin (its walls as they are while settling),
     the soil, the walls' material and the (soil, wall) pair, the contact law, dt, gravity and the dt guard.
-    Tools, their materials and pairs, bonds (made after settling) and the tool run's settings are not in it."""
+    Tools, their materials and pairs, bonds (made after settling) and the tool run's settings are not in it.
+    A file bed is named by its file's content (sha256), not its path: an edited file is another bed, a moved one
+    the same."""
     soil, wall = scene.soil.name, scene.wall_material.name
     pairs = tuple(p for p in scene.pairs if {p.a, p.b} == {soil, wall})
-    return (scene.bed, dataclasses.replace(scene.bin, open_start=False), scene.soil, scene.wall_material, pairs,
+    bed = scene.bed
+    if bed.kind == "file":
+        bed = dataclasses.replace(bed, file=f"sha256:{bed_spheres(bed).digest}")
+    return (bed, dataclasses.replace(scene.bin, open_start=False), scene.soil, scene.wall_material, pairs,
             scene.contact, scene.run.dt, tuple(scene.run.gravity), scene.run.allow_large_dt)
 
 
@@ -175,13 +181,9 @@ def _settle(scene: Scene, positions, radii, friction, *, device=None, progress=N
     the soil's own)."""
     from ..engine.simulation import Simulation
 
-    n = len(positions)
-    zeros = np.zeros((n, 3), dtype=np.float32)
-    bed = Bed(positions.astype(np.float32), radii.astype(np.float32), zeros, zeros.copy(),
-              surface=bed_surface(positions, radii))
     steps = int(round(scene.bed.settle_time / scene.run.dt))
     if steps <= 0:
-        return bed
+        return placed_bed(positions, radii)
     settling = scene if friction is None else _settling_scene(scene, friction)
     model = model_builder(settling, positions, radii).finalize(device)
     sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt)
@@ -189,6 +191,13 @@ def _settle(scene: Scene, positions, radii, friction, *, device=None, progress=N
     settled = sim.positions()
     return Bed(settled, model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
                settled_for=steps * scene.run.dt, surface=bed_surface(settled, model.host["radius"]))
+
+
+def placed_bed(positions, radii) -> Bed:
+    """A bed at rest as placed: centres (N, 3) [m] and radii (N,) [m] as float32, as the model holds them."""
+    zeros = np.zeros((len(positions), 3), dtype=np.float32)
+    return Bed(np.asarray(positions, dtype=np.float32), np.asarray(radii, dtype=np.float32), zeros, zeros.copy(),
+               surface=bed_surface(positions, radii))
 
 
 SETTLE_FRICTION_MAX = 1.5  # [-] the loosest pour tried by settle_to_porosity
@@ -254,7 +263,7 @@ def bed_control_volume(scene: Scene, surface: float) -> tuple[tuple, tuple]:
     the middle half of the length, two diameters clear of the side walls and the floor, two
     diameters below the surface (as the run report's porosity)."""
     b = scene.bin
-    margin = 2.0 * scene.bed.radius_max
+    margin = 2.0 * bed_radius_range(scene.bed)[1]
     return ((b.length * 0.25, margin, margin),
             (b.length * 0.75, b.width - margin, max(surface - 2 * margin, 2 * margin + 1e-3)))
 
@@ -266,7 +275,7 @@ def bed_report(scene: Scene, bed: Bed) -> dict:
 
     lower, upper = bed_control_volume(scene, bed.surface)
     resolution = 0.25 * float(bed.radii.min())
-    layers = max(1, int(round((upper[2] - lower[2]) / (4.0 * scene.bed.radius_max))))
+    layers = max(1, int(round((upper[2] - lower[2]) / (4.0 * bed_radius_range(scene.bed)[1]))))
     z, n = layer_porosity(bed.positions, bed.radii, lower, upper, layers, resolution=resolution)
     return {"particles": int(len(bed.radii)), "surface_m": float(bed.surface), "settled_for_s": float(bed.settled_for),
             "control_volume_m": [list(lower), list(upper)],

@@ -33,11 +33,19 @@ import math
 
 import numpy as np
 
+from .file_bed import bed_radius_range
+
 __all__ = ["placed_mesh", "placement_problems", "shape_parameter_problems", "surface_estimate", "swept_box"]
 
 
 def surface_estimate(scene) -> float:
-    """The bed surface [m] assumed before settling: the bed's fill height."""
+    """The bed surface [m] assumed before settling: the bed's fill height (a file bed's: its file's surface)."""
+    if scene.bed.kind == "file":
+        from ..measure.soil import bed_surface
+        from .file_bed import bed_spheres
+
+        spheres = bed_spheres(scene.bed)
+        return bed_surface(spheres.positions, spheres.radii)
     return float(scene.bed.fill_height)
 
 
@@ -171,9 +179,10 @@ def placement_problems(scene, surface: float | None = None) -> list:
     b, run = scene.bin, scene.run
     settled = surface is not None
     surface = surface_estimate(scene) if surface is None else float(surface)
+    before = ("the file's bed surface, z = " if scene.bed.kind == "file" else "bed.fill_height = ")
     where_surface = (f"the settled bed surface (z = {_fmt(surface)} m)" if settled else
-                     f"the bed surface (taken as bed.fill_height = {_fmt(surface)} m before settling)")
-    r = float(scene.bed.radius_max)
+                     f"the bed surface (taken as {before}{_fmt(surface)} m before settling)")
+    r = bed_radius_range(scene.bed)[1]
     duration = run.simulated_time
     bin_diagonal = math.sqrt(b.length**2 + b.width**2 + b.height**2)
     for tool in scene.tools:
@@ -193,7 +202,8 @@ def placement_problems(scene, surface: float | None = None) -> list:
         speed_x = tool.speed * float(tool.direction[0])
 
         box = _Swept(tool, p, lower, upper, travel, start_lower, start_upper, moving, speed_x)
-        out += _floor_problems(box, r, surface, reference, where_surface)
+        out += _floor_problems(box, r, surface, reference, where_surface,
+                               "a bed file of more layers" if scene.bed.kind == "file" else "bed.fill_height")
         out += _end_wall_problems(box, scene, r, duration)
         out += _side_wall_problems(box, scene)
     return out
@@ -238,8 +248,9 @@ def _mesh_problem(tool, p: str, bin_diagonal: float):
     return None
 
 
-def _floor_problems(box: _Swept, r: float, surface: float, reference, where_surface: str) -> list:
-    """The tool's lowest point at the start and over the run against the bin floor (one particle radius)."""
+def _floor_problems(box: _Swept, r: float, surface: float, reference, where_surface: str, deeper: str) -> list:
+    """The tool's lowest point at the start and over the run against the bin floor (one particle radius);
+    ``deeper``: how to make the bed deeper."""
     from .tree import Problem
 
     out, tool, p = [], box.tool, box.path
@@ -253,7 +264,7 @@ def _floor_problems(box: _Swept, r: float, surface: float, reference, where_surf
                                f"point at z = {_fmt(start_lower[2])} m, "
                                f"{'below' if start_lower[2] < 0 else 'within one particle radius of'} the bin "
                                f"floor (z = 0): use a depth <= {_fmt(max(limit, 0.0))} m or a deeper bed "
-                               "(bed.fill_height)"))
+                               f"({deeper})"))
         else:
             out.append(Problem(f"{p}.direction", f"{moving} along {tuple(tool.direction)} takes the tool's lowest "
                                f"point down to z = {_fmt(floor_gap)} m, into the bin floor: keep it above "

@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .build import bonds_of, build_simulation, make_bed
+from .build import bed_control_volume, bonds_of, build_simulation, make_bed
+from .file_bed import bed_spheres
 from .files import atomic_save_npz, atomic_write_text
 from .folder import OutputFolderError, claim_folder
 from ..measure.soil import porosity
@@ -104,9 +105,11 @@ class Progress:
 
 
 def _digest(scene: Scene) -> str:
-    """Digest of the scene as written, duration excluded (a stopped run may be resumed for longer)."""
+    """Digest of the scene as written, duration excluded (a stopped run may be resumed for longer), and of a file
+    bed's file (its content: an edited file is another scene)."""
     probe = dataclasses.replace(scene, run=dataclasses.replace(scene.run, duration=1.0))
-    return hashlib.sha256(scene_text(probe).encode()).hexdigest()
+    text = scene_text(probe) + (f"\nbed file sha256:{bed_spheres(scene.bed).digest}" if scene.bed.kind == "file" else "")
+    return hashlib.sha256(text.encode()).hexdigest()
 
 
 def _frame_loads(tool, seen: int):
@@ -336,10 +339,7 @@ def _bond_frame(bonds, t: float) -> dict | None:
 
 def _porosity_report(scene: Scene, bed, sim) -> dict:
     """Porosity of a control volume in the middle of the bed, before and after the run [-]."""
-    b = scene.bin
-    margin = 2.0 * scene.bed.radius_max
-    lower = (b.length * 0.25, margin, margin)
-    upper = (b.length * 0.75, b.width - margin, max(bed.surface - 2 * margin, 2 * margin + 1e-3))
+    lower, upper = bed_control_volume(scene, bed.surface)
     radii = bed.radii
     return {"porosity_control_volume_m": [lower, upper],
             "porosity_before": porosity(bed.positions, radii, lower, upper, resolution=0.25 * float(radii.min())),

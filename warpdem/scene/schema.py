@@ -9,11 +9,12 @@ friction, restitution, physics material bindings); the rest are namespaced
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from pxr import Sdf
 
-__all__ = ["Attr", "SCENE_PRIM", "PRIMS", "MATERIAL", "PAIR", "PAIR_MATERIALS", "BIN", "BED", "TOOL",
+__all__ = ["Attr", "SCENE_PRIM", "PRIMS", "MATERIAL", "PAIR", "PAIR_MATERIALS", "BIN", "BED", "bed_attributes", "TOOL",
            "TOOL_GEOMETRY_PREFIX", "contact_attributes", "material_attributes", "pair_attributes", "BONDS", "RUN", "SCENE_NAME", "BINDING_PURPOSE", "UNIT_KINDS",
            "RESULTS", "geometry_unit"]
 
@@ -93,6 +94,7 @@ BIN = {
     "open_start": Attr("warpdem:bin:openStart", Sdf.ValueTypeNames.Bool, required=False),
 }
 
+# BedSpec fields -> attributes; ``required`` holds where the bed's kind reads the field (BedSpec.fields_used)
 BED = {
     "kind": Attr("warpdem:bed:kind", T),
     "fill_height": Attr("warpdem:bed:fillHeight", D, "length"),
@@ -104,7 +106,16 @@ BED = {
     "settle_time": Attr("warpdem:bed:settleTime", D, "time"),
     "settle_friction": Attr("warpdem:bed:settleFriction", D, required=False),
     "porosity_tolerance": Attr("warpdem:bed:porosityTolerance", D, required=False),
+    "file": Attr("warpdem:bed:file", Sdf.ValueTypeNames.Asset),  # relative: to the folder of the layer that says it
+    "file_format": Attr("warpdem:bed:fileFormat", T, required=False),
+    "file_length_unit": Attr("warpdem:bed:fileLengthUnit", T, required=False),
 }
+
+
+def bed_attributes(fields_used) -> dict:
+    """:data:`BED` with only the fields a kind of bed reads (``fields_used``) required."""
+    return {name: dataclasses.replace(attr, required=attr.required and name in fields_used)
+            for name, attr in BED.items()}
 
 # ToolSpec fields -> attributes (on a UsdGeom.Mesh prim under Tools)
 TOOL = {

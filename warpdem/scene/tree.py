@@ -37,10 +37,11 @@ from ..contact.materials import Material
 __all__ = [
     "Scene", "BinSpec", "BedSpec", "ToolSpec", "PairSpec", "BondSpec", "RunSpec", "Problem",
     "SceneError",
-    "BED_KINDS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "MEASUREMENTS",
+    "BED_KINDS", "BED_FILE_FORMATS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "MEASUREMENTS",
 ]
 
-BED_KINDS = ("poured", "lattice")
+BED_KINDS = ("poured", "lattice", "file")
+BED_FILE_FORMATS = ("auto", "text", "liggghts_data", "liggghts_dump")  # warpdem.scene.file_bed
 SIZE_DISTRIBUTIONS = ("uniform",)
 TOOL_SHAPES = ("flat_blade", "duck_foot_sweep", "mouldboard", "cutting_edge_wing", "mesh")
 MEASUREMENTS = ("forces", "displacement", "porosity")
@@ -70,8 +71,11 @@ class BedSpec:
 
     Attributes:
         kind: ``"poured"`` (spheres dropped from a loose lattice and settled; the count
-            follows from target_porosity and fill_height) or ``"lattice"`` (a jittered
-            simple-cubic lattice up to fill_height, spacing from target_porosity).
+            follows from target_porosity and fill_height), ``"lattice"`` (a jittered
+            simple-cubic lattice up to fill_height, spacing from target_porosity) or ``"file"``
+            (the spheres of ``file``, e.g. a lab's measured bed; :mod:`warpdem.scene.file_bed`).
+            A file bed reads ``file``, ``file_format``, ``file_length_unit``, ``settle_time`` and
+            ``settle_friction``; the generated kinds read the others (:meth:`fields_used`).
         fill_height: Height of the bed the count or spacing is computed for [m].
         radius_min, radius_max: Sphere radii [m].
         size_distribution: Distribution of radii in [radius_min, radius_max] (``"uniform"``).
@@ -84,6 +88,11 @@ class BedSpec:
         porosity_tolerance: With a value (poured beds), the bed is settled again with other settling
             frictions until the porosity of its middle is within this of target_porosity [-]
             (warpdem.scene.build.settle_to_porosity); None: one settle, the porosity as it comes.
+        file: The file of the spheres' centres and radii (kind ``"file"``): a path, relative to the current
+            folder in Python; a scene read from USD holds the path resolved against its file's folder, and
+            :func:`warpdem.scene.usd.save_scene` writes it absolute.
+        file_format: How to read ``file``: one of BED_FILE_FORMATS (``"auto"``: by its content).
+        file_length_unit: Unit of the file's lengths: ``"m"``, ``"cm"``, ``"mm"`` or ``"in"``.
     """
 
     kind: str = "poured"
@@ -96,6 +105,17 @@ class BedSpec:
     settle_time: float = 0.3
     settle_friction: float | None = None
     porosity_tolerance: float | None = None
+    file: str | None = None
+    file_format: str = "auto"
+    file_length_unit: str = "m"
+
+    def fields_used(self) -> tuple[str, ...]:
+        """The fields this kind of bed reads (the others are neither written to USD nor part of its repr)."""
+        skip = _GENERATED_ONLY if self.kind == "file" else _FILE_ONLY
+        return tuple(f.name for f in dataclasses.fields(self) if f.name not in skip)
+
+    def __repr__(self) -> str:  # the fields used only, so that a generated bed's bed_key is as it was before file beds
+        return f"BedSpec({', '.join(f'{name}={getattr(self, name)!r}' for name in self.fields_used())})"
 
     def mean_sphere_volume(self) -> float:
         """Mean sphere volume E[4/3 pi r^3] of the size distribution [m^3]."""
@@ -106,6 +126,11 @@ class BedSpec:
     def lattice_spacing(self) -> float:
         """Spacing [m] of a simple-cubic lattice whose porosity is target_porosity (kind 'lattice')."""
         return (self.mean_sphere_volume() / (1.0 - self.target_porosity)) ** (1.0 / 3.0)
+
+
+_GENERATED_ONLY = ("fill_height", "radius_min", "radius_max", "size_distribution", "target_porosity", "seed",
+                   "porosity_tolerance")
+_FILE_ONLY = ("file", "file_format", "file_length_unit")
 
 
 @dataclass

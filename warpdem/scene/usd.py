@@ -11,6 +11,7 @@ path and the attribute (missing, wrong type, out of range, unknown name).
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,8 @@ def _set(prim, attr: schema.Attr, value) -> None:
         value = Gf.Vec3d(*[float(c) for c in value])
     elif attr.type == Sdf.ValueTypeNames.TokenArray:
         value = Vt.TokenArray(list(value))
+    elif attr.type == Sdf.ValueTypeNames.Asset:  # absolute: the written scene finds the file wherever it is saved
+        value = Sdf.AssetPath(os.path.abspath(os.fspath(value)))
     prim.CreateAttribute(attr.name, attr.type, custom=not attr.name.startswith("physics:")).Set(value)
 
 
@@ -119,7 +122,7 @@ def scene_to_stage(scene: Scene, stage: Usd.Stage | None = None) -> Usd.Stage:
     _bind(bin_prim, material_prims[scene.wall_material.name])
     _bin_display(stage, f"{at('bin')}/Walls", scene.bin)
     bed = UsdGeom.Xform.Define(stage, at("bed")).GetPrim()
-    _set_fields(bed, schema.BED, scene.bed)
+    _set_fields(bed, {k: a for k, a in schema.BED.items() if k in scene.bed.fields_used()}, scene.bed)
     _bind(bed, material_prims[scene.soil.name])
 
     UsdGeom.Scope.Define(stage, at("tools"))

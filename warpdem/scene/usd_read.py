@@ -11,6 +11,7 @@ path and the attribute (missing, wrong type, out of range, unknown name).
 from __future__ import annotations
 
 import dataclasses
+import os
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 from . import schema
 from ..contact.law import ContactLaw
 from ..contact.materials import Material
-from .tree import TOOL_SHAPES, BedSpec, BinSpec, BondSpec, PairSpec, RunSpec, Scene, SceneError, ToolSpec
+from .tree import BED_KINDS, TOOL_SHAPES, BedSpec, BinSpec, BondSpec, PairSpec, RunSpec, Scene, SceneError, ToolSpec
 from .validate import problems, unvalidated, unvalidated_contact_law
 
 __all__ = ["load_scene", "stage_to_scene", "mesh_from_prim"]
@@ -78,6 +79,32 @@ class _Units:
         return value * self.factor(kind)
 
 
+def _asset_file(attribute, value: Sdf.AssetPath) -> str | None:
+    """The file an asset path names: a relative path is resolved against the folder of the layer that says it."""
+    path = value.path
+    if not path:
+        return None
+    layer = attribute.GetPropertyStack(Usd.TimeCode.Default())[0].layer
+    if os.path.isabs(path) or layer.anonymous or not layer.realPath:
+        return path
+    return os.path.normpath(os.path.join(os.path.dirname(layer.realPath), path))
+
+
+def _read_bed(reader: "_Reader", prim) -> BedSpec:
+    """The Bed prim: the attributes its kind reads (BedSpec.fields_used) required, the others refused where authored
+    (a file bed takes no radii, a poured one no file)."""
+    a = prim.GetAttribute(schema.BED["kind"].name)
+    kind = str(a.Get()) if a and a.HasAuthoredValue() else None
+    used = BedSpec(kind=kind).fields_used()
+    bed = BedSpec(**reader.fields(prim, schema.bed_attributes(used), "bed", BedSpec))
+    for name, attr in schema.BED.items():
+        other = prim.GetAttribute(attr.name)
+        if kind in BED_KINDS and name not in used and other and other.HasAuthoredValue():
+            reader.problem(prim, attr.name, f"is not read by a bed of kind '{kind}' (remove it, or choose the kind "
+                                            f"that reads it)")
+    return bed
+
+
 class _Reader:
     """Reads typed values from prims, collecting every problem with its prim path and attribute."""
 
@@ -110,6 +137,8 @@ class _Reader:
             hint = ""
             if a.GetTypeName() in _NUMBER_TYPES and attr.type in _REAL_TYPES:
                 hint = f": declare it `{attr.type} {attr.name} = {a.Get()}` (in [{attr.unit}])"
+            elif attr.type == Sdf.ValueTypeNames.Asset:
+                hint = f": declare it `asset {attr.name} = @{a.Get()}@`"
             self.problem(prim, attr.name, f"has type {a.GetTypeName()}, expected {attr.type}{hint}")
             return default
         v = a.Get()
@@ -118,6 +147,8 @@ class _Reader:
             return self.units.to_si(v, attr.unit)
         if a.GetTypeName() in _VECTOR_TYPES:
             return self.units.to_si(np.array([float(c) for c in v]), attr.unit)
+        if attr.type == Sdf.ValueTypeNames.Asset:
+            return _asset_file(a, v)
         if attr.type == Sdf.ValueTypeNames.TokenArray:
             return tuple(str(t) for t in v)
         if attr.type in _NAME_TYPES:
@@ -275,9 +306,11 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
                        ("bonds", schema.BONDS)):
         if part[key] is not None:
             reader.unknown_attributes(part[key], [a.name for a in table.values()])
-    for key, table, cls in (("bin", schema.BIN, BinSpec), ("bed", schema.BED, BedSpec), ("run", schema.RUN, RunSpec)):
+    for key, table, cls in (("bin", schema.BIN, BinSpec), ("run", schema.RUN, RunSpec)):
         if part[key] is not None:
             setattr(scene, key, cls(**reader.fields(part[key], table, key, cls)))
+    if part["bed"] is not None:
+        scene.bed = _read_bed(reader, part["bed"])
     if part["contact"] is not None:
         scene.contact = unvalidated_contact_law(
             reader.fields(part["contact"], schema.contact_attributes(), "contact", ContactLaw()))

@@ -5,13 +5,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
 
 import numpy as np
 
 from ..contact import registry
 from ..contact.law import ContactLaw
 from .placement import placement_problems, shape_parameter_problems
-from .tree import BED_KINDS, MEASUREMENTS, SIZE_DISTRIBUTIONS, TOOL_SHAPES, Problem, Scene, SceneError
+from .tree import BED_FILE_FORMATS, BED_KINDS, MEASUREMENTS, SIZE_DISTRIBUTIONS, TOOL_SHAPES, Problem, Scene, SceneError
 
 __all__ = ["problems", "unvalidated", "unvalidated_contact_law", "validate"]
 
@@ -46,6 +47,12 @@ def _check(out, path, value, rule, text):
         out.append(Problem(path, f"{value!r} {text}"))
 
 
+def _one_of(out, path, value, choices, what) -> None:
+    """A problem at ``path`` unless ``value`` is one of ``choices`` (``what``: e.g. "bed kind")."""
+    if value not in choices:
+        out.append(Problem(path, f"unknown {what} '{value}' (choose one of: {', '.join(choices)})"))
+
+
 def _material_problems(material, path) -> list[Problem]:
     if material is None:
         return [Problem(path, "no material is given")]
@@ -55,7 +62,7 @@ def _material_problems(material, path) -> list[Problem]:
 def problems(scene: Scene) -> list[Problem]:
     """Every invalid value of the scene, each with its dotted path (empty when the scene is valid)."""
     out: list[Problem] = []
-    for section in (_material_bin_bed_problems, _tool_problems, _pair_problems, _law_problems, _bond_problems,
+    for section in (_material_bin_problems, _bed_problems, _tool_problems, _pair_problems, _law_problems, _bond_problems,
                     _run_problems, _implausible):
         out += section(scene)
     if not out:  # placement and travel need every value above to be valid
@@ -63,8 +70,8 @@ def problems(scene: Scene) -> list[Problem]:
     return out
 
 
-def _material_bin_bed_problems(scene: Scene) -> list[Problem]:
-    """The soil and wall materials, the bin and the bed."""
+def _material_bin_problems(scene: Scene) -> list[Problem]:
+    """The soil and wall materials and the bin."""
     out: list[Problem] = []
     out += _material_problems(scene.soil, "soil")
     if scene.wall is not None:
@@ -74,25 +81,61 @@ def _material_bin_bed_problems(scene: Scene) -> list[Problem]:
         _check(out, f"bin.{name}", getattr(b, name), *_POSITIVE)
     if not isinstance(b.open_start, (bool, np.bool_)):
         out.append(Problem("bin.open_start", f"{b.open_start!r} must be true or false"))
+    return out
+
+
+def _bed_problems(scene: Scene) -> list[Problem]:
+    """The bed: its kind, settling, and the values of its kind (generated: radii, fill, porosity; file: the
+    file and its spheres against the bin, :func:`warpdem.scene.file_bed.file_bed_problems`)."""
+    out: list[Problem] = []
     bed = scene.bed
-    if bed.kind not in BED_KINDS:
-        out.append(Problem("bed.kind", f"unknown bed kind '{bed.kind}' (choose one of: {', '.join(BED_KINDS)})"))
-    if bed.size_distribution not in SIZE_DISTRIBUTIONS:
-        out.append(Problem("bed.size_distribution", f"unknown size distribution '{bed.size_distribution}' "
-                                                    f"(choose one of: {', '.join(SIZE_DISTRIBUTIONS)})"))
-    _check(out, "bed.fill_height", bed.fill_height, *_POSITIVE)
-    _check(out, "bed.radius_min", bed.radius_min, *_POSITIVE)
-    _check(out, "bed.radius_max", bed.radius_max, lambda v: v >= bed.radius_min if _number(bed.radius_min) else True,
-           f"must be >= radius_min ({bed.radius_min})")
-    _check(out, "bed.target_porosity", bed.target_porosity, lambda v: 0 < v < 1, "must lie in (0, 1)")
+    _one_of(out, "bed.kind", bed.kind, BED_KINDS, "bed kind")
+    out += _file_bed_problems(scene) if bed.kind == "file" else _generated_bed_problems(scene)
     _check(out, "bed.settle_time", bed.settle_time, *_NON_NEGATIVE)
     if bed.settle_friction is not None:
         _check(out, "bed.settle_friction", bed.settle_friction, *_NON_NEGATIVE)
     if bed.porosity_tolerance is not None:
         _check(out, "bed.porosity_tolerance", bed.porosity_tolerance, lambda v: 0 < v < 0.1, "must lie in (0, 0.1)")
         if bed.kind != "poured":
+            has = "the porosity of its file" if bed.kind == "file" else "its target porosity by construction"
             out.append(Problem("bed.porosity_tolerance", f"a porosity control needs kind 'poured' (a '{bed.kind}' "
-                                                         "bed has its target porosity by construction)"))
+                                                         f"bed has {has})"))
+    return out
+
+
+def _file_bed_problems(scene: Scene) -> list[Problem]:
+    """A bed of kind 'file': the file, its format and length unit, and (the bin being valid) its spheres."""
+    from ..interactions.mesh_io import UNITS
+    from .file_bed import SphereFileError, bed_spheres, file_bed_problems
+
+    out: list[Problem] = []
+    bed, b = scene.bed, scene.bin
+    _one_of(out, "bed.file_format", bed.file_format, BED_FILE_FORMATS, "bed file format")
+    _one_of(out, "bed.file_length_unit", bed.file_length_unit, tuple(UNITS), "length unit")
+    if not isinstance(bed.file, (str, os.PathLike)) or not os.fspath(bed.file):
+        out.append(Problem("bed.file", "a bed of kind 'file' needs the file of its spheres (x y z r text, or a "
+                                       "LIGGGHTS data or dump file)"))
+    if out:
+        return out
+    if not all(_number(v) and v > 0 for v in (b.length, b.width, b.height)):
+        try:  # the bin is reported already: only whether the file can be read
+            bed_spheres(bed)
+        except SphereFileError as exc:
+            out.append(Problem("bed.file", str(exc)))
+        return out
+    return [Problem("bed.file", message) for message in file_bed_problems(scene)]
+
+
+def _generated_bed_problems(scene: Scene) -> list[Problem]:
+    """A bed of kind 'poured' or 'lattice': size distribution, fill height, radii, target porosity, seed."""
+    out: list[Problem] = []
+    bed, b = scene.bed, scene.bin
+    _one_of(out, "bed.size_distribution", bed.size_distribution, SIZE_DISTRIBUTIONS, "size distribution")
+    _check(out, "bed.fill_height", bed.fill_height, *_POSITIVE)
+    _check(out, "bed.radius_min", bed.radius_min, *_POSITIVE)
+    _check(out, "bed.radius_max", bed.radius_max, lambda v: v >= bed.radius_min if _number(bed.radius_min) else True,
+           f"must be >= radius_min ({bed.radius_min})")
+    _check(out, "bed.target_porosity", bed.target_porosity, lambda v: 0 < v < 1, "must lie in (0, 1)")
     if not _integer(bed.seed):
         out.append(Problem("bed.seed", f"{bed.seed!r} is not an integer"))
     if (bed.kind == "lattice" and not any(p.path.startswith("bed.") for p in out)
@@ -254,7 +297,7 @@ def _implausible(scene: Scene) -> list[Problem]:
             check(f"{path}.density", material.density, "density", f"density of '{material.name}'")
     for name in ("length", "width", "height"):
         check(f"bin.{name}", getattr(scene.bin, name), "bin", f"bin {name}")
-    for name in ("radius_min", "radius_max"):
+    for name in ("radius_min", "radius_max") if scene.bed.kind != "file" else ():  # a file's: file_bed_problems
         check(f"bed.{name}", getattr(scene.bed, name), "radius", "particle radius")
     return out
 

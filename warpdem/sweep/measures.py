@@ -32,6 +32,7 @@ import numpy as np
 from ..measure.forces import force_components, peak, read_force_csv, window_stats, work
 from ..measure.soil import (bond_breakage, breakage_map, forward_movement_depth, layer_porosity, loosening, porosity,
                             surface_profile)
+from ..scene.file_bed import bed_radius_range
 
 __all__ = ["MEASURES", "run_measures", "tilled_zone", "default_window"]
 
@@ -82,7 +83,7 @@ def tilled_zone(scene, tool, surface: float):
     along +x (the bin's length): see the module docstring."""
     spec = scene.tools[0]
     b = scene.bin
-    r = scene.bed.radius_max
+    r = bed_radius_range(scene.bed)[1]
     if not np.allclose(spec.direction, (1.0, 0.0, 0.0)):  # the zone is laid out along the bin's length
         return None
     vertices, triangles = np.asarray(tool.vertices, dtype=np.float64), np.asarray(tool.triangles)
@@ -118,6 +119,7 @@ def run_measures(scene, result, tools, *, window: tuple[float, float] | None = N
     folder = Path(result.folder)
     report = result.report
     spec = scene.tools[0]
+    r_max = bed_radius_range(scene.bed)[1]  # [m]
     window = tuple(window) if window is not None else default_window(scene)
     rows = read_force_csv(result.csv).get(spec.name)
     extra: dict = {}
@@ -147,14 +149,14 @@ def run_measures(scene, result, tools, *, window: tuple[float, float] | None = N
         n1 = porosity(after, radii, lower, upper, resolution=resolution)
         out["porosity_before"], out["porosity_after"] = n0, n1
         out["loosening"] = float(loosening(n0, n1))
-        layers = max(1, int(round((upper[2] - lower[2]) / (2 * scene.bed.radius_max))))
+        layers = max(1, int(round((upper[2] - lower[2]) / (2 * r_max))))
         z, nb = layer_porosity(before, radii, lower, upper, layers, resolution=resolution)
         _, na = layer_porosity(after, radii, lower, upper, layers, resolution=resolution)
         extra["tilled_zone_m"] = [list(lower), list(upper)]
         extra["porosity_layers"] = {"z_m": z.tolist(), "before": nb.tolist(), "after": na.tolist()}
         y_lo, y_hi = 0.0, scene.bin.width
         y, h = surface_profile(after, radii, (lower[0], y_lo, 0.0), (upper[0], y_hi, np.inf), 
-                               max(2, int(scene.bin.width / (2 * scene.bed.radius_max))))
+                               max(2, int(scene.bin.width / (2 * r_max))))
         extra["surface_profile"] = {"y_m": y.tolist(), "height_m": [None if math.isnan(v) else v for v in h],
                                     "settled_surface_m": surface}
         if np.isfinite(h).any():
@@ -173,8 +175,7 @@ def run_measures(scene, result, tools, *, window: tuple[float, float] | None = N
         b = report["bonds"]
         out["bonds_broken_fraction"] = bond_breakage(int(b["intact"]), int(b["bonds"]))
         if "broken_positions" in last:
-            bins = (max(1, int(scene.bin.length / (4 * scene.bed.radius_max))),
-                    max(1, int(scene.bin.height / (4 * scene.bed.radius_max))))
+            bins = (max(1, int(scene.bin.length / (4 * r_max))), max(1, int(scene.bin.height / (4 * r_max))))
             extra["bond_breakage_map_xz"] = {
                 "bins": list(bins), "lower_m": [0.0, 0.0, 0.0],
                 "upper_m": [scene.bin.length, scene.bin.width, scene.bin.height],
