@@ -278,7 +278,15 @@ def _parser() -> argparse.ArgumentParser:
     tool.set_defaults(handler=_import_tool)
     _add_sweep_parser(sub)
     _add_lab_parser(sub)
+    _add_calibrate_parser(sub)
     return p
+
+
+def _add_calibrate_parser(sub) -> None:
+    """``warpdem calibrate`` (warpdem/calibration/cli.py)."""
+    from .calibration.cli import add_parser
+
+    add_parser(sub)
 
 
 def _add_lab_parser(sub) -> None:

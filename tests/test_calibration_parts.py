@@ -1,0 +1,126 @@
+"""The calibration loop's parts that need no DEM run: the measured-data reader (units, errors naming row
+and column), the χ² tail against tabulated values, what a residual follows, the effect library and the
+pre-flight check of the runs."""
+
+import csv
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+from warpdem.bench.blade_ci import blade_scene
+from warpdem.calibration import MeasuredDataError, read_measured
+from warpdem.calibration.effects import EffectError, library, select, settings_of
+from warpdem.calibration.loop import preflight
+from warpdem.calibration.runs import replicate_settings, with_travel
+from warpdem.calibration.stats import chi2_sf, consistent_with_noise, residual_structure
+
+
+def _write(path, rows):
+    with open(path, "w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    return path
+
+
+def test_measured_units_are_converted_to_si(tmp_path):
+    path = _write(tmp_path / "d.csv", [
+        ["# a comment line"],
+        ["tool.depth", "tool.geometry.rake_deg", "tool.speed", "draught", "draught_sd", "vertical", "holdout"],
+        ["mm", "rad", "km/h", "kN", "N", "N", "-"],
+        ["20", str(math.pi / 6), "3.6", "0.0061", "0.5", "2.5", "0"],
+        ["30", str(math.pi / 3), "7.2", "0.012", "0.7", "", "1"],
+    ])
+    data = read_measured(path, blade_scene())
+    assert data.factors == ["tool.depth", "tool.geometry.rake_deg", "tool.speed"]
+    assert data.quantities == ["draught", "vertical"]
+    c0, c1 = data.conditions
+    assert c0["tool.depth"] == pytest.approx(0.02, rel=1e-12) and c1["tool.depth"] == pytest.approx(0.03, rel=1e-12)
+    assert c0["tool.geometry.rake_deg"] == pytest.approx(30.0, rel=1e-12)
+    assert c1["tool.speed"] == pytest.approx(2.0, rel=1e-12)  # 7.2 km/h
+    assert data.values[0, 0] == pytest.approx(6.1, rel=1e-12)  # kN -> N
+    assert data.sd[0, 0] == 0.5 and data.sd_given == [True, False]
+    assert math.isnan(data.values[1, 1])  # not measured in that row
+    assert list(data.holdout) == [False, True] and list(data.fitted) == [0]
+
+
+def test_measured_errors_name_row_and_column(tmp_path):
+    path = _write(tmp_path / "bad.csv", [
+        ["tool.depth", "tool.sped", "draught", "vertical"],
+        ["m", "m/s", "kg", "N"],
+        ["0.02", "1", "5", "x"],
+        ["0.03", "1", "5"],
+    ])
+    with pytest.raises(MeasuredDataError) as err:
+        read_measured(path, blade_scene())
+    text = str(err.value)
+    assert "column 2 'tool.sped'" in text and "neither a measured quantity" in text
+    assert "column 3 'draught'" in text and "unit 'kg'" in text
+    path = _write(tmp_path / "bad2.csv", [
+        ["tool.depth", "draught"], ["mm", "N"], ["20", "5"], ["abc", "6"], ["30"]])
+    with pytest.raises(MeasuredDataError) as err:
+        read_measured(path, blade_scene())
+    text = str(err.value)
+    assert "row 4, column 'tool.depth': 'abc' is not a number" in text
+    assert "row 5: 1 values for 2 columns" in text
+
+
+def test_measured_condition_outside_the_bin_is_refused_before_any_run(tmp_path):
+    # 0.1 m/s for the scene's 0.17 s keeps the travel, but a depth of 0.2 m is deeper than the 0.05 m bed
+    path = _write(tmp_path / "deep.csv", [["tool.depth", "draught"], ["m", "N"], ["0.2", "5"]])
+    with pytest.raises(MeasuredDataError) as err:
+        read_measured(path, blade_scene())
+    assert "data row 0" in str(err.value)
+
+
+def test_chi2_tail_against_tabulated_values():
+    # quantiles of the chi-square distribution (NIST/SEMATECH e-Handbook, table 1.3.6.7.4)
+    for x, dof, p in [(3.841, 1, 0.05), (6.635, 1, 0.01), (18.307, 10, 0.05), (23.209, 10, 0.01),
+                      (31.410, 20, 0.05), (37.566, 20, 0.01), (2.558, 10, 0.99)]:
+        assert chi2_sf(x, dof) == pytest.approx(p, rel=2e-3)
+    assert consistent_with_noise(10.0, 10) and not consistent_with_noise(40.0, 10)
+
+
+def test_residual_structure_names_the_factor_it_follows():
+    conditions = [{"tool.depth": d, "tool.speed": v} for d in (0.02, 0.03) for v in (1.0, 2.0)] * 2
+    depth = np.array([c["tool.depth"] for c in conditions])
+    rng = np.random.default_rng(0)
+    residual = np.column_stack([400.0 * (depth - 0.025) + 0.1 * rng.normal(size=8), rng.normal(size=8)])
+    out = residual_structure(residual, conditions, ["tool.depth", "tool.speed"], ["draught", "vertical"])
+    assert out[0]["quantity"] == "draught" and out[0]["follows"] == "tool.depth" and out[0]["slope_sign"] == 1
+    assert out[0]["r2"] > 0.95
+
+
+def test_library_of_the_blade_scene_and_merged_settings():
+    scene = blade_scene()
+    names = [e.name for e in library(scene)]
+    assert names[:4] == ["cohesion", "adhesion", "rolling_resistance", "rate"]
+    assert "wall_friction" not in names  # walls and blade are one material (steel): not separable
+    by = {e.name: e for e in library(scene)}
+    merged = settings_of(scene, [(by["cohesion"], 5e5), (by["rate"], 0.5)])
+    assert merged["contact.cohesion"] == "sjkr,liquid_bridge"
+    assert merged["soil.cohesion_energy_density"] == 5e5 and merged["contact.fluid_viscosity"] == 0.5
+    assert merged["pairs.soil_steel.cohesion_energy_density"] == 0.0  # the soil-tool pair keeps its own
+    assert settings_of(scene, [(by["soil_friction"], scene.soil.friction)]) == {}  # off: no change
+    assert by["rolling_resistance"].settings(0.2)["contact.rolling"] == "epsd2"
+    with pytest.raises(EffectError, match="not in the library"):
+        select(scene, "cohesion,plasticity")
+    assert "soil_friction" not in [e.name for e in select(scene, "all", free=("soil.friction",))]
+
+
+def test_preflight_finds_a_run_that_would_fail():
+    scene = blade_scene()
+    assert preflight(scene, [(e.name, settings_of(scene, [(e, e.bounds[1])])) for e in library(scene)]) == []
+    cohesion = next(e for e in library(scene) if e.name == "cohesion")
+    broken = dataclasses.replace(cohesion, switch=(("contact.cohesion", "sjkr"),))  # soil-steel pair left unset
+    found = preflight(scene, [("broken", settings_of(scene, [(broken, 1e6)]))])
+    assert len(found) == 1 and "cohesion_energy_density" in found[0] and "set_pair('soil', 'steel'" in found[0]
+
+
+def test_replicates_and_travel():
+    scene = blade_scene()
+    assert replicate_settings(scene, 3) == [{"bed.seed": 1}, {"bed.seed": 2}, {"bed.seed": 3}]
+    shifts = replicate_settings(scene, 3, mode="shift")
+    assert [r["tools.blade.lateral_offset"] for r in shifts] == pytest.approx([0.0, 0.0045, -0.0045])
+    assert with_travel(scene, {"tool.speed": 2.0})["run.duration"] == pytest.approx(0.085)
+    assert with_travel(scene, {"tool.speed": 2.0, "run.duration": 0.1})["run.duration"] == 0.1

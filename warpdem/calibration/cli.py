@@ -1,0 +1,68 @@
+"""``warpdem calibrate --measured DATA.csv --scene SCENE.usda -o REPORT_DIR`` (docs/calibration.md)."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+__all__ = ["add_parser"]
+
+log = logging.getLogger("warpdem")
+
+
+def add_parser(sub) -> None:
+    """Add the ``calibrate`` subcommand to an argparse subparsers object."""
+    p = sub.add_parser("calibrate", help="measured data -> the effect the model lacks -> add it, refit, report "
+                                         "(docs/calibration.md)")
+    p.add_argument("--measured", required=True, help="measured data CSV: header, units row, one row per condition")
+    p.add_argument("--scene", required=True, help="scene file (.usda/.usdc/.usd) the conditions are applied to")
+    p.add_argument("-o", "--output", required=True, help="report folder (report.md, report.json, calibrated.usda)")
+    p.add_argument("--effects", default="all", help="candidate effects: all, or names (comma separated)")
+    p.add_argument("--free", default="", help="base parameters refitted with every candidate, e.g. soil.friction")
+    p.add_argument("--window", help="travel window FROM,TO [m] of the force statistics (default: the second half)")
+    p.add_argument("--replicates", type=int, default=3, help="realisations per condition (>= 2; default 3)")
+    p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
+    p.add_argument("--workers", type=int, default=1, help="local worker processes (0: in this process; default 1)")
+    p.add_argument("--scheduler", help="address of a running Dask scheduler (needs warpdem[dask])")
+    p.add_argument("--cache", help="run cache folder shared across data sets (default REPORT_DIR/cache)")
+    p.add_argument("--overwrite", action="store_true", help="replace an earlier report in the folder")
+    p.set_defaults(handler=_calibrate)
+
+
+def _calibrate(args) -> int:
+    from ..scene.tree import SceneError
+    from .loop import calibrate
+
+    window = None
+    if args.window:
+        try:
+            window = tuple(float(v) for v in args.window.split(","))
+            assert len(window) == 2 and window[0] < window[1]
+        except (ValueError, AssertionError):
+            raise SceneError([f"--window '{args.window}': give FROM,TO [m] with FROM < TO"],
+                             source="warpdem calibrate") from None
+    free = tuple(p.strip() for p in args.free.split(",") if p.strip())
+
+    def progress(text: str) -> None:
+        print(f"[calibrate] {text}", file=sys.stderr, flush=True)
+
+    from .effects import EffectError
+    from .loop import CalibrationError
+    from .runs import RunFailed, WorkerDied
+
+    try:
+        result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free, window=window,
+                           replicates=args.replicates, device=args.device, workers=args.workers,
+                           scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite, progress=progress)
+    except (CalibrationError, EffectError) as exc:
+        raise SceneError([str(exc)], source="warpdem calibrate") from None
+    except (RunFailed, WorkerDied) as exc:
+        log.error("warpdem calibrate: %s (finished runs are kept in the cache: run again to go on)", exc)
+        return 1
+    added = f" ({', '.join(result.effects_added)})" if result.effects_added else ""
+    print(f"{args.output}: verdict {result.verdict}{added}; {result.runs} DEM runs ({result.runs_made} made), "
+          f"{result.wall_s:.0f} s; report.md, report.json, calibrated.usda")
+    for path, p in result.parameters.items():
+        print(f"  {path} = {p['value']:.4g} {p['unit']}" + (f"  (68 %: {p['interval'][0]:.4g} .. {p['interval'][1]:.4g})"
+                                                           if p.get("interval") else ""))
+    return 0

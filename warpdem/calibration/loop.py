@@ -1,0 +1,712 @@
+"""The calibration loop: measured data → residual → the effect the model lacks → add it → refit →
+error before and after; honest when nothing explains the residual or two effects cannot be told apart.
+
+::
+
+    from warpdem import calibrate
+    report = calibrate("data.csv", "scenes/blade.usda", "out/cal", effects="all", free=("soil.friction",))
+    report.verdict, report.chosen_effect, report.parameters
+
+The procedure (deterministic; docs/calibration.md gives the reasoning and the formulas):
+
+1. **Noise.** Every condition is simulated at R replicates (beds settled from other seeds, or the tool
+   shifted sideways on a file bed, :func:`~warpdem.calibration.runs.replicate_settings`). The simulation's noise of a
+   point is the replicate variance, shrunk half-way to its quantity's pooled variance (s² = ½(s_c² +
+   s_pool²)); the combined standard uncertainty of a measured point is u = √(u_meas² + s²/R).
+   Residuals are whitened, r = (measured − simulated)/u, and χ² = Σ r².
+2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
+   sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
+   ("null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
+   ``nothing_to_add``.
+3. **Attribution.** Every candidate of the effect library (:mod:`warpdem.calibration.effects`) is
+   simulated with the effect on at two levels at least (effects are not linear). Its response between
+   the levels is interpolated piecewise-linearly; with the free parameters' linear response projected
+   out (refitted for every value), its best value explains part of the residual: ranked by ΔBIC =
+   χ²_k − χ²_null + ln N over all measured quantities at once, with the explained fraction
+   (χ²_null − χ²_k)/(χ²_null − dof) and the leave-one-condition-out error.
+4. **Fit and select.** The leading candidates are fitted with real runs: the interpolated optimum is
+   simulated, added to the interpolation, and the optimum found again, until it lands on a simulated
+   value (``max_evaluations``). An effect is accepted when its real ΔBIC against the null model is below
+   −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
+   null model's, and its value is inside its plausible range and not at a bound. A second effect may
+   follow on the same terms, against the model with the first.
+5. **Honesty.** ``unexplained`` when the final model's χ² is still not consistent with noise, with what
+   the residual follows (:func:`~warpdem.calibration.stats.residual_structure`). Candidates whose fitted
+   predictions differ from the chosen one's by less than ``separation`` combined standard uncertainties
+   over the design, or whose BIC is within ``bic_margin`` of it (no strong evidence either way), are
+   ``indistinguishable``: named, with the
+   measurement that would separate them (the simulated quantity, not measured here, whose predictions
+   differ most; and the library's lab test).
+6. **Cost.** Baseline, replicates and sensitivity levels depend only on the scene, the design and the
+   library: they are cached (:class:`~warpdem.calibration.runs.RunCache`) and reused across data sets.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..scene.paths import get_parameter
+from ..scene.tree import Scene
+from . import stats
+from .effects import Effect, select, settings_of
+from .measured import QUANTITIES, MeasuredData, read_measured
+from .runs import RunCache, RunFailed, replicate_settings
+
+__all__ = ["calibrate", "Calibration", "CalibrationError"]
+
+
+class CalibrationError(ValueError):
+    """A calibration that cannot start (bad options), named with what to do."""
+
+
+@dataclasses.dataclass
+class Calibration:
+    """What the loop found (the content of report.json; see :func:`calibrate`)."""
+
+    verdict: str
+    chosen_effect: str | None
+    effects_added: list
+    parameters: dict
+    ranking: list
+    indistinguishable: list
+    before: dict
+    after: dict
+    heldout: dict
+    cross_validated: dict
+    noise: dict
+    residual_structure: list
+    runs: int
+    runs_made: int
+    wall_s: float
+    dem_wall_s: float
+    notes: list
+    design: dict
+    folder: Path | None = None
+    calibrated_scene: object = None
+    tables: dict = dataclasses.field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        out = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("calibrated_scene", "tables", "folder")}
+        out["folder"] = str(self.folder) if self.folder else None
+        return out
+
+
+# --------------------------------------------------------------------------------------------
+# the response of one candidate: simulated points, interpolated between them
+
+
+@dataclasses.dataclass
+class _Response:
+    """Simulated means and noise variances (conditions, quantities) of a model family against one
+    parameter, at δ = 0 of the free parameters (real runs made at δ ≠ 0 are stored less their linear
+    free response)."""
+
+    effect: Effect | None
+    points: dict  # value -> ((C, Q) mean at delta = 0, (C, Q) simulation variance of one run)
+    real: dict  # value -> ((C, Q) real mean as run, (C, Q) variance, delta, settings)
+    levels_real: bool = True  # the points are runs of this very model (not shifted onto another model)
+    bounds: tuple | None = None  # the searched range: the effect's plausible range, less values whose runs failed
+
+    def values(self) -> list:
+        return sorted(self.points)
+
+    def at(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variance at ``theta``: piecewise-linear between the simulated values, linear beyond."""
+        xs = self.values()
+        if len(xs) == 1:
+            return self.points[xs[0]]
+        if theta <= xs[0]:
+            i = 0
+        elif theta >= xs[-1]:
+            i = len(xs) - 2
+        else:
+            i = int(np.searchsorted(xs, theta) - 1)
+        t = (theta - xs[i]) / (xs[i + 1] - xs[i])
+        (m0, v0), (m1, v1) = self.points[xs[i]], self.points[xs[i + 1]]
+        return m0 + t * (m1 - m0), np.maximum(v0 + t * (v1 - v0), 0.0)
+
+
+@dataclasses.dataclass
+class _Fit:
+    value: float
+    delta: np.ndarray
+    chi2: float
+    deviance: float
+    predicted: np.ndarray  # (C, Q)
+    variance: np.ndarray  # (C, Q)
+
+
+class _Problem:
+    """The whitened least-squares problem over the fitted rows: measured y with standard uncertainty
+    sd, R replicates a simulated mean, the free parameters' Jacobian J (C, Q, P) [quantity unit per
+    parameter unit]. A model's prediction comes with its own simulation variance (one run's), so
+    u² = sd² + var/R; models are compared by their deviance χ² + Σ ln u² (−2 ln L up to a constant)."""
+
+    def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray):
+        self.y = data.values
+        self.sd = data.sd
+        self.replicates = replicates
+        self.J = jacobian
+        self.rows = data.fitted
+        mask = np.zeros_like(self.y, bool)
+        mask[self.rows] = np.isfinite(self.y[self.rows])
+        self.mask = mask
+        self.n = int(mask.sum())
+        self.p_free = jacobian.shape[2]
+
+    def u(self, var: np.ndarray) -> np.ndarray:
+        return np.sqrt(self.sd**2 + var / self.replicates)
+
+    def whitened(self, predicted: np.ndarray, var: np.ndarray, mask=None) -> np.ndarray:
+        mask = self.mask if mask is None else mask
+        return ((self.y - predicted) / self.u(var))[mask]
+
+    def fit_free(self, predicted, var, mask=None) -> tuple[np.ndarray, float, float]:
+        """Best linear step of the free parameters for ``predicted`` (at δ = 0); the χ² and deviance left."""
+        mask = self.mask if mask is None else mask
+        u = self.u(var)
+        delta, rest = stats.least_squares((self.J / u[..., None])[mask], ((self.y - predicted) / u)[mask])
+        chi2 = float(rest @ rest)
+        return delta, chi2, chi2 + float(np.sum(2.0 * np.log(u[mask])))
+
+    def chi2(self, predicted, var) -> tuple[float, float]:
+        """χ² and deviance of a prediction as it is (no free step)."""
+        r = self.whitened(predicted, var)
+        chi2 = float(r @ r)
+        return chi2, chi2 + float(np.sum(2.0 * np.log(self.u(var)[self.mask])))
+
+    def shifted(self, predicted: np.ndarray, delta: np.ndarray) -> np.ndarray:
+        return predicted + (self.J @ delta if len(delta) else 0.0)
+
+    def profile(self, response: _Response, grid: np.ndarray, mask=None) -> np.ndarray:
+        """Deviance of the interpolated response at every value of ``grid`` (free step refitted each)."""
+        return np.array([self.fit_free(*response.at(t), mask)[2] for t in grid])
+
+    def best(self, response: _Response, bounds, mask=None) -> tuple[float, float, float, np.ndarray]:
+        """The value within ``bounds`` minimising the deviance of the interpolated response (a fine grid
+        that includes every simulated value); its χ², deviance and free step."""
+        lo, hi = bounds
+        grid = np.unique(np.concatenate([np.linspace(lo, hi, 401),
+                                         [v for v in response.values() if lo <= v <= hi]]))
+        dev = self.profile(response, grid, mask)
+        i = int(np.argmin(dev))
+        delta, chi2, d = self.fit_free(*response.at(grid[i]), mask)
+        return float(grid[i]), chi2, d, delta
+
+    def loo(self, response: _Response, bounds) -> float:
+        """Leave-one-condition-out RMS of the whitened error: each fitted row predicted by the model
+        fitted (its value, if it has one, and the free step) to the other rows."""
+        errs = []
+        for r in self.rows:
+            keep = self.mask.copy()
+            keep[r] = False
+            if not keep.any() or not self.mask[r].any():
+                continue
+            if response.effect is not None:
+                theta, _, _, delta = self.best(response, bounds, keep)
+                pred, var = response.at(theta)
+            else:
+                pred, var = response.at(response.values()[0])
+                delta = self.fit_free(pred, var, keep)[0]
+            one = np.zeros_like(self.mask)
+            one[r] = self.mask[r]
+            errs.extend(self.whitened(self.shifted(pred, delta), var, one).tolist())
+        return float(np.sqrt(np.mean(np.square(errs)))) if errs else math.nan
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def _free_step(scene: Scene, path: str, effects: list) -> float:
+    for e in effects:
+        if e.parameter == path:
+            return min((lv - e.off for lv in e.levels), key=abs)
+    value = float(get_parameter(scene, path))
+    return 0.1 * abs(value) if value != 0 else 0.1
+
+
+def preflight(scene: Scene, settings_list: list) -> list[str]:
+    """Problems of the scenes the loop will run (each settings dict applied to ``scene``), found without
+    running: the scene's validation and its contact pair table (a pair value a part needs but no
+    material or pair gives)."""
+    from ..scene.build import model_builder
+    from ..scene.file_bed import bed_radius_range
+    from ..scene.validate import problems as scene_problems
+    from ..sweep.plan import scene_for
+
+    found = []
+    base = {p.path for p in scene_problems(scene)}
+    for label, settings in settings_list:
+        try:
+            changed = scene_for(scene, settings)
+        except (KeyError, TypeError, ValueError) as exc:
+            found.append(f"{label}: {exc}")
+            continue
+        found += [f"{label}: {p.path}: {p.message}" for p in scene_problems(changed) if p.path not in base]
+        r = float(bed_radius_range(changed.bed)[1])
+        centre = np.array([[0.5 * changed.bin.length, 0.5 * changed.bin.width, 2.0 * r]])
+        try:
+            builder = model_builder(changed, centre, np.array([r]))
+            part_set = changed.contact.part_set
+            builder.pair_table.columns(part_set.columns, part_set.pair_properties)
+        except (ValueError, KeyError) as exc:
+            found.append(f"{label}: {exc}")
+    return found
+
+
+def calibrate(measured, scene, out, *, effects="all", free=(), window=None, replicates: int = 3,
+              replicate_mode: str = "auto", replicate_shift: float | None = None, device: str = "cpu", workers: int = 0,
+              scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
+              loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
+              second_effect: bool = True, overwrite: bool = False, plots: bool = True,
+              progress=None) -> Calibration:
+    """Calibrate ``scene`` against ``measured`` data and write the report into ``out``.
+
+    Args:
+        measured: A CSV path (:func:`~warpdem.calibration.measured.read_measured`) or :class:`MeasuredData`.
+        scene: A scene file path or :class:`~warpdem.scene.Scene`.
+        out: Report folder: report.md, report.json, calibrated.usda, PNGs (created; an existing report
+            is refused unless ``overwrite``).
+        effects: Candidate effects, "all" or names (:func:`~warpdem.calibration.effects.library`).
+        free: Base parameters refitted with every candidate (scene paths, e.g. ``soil.friction``).
+        window: Travel window [m] (from, to) of the force statistics (default: the second half).
+        replicates: Realisations per condition (≥ 2: the noise is measured from them).
+        replicate_mode: How replicates differ (:func:`~warpdem.calibration.runs.replicate_settings`): "seed"
+            (their own beds), "shift" (the tool shifted sideways on one bed), "auto" (seed; shift for file beds).
+        replicate_shift: Lateral tool shift between replicates in "shift" mode [m] (default half a diameter).
+        device, workers, scheduler, client: Where the DEM runs go (see :func:`warpdem.sweep.run_sweep`).
+        cache: Run cache folder (default ``out/cache``); give one folder to reuse runs across data sets.
+        alpha: Significance of the χ² test of "consistent with noise".
+        bic_margin: ΔBIC an effect must beat (6: strong evidence).
+        loo_ratio: Its leave-one-out error must be below this times the null model's.
+        separation: Fitted candidates whose predictions differ by fewer combined standard uncertainties
+            (root sum of squares over the design), or whose BIC is within ``bic_margin`` of the chosen
+            one's, are indistinguishable.
+        max_evaluations: Real run sets per fitted candidate beyond its levels.
+        fit_top: Candidates fitted with real runs.
+        second_effect: Try a second effect when one was added and the residual is still above noise.
+        progress: Called with a line of text per stage (default: nothing).
+    """
+    from ..scene.usd_read import load_scene
+
+    start = time.perf_counter()
+    say = progress or (lambda text: None)
+    out = Path(out)
+    if (out / "report.json").exists() and not overwrite:
+        raise CalibrationError(f"{out}: holds a calibration report already; pass --overwrite or another folder")
+    if isinstance(scene, (str, Path)):
+        scene = load_scene(scene)
+    if replicates < 2:
+        raise CalibrationError("replicates must be >= 2: the simulation's noise is measured from them")
+    free = tuple(free or ())
+    for path in free:
+        try:
+            value = get_parameter(scene, path)
+        except KeyError as exc:
+            raise CalibrationError(f"--free {path}: not a parameter of scene '{scene.name}' ({exc})") from None
+        if not isinstance(value, (int, float)) or isinstance(value, bool):
+            raise CalibrationError(f"--free {path}: {value!r} is not a number")
+    data = measured if isinstance(measured, MeasuredData) else read_measured(measured, scene)
+    candidates = list(select(scene, effects, free=free))
+    checks = [(f"effect {e.name} at {v:g} {e.unit}", settings_of(scene, [(e, v)])) for e in candidates
+              for v in (max(e.levels), e.bounds[1])]
+    checks += [(f"--free {p}", {p: float(get_parameter(scene, p)) * 1.1 + 1e-6}) for p in free]
+    found = preflight(scene, checks)
+    if found:
+        raise CalibrationError("the calibration's runs would fail:\n  - " + "\n  - ".join(found))
+    out.mkdir(parents=True, exist_ok=True)
+    runs = RunCache(scene, Path(cache) if cache else out / "cache", device=device, workers=workers,
+                    scheduler=scheduler, client=client, window=window, progress=say)
+    conditions = data.conditions
+    Q = list(data.quantities)
+    allq = list(QUANTITIES)
+    replicas = replicate_settings(scene, replicates, mode=replicate_mode, shift=replicate_shift)
+    notes: list[str] = []
+
+    def simulate(settings: dict, stage: str) -> np.ndarray:
+        """(C, R, all quantities) replicate values of every condition with ``settings``."""
+        return runs.means(conditions, replicas, allq, settings, stage)
+
+    qi = [allq.index(q) for q in Q]
+
+    def mean_var(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Replicate mean and the noise variance of one run (C, Q): each condition's replicate variance
+        shrunk half-way to its quantity's pooled variance."""
+        v = values[..., qi]
+        var = v.var(axis=1, ddof=1)
+        return v.mean(axis=1), 0.5 * (var + np.nanmean(var, axis=0))
+
+    # 1. noise
+    base_all = simulate({}, "baseline")
+    y_base, v_base = mean_var(base_all)
+    pooled = np.nanmean(base_all.var(axis=1, ddof=1), axis=0)
+    measured_points = np.isfinite(data.values)
+    u_base = np.sqrt(data.sd**2 + v_base / replicates)
+    if not np.all(np.isfinite(u_base[measured_points])) or np.any(u_base[measured_points] <= 0):
+        raise CalibrationError("the simulation's replicates gave no spread and the data no uncertainty: "
+                               "give <quantity>_sd columns or more replicates")
+    noise = {q: {"simulation_sd": float(np.sqrt(pooled[allq.index(q)])),
+                 "simulation_sd_of_mean": float(np.sqrt(pooled[allq.index(q)] / replicates)),
+                 "measured_sd_mean": float(np.mean(data.sd[:, j])) if data.sd_given[j] else None,
+                 "replicates": replicates, "replicate_settings": replicas}
+             for j, q in enumerate(Q)}
+    for j, q in enumerate(Q):
+        if not data.sd_given[j]:
+            notes.append(f"{q}: the data give no uncertainty ({q}_sd); only the simulation's own noise is used, "
+                         "so significance is overstated if the measurement scatters more")
+
+    # 2. baseline, and the free parameters
+    jac = np.zeros(y_base.shape + (len(free),))
+    steps = {}
+    for k, path in enumerate(free):
+        h = _free_step(scene, path, candidates)
+        steps[path] = h
+        shifted, _ = mean_var(simulate({path: float(get_parameter(scene, path)) + h}, f"free-{path}"))
+        jac[..., k] = (shifted - y_base) / h
+    problem = _Problem(data, replicates, jac)
+    N = problem.n
+    chi2_before, _ = problem.chi2(y_base, v_base)
+    free_values = {p: float(get_parameter(scene, p)) for p in free}
+
+    def free_settings(delta) -> dict:
+        return {p: free_values[p] + float(d) for p, d in zip(free, delta)}
+
+    null_delta = problem.fit_free(y_base, v_base)[0]
+    if len(free):
+        null_pred, null_var = mean_var(simulate(free_settings(null_delta), "null-free-fit"))
+    else:
+        null_pred, null_var = y_base, v_base
+    chi2_null, dev_null = problem.chi2(null_pred, null_var)
+    dof_null = N - len(free)
+    bic_null = dev_null + len(free) * math.log(N)
+    loo_null = problem.loo(_Response(None, {0.0: (y_base, v_base)}, {}), None)
+    say(f"baseline: chi2/dof {chi2_before / max(N, 1):.2f} before, {chi2_null / max(dof_null, 1):.2f} "
+        f"with the free parameters refitted ({N} points)")
+
+    # 3. attribution: the library's response patterns
+    def exclude(response: _Response, effect: Effect, theta: float, exc: Exception) -> None:
+        """Runs at ``theta`` failed: search only values nearer ``off`` from now on."""
+        lo, hi = response.bounds
+        span = effect.bounds[1] - effect.bounds[0]
+        if theta >= effect.off:
+            hi = min(hi, theta - 0.01 * span)
+        else:
+            lo = max(lo, theta + 0.01 * span)
+        response.bounds = (lo, max(hi, lo))
+        notes.append(f"{effect.name} at {theta:.4g} {effect.unit}: runs failed ({str(exc)[:300]}); its search is "
+                     f"limited to {lo:.4g} .. {hi:.4g} {effect.unit}")
+
+    levels = [(e, float(level)) for e in candidates for level in e.levels]
+    try:  # every level of every candidate as one stage (one pool; on a GPU, one batch)
+        level_values = dict(zip(levels, runs.means_many(conditions, replicas, allq,
+                                                        [settings_of(scene, [lv]) for lv in levels], "library")))
+    except RunFailed:  # some level failed: run them one by one to know which
+        level_values = {}
+    responses = {}
+    for e in list(candidates):
+        points = {float(e.off): (y_base, v_base)}
+        limits = list(e.bounds)
+        for level in map(float, e.levels):
+            try:
+                values = level_values.get((e, level))
+                if values is None:
+                    values = simulate(settings_of(scene, [(e, level)]), f"effect-{e.name}")
+                points[level] = mean_var(values)
+            except RunFailed as exc:
+                notes.append(f"{e.name} at its level {level:g} {e.unit}: runs failed ({str(exc)[:300]}): level "
+                             "dropped")
+                if level > e.off:
+                    limits[1] = min(limits[1], level)
+                else:
+                    limits[0] = max(limits[0], level)
+        if len(points) < 2:
+            notes.append(f"{e.name}: no level of it ran; not a candidate here")
+            candidates.remove(e)
+            continue
+        responses[e.name] = _Response(e, points, {}, bounds=tuple(limits))
+
+    def on_model(e: Effect, model_pred, model_var) -> _Response:
+        """The library response of ``e`` added to a model's prediction (its sensitivity, not its runs)."""
+        base = responses[e.name]
+        return _Response(e, {v: (model_pred + (m - y_base), np.maximum(model_var + (var - v_base), 0.0))
+                             for v, (m, var) in base.points.items()}, {}, levels_real=False, bounds=base.bounds)
+
+    def rank(model_pred, model_var, model_dev, model_chi2, model_dof, exclude=()) -> list:
+        ranking = []
+        for e in candidates:
+            if e.name in exclude:
+                continue
+            response = on_model(e, model_pred, model_var)
+            theta, chi2, dev, _ = problem.best(response, response.bounds)
+            explained = (model_chi2 - chi2) / max(model_chi2 - model_dof, 1e-9)
+            ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta,
+                            "chi2": chi2, "delta_bic": dev - model_dev + math.log(N),
+                            "explained_fraction": float(min(max(explained, 0.0), 1.0)),
+                            "cross_validated_rmse": problem.loo(response, response.bounds), "stage": "interpolated"})
+        ranking.sort(key=lambda r: r["delta_bic"])
+        return ranking
+
+    null_consistent = stats.consistent_with_noise(chi2_null, dof_null, alpha=alpha)
+    ranking = rank(null_pred, null_var, dev_null, chi2_null, dof_null)
+    say("ranking: " + ", ".join(f"{r['effect']} dBIC {r['delta_bic']:.1f}" for r in ranking[:4]))
+
+    # 4. fit the leading candidates with real runs
+    def run_at(effect, theta, delta, fixed, delta0, stage, response) -> tuple:
+        settings = {**settings_of(scene, fixed + [(effect, theta)]), **free_settings(delta0 + delta)}
+        mean, var = mean_var(simulate(settings, stage))
+        response.real[theta] = (mean, var, delta, settings)
+        response.points[theta] = (mean - (problem.J @ delta if len(delta) else 0.0), var)
+        return mean, var
+
+    def fit_real(effect: Effect, response: _Response, fixed: list, delta0, stage: str) -> _Fit:
+        span = effect.bounds[1] - effect.bounds[0]
+        for _ in range(max_evaluations):
+            theta, _, _, delta = problem.best(response, response.bounds)
+            tol = max(0.03 * abs(theta), 0.002 * span)  # a simulated value this near is the optimum
+            if any(abs(v - theta) <= tol and np.allclose(response.real[v][2], delta, rtol=0.05, atol=1e-9)
+                   for v in response.real):
+                break
+            if not len(free) and response.levels_real and any(abs(v - theta) <= tol for v in response.points):
+                break
+            try:
+                run_at(effect, theta, delta, fixed, delta0, stage, response)
+            except RunFailed as exc:
+                exclude(response, effect, theta, exc)
+        # the final model: a simulated value as run, the nearest the interpolated optimum
+        theta, _, _, delta = problem.best(response, response.bounds)
+        tol = max(0.03 * abs(theta), 0.002 * span)
+        near = [v for v in response.real if abs(v - theta) <= tol]
+        if near:
+            v = min(near, key=lambda x: abs(x - theta))
+            mean, var, delta, _ = response.real[v]
+        elif not len(free) and response.levels_real and any(abs(v - theta) <= tol for v in response.points):
+            v = min(response.points, key=lambda x: abs(x - theta))
+            (mean, var), delta = response.points[v], np.zeros(0)
+        else:
+            v = theta
+            try:
+                mean, var = run_at(effect, theta, delta, fixed, delta0, stage, response)
+            except RunFailed as exc:  # fall back on the best value that did run
+                exclude(response, effect, theta, exc)
+                ran = {x: (m, w, d) for x, (m, w, d, _) in response.real.items()}
+                off_mean, off_var = response.points[float(effect.off)]  # the model without it: a real run set
+                ran.setdefault(float(effect.off), (off_mean, off_var, np.zeros(len(free))))
+                if response.levels_real and not len(free):
+                    ran.update({x: (m, w, np.zeros(0)) for x, (m, w) in response.points.items() if x not in ran})
+                v = min(ran, key=lambda x: problem.chi2(ran[x][0], ran[x][1])[1])
+                mean, var, delta = ran[v]
+        chi2, dev = problem.chi2(mean, var)
+        return _Fit(v, delta0 + delta if len(delta) else delta0, chi2, dev, mean, var)
+
+    def interval(response: _Response, effect: Effect, chi2_min: float, dof: int) -> list:
+        lo, hi = response.bounds
+        grid = np.unique(np.concatenate([np.linspace(lo, hi, 801), response.values()]))
+        grid = grid[(grid >= lo) & (grid <= hi)]
+        dev = problem.profile(response, grid)
+        scale = max(1.0, chi2_min / max(dof, 1))
+        inside = grid[dev <= dev.min() + scale]
+        return [float(inside.min()), float(inside.max())]
+
+    def evaluate(names: list, model, fixed: list, k_params: int, label: str) -> list:
+        """Fit each named candidate with real runs on top of ``model`` (pred, var, bic, loo, delta)."""
+        model_pred, model_var, model_bic, model_loo, model_delta = model
+        fitted = []
+        for name in names:
+            effect = next(e for e in candidates if e.name == name)
+            response = on_model(effect, model_pred, model_var) if fixed else responses[name]
+            delta0 = model_delta if fixed else np.zeros(len(free))
+            fit = fit_real(effect, response, fixed, delta0, f"fit-{label}{name}")
+            dof = N - k_params
+            bic = fit.deviance + k_params * math.log(N)
+            span = effect.bounds[1] - effect.bounds[0]
+            lo, hi = response.bounds
+            at_bound = (abs(fit.value - hi) <= 0.02 * span or (abs(fit.value - lo) <= 0.02 * span and lo != effect.off))
+            loo = problem.loo(response, response.bounds)
+            reasons = []
+            if bic - model_bic >= -bic_margin:
+                reasons.append(f"ΔBIC {bic - model_bic:.1f} is not below -{bic_margin:g}")
+            if not loo < loo_ratio * model_loo:
+                reasons.append(f"leave-one-out error {loo:.2f} is not below {loo_ratio:g} x {model_loo:.2f}")
+            if at_bound:
+                reasons.append(f"its value runs to the bound of its plausible range {list(effect.bounds)}"
+                               + (f" (or of the values whose runs did not fail, {[lo, hi]})"
+                                  if (lo, hi) != tuple(effect.bounds) else ""))
+            if fit.value == effect.off:
+                reasons.append("its best value is the scene's own (no change)")
+            fitted.append({"effect": name, "parameter": effect.parameter, "unit": effect.unit, "value": fit.value,
+                           "interval": interval(response, effect, fit.chi2, dof), "chi2": fit.chi2,
+                           "chi2_per_dof": fit.chi2 / max(dof, 1), "bic": bic, "delta_bic": bic - model_bic,
+                           "cross_validated_rmse": loo, "accepted": not reasons, "rejected_because": reasons,
+                           "free_values": free_settings(fit.delta), "evaluations": len(response.real),
+                           "_fit": fit, "_response": response})
+        fitted.sort(key=lambda f: f["bic"])
+        return fitted
+
+    added: list = []  # (effect, value)
+    fits_report = []
+    model = (null_pred, null_var, bic_null, loo_null, null_delta)
+    model_chi2, model_k = chi2_null, len(free)
+    indistinguishable = []
+    def adopt(entry: dict, k_params: int) -> tuple:
+        """Add a fitted candidate to the model: (model, its chi2, its parameter count)."""
+        added.append((next(e for e in candidates if e.name == entry["effect"]), entry["value"]))
+        f = entry["_fit"]
+        return (f.predicted, f.variance, entry["bic"], entry["cross_validated_rmse"], f.delta), entry["chi2"], k_params
+
+    if not null_consistent:
+        leading = [r["effect"] for r in ranking if r["delta_bic"] < 0][:fit_top]
+        fitted = evaluate(leading, model, [], len(free) + 1, "")
+        fits_report.extend(fitted)
+        best = next((f for f in fitted if f["accepted"]), None)
+        if best is not None:
+            model, model_chi2, model_k = adopt(best, len(free) + 1)
+            indistinguishable = _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q,
+                                                   replicates, separation, bic_margin, runs, conditions, replicas)
+            if second_effect and not stats.consistent_with_noise(model_chi2, N - model_k, alpha=alpha):
+                dev1 = best["bic"] - model_k * math.log(N)
+                second = rank(model[0], model[1], dev1, model_chi2, N - model_k, exclude=(best["effect"],))
+                lead2 = [r["effect"] for r in second if r["delta_bic"] < 0][:1]
+                if lead2:
+                    fitted2 = evaluate(lead2, model, list(added), model_k + 1, "second-")
+                    fits_report.extend(fitted2)
+                    b2 = next((f for f in fitted2 if f["accepted"]), None)
+                    if b2 is not None:
+                        model, model_chi2, model_k = adopt(b2, model_k + 1)
+    model_pred, model_var, model_bic, model_loo, model_delta = model
+    final_consistent = stats.consistent_with_noise(model_chi2, N - model_k, alpha=alpha)
+    if added and final_consistent:
+        verdict = "effect_added"
+    elif not added and null_consistent:
+        verdict = "nothing_to_add"
+    else:
+        verdict = "unexplained"
+    u = problem.u(model_var)
+    residual_fit = np.where(problem.mask, (data.values - model_pred) / u, np.nan)
+    structure = stats.residual_structure(residual_fit, conditions, data.factors, Q) if verdict == "unexplained" else []
+    if verdict == "unexplained":
+        trend = next((e for e in structure if e["follows"] != "offset" and e["r2"] >= 0.5), None)
+        offset = next((e for e in structure if e["follows"] == "offset" and abs(e["t"]) >= 3.0), None)
+        parts = []
+        if trend:
+            parts.append(f"it follows {trend['follows']} ({'rising' if trend['slope_sign'] > 0 else 'falling'} with "
+                         f"it: R² {trend['r2']:.2f} of the scatter of {trend['quantity']} about its mean)")
+        if offset:
+            parts.append(f"{'on ' if trend else 'it is '}an offset of {offset['mean_residual']:.1f} standard "
+                         f"uncertainties in {offset['quantity']} (t = {offset['t']:.1f})")
+        notes.append(f"the residual left is above noise (chi2/dof {model_chi2 / max(N - model_k, 1):.2f}); "
+                     + (" ".join(parts) if parts else "it follows no single factor") + "; no candidate of the "
+                     "library explains it" + (" fully" if added else ""))
+
+    # parameters of the final model
+    parameters = {}
+    for effect, value in added:
+        fit = next(f for f in fits_report if f["effect"] == effect.name and f["value"] == value)
+        parameters[effect.parameter] = {"effect": effect.name, "value": value, "unit": effect.unit,
+                                        "interval": fit["interval"]}
+    for p, d in zip(free, model_delta):
+        parameters[p] = {"effect": "free", "value": free_values[p] + float(d), "unit": _unit(p), "interval": None,
+                         "was": free_values[p]}
+    final_settings = {**settings_of(scene, added), **free_settings(model_delta)}
+    from ..sweep.plan import scene_for
+
+    calibrated = scene_for(scene, final_settings)
+
+    rows = data.fitted
+    held = np.flatnonzero(data.holdout)
+    mask_fit = problem.mask
+    before = stats.errors(np.where(mask_fit, data.values, np.nan), y_base, u_base, Q)
+    after = stats.errors(np.where(mask_fit, data.values, np.nan), model_pred, u, Q, parameters=model_k)
+    heldout = {}
+    if len(held):
+        hm = np.zeros_like(mask_fit)
+        hm[held] = np.isfinite(data.values[held])
+        heldout = {"rows": [int(i) for i in held],
+                   "before": stats.errors(np.where(hm, data.values, np.nan), y_base, u_base, Q),
+                   "after": stats.errors(np.where(hm, data.values, np.nan), model_pred, u, Q)}
+    cross = {"null_model_rmse": loo_null, "final_model_rmse": model_loo,
+             "what": "leave-one-condition-out RMS of the whitened error (1 = at the noise)"}
+    ranking_out = [dict(r) for r in ranking]
+    for f in fits_report:
+        ranking_out.append({k: v for k, v in f.items() if not k.startswith("_")} | {"stage": "fitted"})
+    design = {"factors": data.factors, "conditions": conditions, "quantities": Q, "points": N,
+              "holdout_rows": [int(i) for i in held], "effects_considered": [e.name for e in candidates],
+              "free": list(free), "free_steps": steps, "chi2_before": chi2_before, "chi2_null": chi2_null,
+              "dof_null": dof_null, "p_null": stats.chi2_sf(chi2_null, dof_null),
+              "chi2_final": model_chi2, "dof_final": N - model_k, "p_final": stats.chi2_sf(model_chi2, N - model_k),
+              "alpha": alpha, "bic_margin": bic_margin, "loo_ratio": loo_ratio, "separation": separation,
+              "source": data.source}
+    result = Calibration(
+        verdict=verdict, chosen_effect=added[0][0].name if added else None,
+        effects_added=[e.name for e, _ in added], parameters=parameters, ranking=ranking_out,
+        indistinguishable=indistinguishable, before=before, after=after, heldout=heldout, cross_validated=cross,
+        noise=noise, residual_structure=structure[:6], runs=len(runs.runs_used), runs_made=runs.runs_made,
+        wall_s=time.perf_counter() - start, dem_wall_s=runs.wall_time(), notes=notes, design=design, folder=out,
+        calibrated_scene=calibrated,
+        tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred, "null": null_pred,
+                "rows": rows})
+    from .report import write_report
+
+    write_report(result, data, scene, plots=plots)
+    result.wall_s = time.perf_counter() - start
+    return result
+
+
+def _unit(path: str) -> str:
+    from ..sweep.plan import unit_of
+
+    return unit_of(path)
+
+
+def _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q, replicates, separation, bic_margin,
+                       runs, conditions, replicas) -> list:
+    """The fitted candidates the data cannot tell from ``best``, each with the measurement that would."""
+    out = []
+    fa = best["_fit"]
+    for other in fitted:
+        if other is best:
+            continue
+        fb = other["_fit"]
+        u = problem.u(0.5 * (fa.variance + fb.variance))
+        apart = float(np.sqrt(np.sum(((fa.predicted - fb.predicted) / u)[problem.mask] ** 2)))
+        dbic = other["bic"] - best["bic"]
+        if apart >= separation and dbic >= bic_margin:
+            continue
+        # the unmeasured quantity whose predictions differ most (in replicate noise of a mean)
+        a = next(e for e in candidates if e.name == best["effect"])
+        b = next(e for e in candidates if e.name == other["effect"])
+        seps = []
+        var = base_all.var(axis=1, ddof=1).mean(axis=0)
+        sa = _all_quantities(best, runs, conditions, replicas, allq)
+        sb = _all_quantities(other, runs, conditions, replicas, allq)
+        if sa is not None and sb is not None:
+            for j, q in enumerate(allq):
+                if q in Q or not np.isfinite(var[j]) or var[j] <= 0:
+                    continue
+                d = (sa[:, j] - sb[:, j]) / np.sqrt(2.0 * var[j] / replicates)
+                if np.all(np.isfinite(d)):
+                    seps.append((float(np.sqrt(np.sum(d**2))), q))
+        seps.sort(reverse=True)
+        measure = (f"measure {seps[0][1]} ({QUANTITIES[seps[0][1]][2]}): the two models' predictions of it differ "
+                   f"by {seps[0][0]:.1f} standard uncertainties over this design") if seps and seps[0][0] >= separation \
+            else None
+        out.append({"effects": [best["effect"], other["effect"]], "delta_bic": dbic, "prediction_separation": apart,
+                    "separating_measurement": measure, "separating_test": [a.separates_by, b.separates_by],
+                    "values": {best["effect"]: best["value"], other["effect"]: other["value"]}})
+    return out
+
+
+def _all_quantities(fit_row, runs: RunCache, conditions, replicas, allq):
+    """Every simulated quantity (C, all quantities) of a fitted candidate's final run set (cached)."""
+    response = fit_row["_response"]
+    value = fit_row["value"]
+    if value in response.real:
+        settings = response.real[value][3]
+    else:
+        effect = response.effect
+        settings = settings_of(runs.scene, [(effect, value)])
+    return runs.means(conditions, replicas, allq, settings, "quantities").mean(axis=1)

@@ -1,0 +1,197 @@
+"""The calibration report: ``report.json`` (every number), ``report.md`` (for people), PNGs (measured
+against simulated before and after, the residual against each factor, the candidates' ranking) and
+``calibrated.usda`` (the scene with the added effect and fitted parameters, for ``warpdem run``).
+
+Each file is written whole to a temporary name and renamed, so a stopped run leaves no half file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["write_report"]
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + f".tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _clean(value):
+    if isinstance(value, dict):
+        return {str(k): _clean(v) for k, v in value.items() if not str(k).startswith("_")}
+    if isinstance(value, (list, tuple)):
+        return [_clean(v) for v in value]
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, (np.integer,)):
+        return int(value)
+    if isinstance(value, np.ndarray):
+        return _clean(value.tolist())
+    if isinstance(value, Path):
+        return str(value)
+    return value
+
+
+def write_report(result, data, scene, *, plots: bool = True) -> None:
+    """Write report.json, report.md, calibrated.usda and the PNGs of ``result`` into ``result.folder``."""
+    from ..scene.usd import save_scene
+
+    folder = Path(result.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp_scene = folder / f"calibrated.usda.tmp{os.getpid()}.usda"
+    save_scene(result.calibrated_scene, tmp_scene)
+    os.replace(tmp_scene, folder / "calibrated.usda")
+    pngs = _plots(result, data, folder) if plots else []
+    payload = _clean(result.as_dict())
+    payload["plots"] = [p.name for p in pngs]
+    payload["calibrated_scene"] = "calibrated.usda"
+    _atomic_text(folder / "report.json", json.dumps(payload, indent=2))
+    _atomic_text(folder / "report.md", _markdown(payload, pngs))
+
+
+def _fmt(v, digits=3) -> str:
+    if v is None:
+        return "–"
+    if isinstance(v, float):
+        return f"{v:.{digits}g}"
+    return str(v)
+
+
+def _markdown(r: dict, pngs: list) -> str:
+    d = r["design"]
+    lines = [f"# Calibration of scene against {d['source']}", ""]
+    verdict = {"effect_added": "an effect was added and the error is at the noise level",
+               "nothing_to_add": "the model as given is consistent with the data within the noise",
+               "unexplained": "the residual is above the noise and no candidate of the library explains it"}
+    lines.append(f"**Verdict: `{r['verdict']}`** — {verdict[r['verdict']]}.")
+    if r["effects_added"]:
+        lines.append(f"Effects added: {', '.join(r['effects_added'])}.")
+    lines += ["", f"{d['points']} measured points ({len(d['conditions'])} conditions × {', '.join(d['quantities'])}); "
+              f"χ² {d['chi2_before']:.1f} before, {d['chi2_null']:.1f} with the free parameters refitted "
+              f"(p = {_fmt(d['p_null'])}), {d['chi2_final']:.1f} after (dof {d['dof_final']}, p = {_fmt(d['p_final'])}). "
+              f"{r['runs']} DEM runs used ({r['runs_made']} made here), {r['wall_s']:.0f} s.", ""]
+    if r["parameters"]:
+        lines += ["## Parameters", "", "| parameter | effect | value | unit | 68 % interval |", "|---|---|---|---|---|"]
+        for p, v in r["parameters"].items():
+            iv = v.get("interval")
+            lines.append(f"| `{p}` | {v['effect']} | {_fmt(v['value'], 4)} | {v['unit']} | "
+                         f"{'–' if not iv else f'{_fmt(iv[0])} – {_fmt(iv[1])}'} |")
+        lines.append("")
+    lines += ["## Error before and after", "", "| quantity | MAPE before [%] | after [%] | RMSE before | after | "
+              "bias before | after | χ²/dof before | after |", "|---|---|---|---|---|---|---|---|---|"]
+    for q in d["quantities"]:
+        b, a = r["before"].get(q, {}), r["after"].get(q, {})
+        lines.append(f"| {q} | {_fmt(b.get('mape_pct'))} | {_fmt(a.get('mape_pct'))} | {_fmt(b.get('rmse'))} | "
+                     f"{_fmt(a.get('rmse'))} | {_fmt(b.get('bias'))} | {_fmt(a.get('bias'))} | "
+                     f"{_fmt(b.get('chi2_per_dof'))} | {_fmt(a.get('chi2_per_dof'))} |")
+    if r["heldout"]:
+        lines += ["", f"Held-out rows {r['heldout']['rows']}: MAPE before/after " + ", ".join(
+            f"{q} {_fmt(r['heldout']['before'].get(q, {}).get('mape_pct'))}/"
+            f"{_fmt(r['heldout']['after'].get(q, {}).get('mape_pct'))} %" for q in d["quantities"])]
+    cv = r["cross_validated"]
+    lines += ["", f"Leave-one-condition-out error (whitened RMS, 1 = noise): {_fmt(cv['null_model_rmse'])} "
+              f"without, {_fmt(cv['final_model_rmse'])} with the final model.", ""]
+    lines += ["## Candidates", "", "| effect | stage | value | ΔBIC | explained | LOO RMS | accepted |",
+              "|---|---|---|---|---|---|---|"]
+    for c in r["ranking"]:
+        acc = "" if c["stage"] != "fitted" else ("yes" if c.get("accepted") else "no: " + "; ".join(
+            c.get("rejected_because", [])))
+        lines.append(f"| {c['effect']} | {c['stage']} | {_fmt(c['value'], 4)} {c['unit']} | {_fmt(c['delta_bic'])} | "
+                     f"{_fmt(c.get('explained_fraction'))} | {_fmt(c.get('cross_validated_rmse'))} | {acc} |")
+    if r["indistinguishable"]:
+        lines += ["", "## Indistinguishable", ""]
+        for i in r["indistinguishable"]:
+            lines.append(f"- **{' and '.join(i['effects'])}**: fitted predictions {i['prediction_separation']:.1f} "
+                         f"standard uncertainties apart over this design, ΔBIC {i['delta_bic']:.1f}. To separate them: "
+                         + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
+    if r["residual_structure"]:
+        lines += ["", "## What the residual follows", ""]
+        for s in r["residual_structure"]:
+            lines.append(f"- {s['quantity']}: {s['follows']} (R² {s['r2']:.2f}, mean whitened residual "
+                         f"{s['mean_residual']:.2f})")
+    lines += ["", "## Noise", ""]
+    for q, n in r["noise"].items():
+        lines.append(f"- {q}: simulation sd {_fmt(n['simulation_sd'])} between {n['replicates']} replicates "
+                     f"(of a mean {_fmt(n['simulation_sd_of_mean'])}); measured sd "
+                     f"{_fmt(n['measured_sd_mean'])}")
+    if r["notes"]:
+        lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
+    if pngs:
+        lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in pngs]
+    lines += ["", "Runnable calibrated scene: `warpdem run calibrated.usda`.", ""]
+    return "\n".join(lines)
+
+
+def _plots(result, data, folder: Path) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    t = result.tables
+    Q = data.quantities
+    out = []
+    fig, axes = plt.subplots(1, len(Q), figsize=(4.2 * len(Q), 4), squeeze=False)
+    for j, q in enumerate(Q):
+        ax = axes[0, j]
+        m = t["measured"][:, j]
+        ok = np.isfinite(m)
+        ax.errorbar(m[ok], t["before"][ok, j], xerr=t["u_before"][ok, j], fmt="o", mfc="none", label="before",
+                    alpha=0.8)
+        ax.errorbar(m[ok], t["after"][ok, j], xerr=t["u"][ok, j], fmt="s", label="after", alpha=0.8)
+        lo = np.nanmin([m[ok].min(), t["before"][ok, j].min(), t["after"][ok, j].min()])
+        hi = np.nanmax([m[ok].max(), t["before"][ok, j].max(), t["after"][ok, j].max()])
+        ax.plot([lo, hi], [lo, hi], "k--", lw=0.8)
+        ax.set_xlabel(f"measured {q} [{data.units()[q]}]")
+        ax.set_ylabel(f"simulated {q} [{data.units()[q]}]")
+        ax.legend(fontsize=8)
+    fig.suptitle(f"verdict: {result.verdict}" + (f" ({', '.join(result.effects_added)})" if result.effects_added else ""))
+    fig.tight_layout()
+    path = folder / "measured_vs_simulated.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    out.append(path)
+
+    numeric = [f for f in data.factors if all(isinstance(c.get(f), (int, float)) for c in data.conditions)]
+    if numeric:
+        fig, axes = plt.subplots(len(Q), len(numeric), figsize=(3.6 * len(numeric), 3 * len(Q)), squeeze=False)
+        for j, q in enumerate(Q):
+            for k, f in enumerate(numeric):
+                ax = axes[j, k]
+                x = np.array([c[f] for c in data.conditions], float)
+                for key, style in (("before", "o"), ("after", "s")):
+                    r = (t["measured"][:, j] - t[key][:, j]) / t["u_before" if key == "before" else "u"][:, j]
+                    ax.plot(x, r, style, mfc="none" if key == "before" else None, label=key)
+                ax.axhline(0, color="k", lw=0.8)
+                ax.axhspan(-2, 2, color="0.9", zorder=0)
+                ax.set_xlabel(f)
+                ax.set_ylabel(f"{q}: (meas − sim)/u")
+                if j == 0 and k == 0:
+                    ax.legend(fontsize=8)
+        fig.tight_layout()
+        path = folder / "residual_vs_factors.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        out.append(path)
+
+    interpolated = [c for c in result.ranking if c["stage"] == "interpolated"]
+    if interpolated:
+        fig, ax = plt.subplots(figsize=(6, 0.45 * len(interpolated) + 1.2))
+        names = [c["effect"] for c in interpolated][::-1]
+        values = [c["delta_bic"] for c in interpolated][::-1]
+        ax.barh(names, values, color=["tab:green" if v < -result.design["bic_margin"] else "tab:gray" for v in values])
+        ax.axvline(-result.design["bic_margin"], color="k", ls="--", lw=0.8)
+        ax.set_xlabel("ΔBIC against the null model (interpolated; lower explains more)")
+        fig.tight_layout()
+        path = folder / "candidates.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        out.append(path)
+    return out

@@ -1,0 +1,232 @@
+"""The calibration loop's DEM runs: every (condition, effect settings, replicate) is one run of the
+sweep machinery (:func:`warpdem.sweep.run_sweep`), kept in a cache folder so that runs that depend
+only on the scene, the design and the effect library (the baseline, the replicates, the sensitivity
+levels) are made once and reused by every data set calibrated against the same scene.
+
+A run's key is the SHA-256 of the scene's USD text and its settings; its measures are kept as
+``<cache>/runs/<key>.json`` (written whole, then renamed: a stopped calibration loses no finished
+run). The runs of one stage go out together (one sweep folder ``<cache>/stages/<stage>-<digest>``;
+a local process pool, a Dask cluster, or in this process), sharing the settled beds of the cache
+(``<cache>/beds``): every run of one replicate starts from that replicate's bed, whatever the
+contact-law settings (measured conditions start from one bed, as in a soil bin).
+
+Replicates are realisations of the same condition (:func:`replicate_settings`): beds settled from
+other seeds, or, for a bed read from a file, the tool shifted sideways by half a particle diameter.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..scene.paths import get_parameter
+from ..scene.tree import Scene
+from .measured import QUANTITIES, measure_key
+
+__all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "WorkerDied"]
+
+
+class RunFailed(RuntimeError):
+    """A DEM run of the calibration failed (its error and folder in the message): the physics refused it
+    (an overlap or time-step guard, a scene error), so that setting is out of reach."""
+
+
+class WorkerDied(RuntimeError):
+    """A worker process running a DEM run died (killed, out of memory, a broken import): nothing about the
+    run's settings; the calibration stops (finished runs are kept in the cache)."""
+
+
+def with_travel(scene: Scene, condition: dict) -> dict:
+    """``condition`` with ``run.duration`` set so the tool travels the scene's own distance when the
+    condition changes the tool's speed (and does not set the duration itself) [s]."""
+    out = dict(condition)
+    speed_paths = [p for p in out if p in ("tool.speed", f"tools.{scene.tools[0].name}.speed", "tools[0].speed")]
+    if speed_paths and "run.duration" not in out:
+        travel = float(scene.tools[0].speed) * float(scene.run.duration)
+        speed = float(out[speed_paths[0]])
+        if speed > 0:
+            out["run.duration"] = travel / speed
+    return out
+
+
+def replicate_settings(scene: Scene, count: int, *, mode: str = "auto", shift: float | None = None,
+                       first: int = 0) -> list[dict]:
+    """The settings (path -> value) of ``count`` replicates (realisations of one condition).
+
+    ``mode``: ``"seed"`` — each replicate settles its own bed from another seed (``bed.seed`` + first + k;
+    the cleanest realisation: no geometry changes); ``"shift"`` — one bed, the tool shifted sideways by
+    0, +s, -s, +2s, ... (s = ``shift``, default half a mean particle diameter), for beds read from a file,
+    which cannot be reseeded; ``"auto"`` — seed, or shift for a file bed.
+    """
+    if mode == "auto":
+        mode = "shift" if scene.bed.kind == "file" else "seed"
+    if mode == "seed":
+        return [{"bed.seed": int(scene.bed.seed) + first + k} for k in range(count)]
+    if mode != "shift":
+        raise ValueError(f"replicate mode '{mode}': use seed, shift or auto")
+    from ..scene.file_bed import bed_radius_range
+
+    s = float(shift) if shift is not None else 0.5 * float(sum(bed_radius_range(scene.bed)))
+    base = float(scene.tools[0].lateral_offset)
+    steps = [0.0]
+    k = 1
+    while len(steps) < first + count:
+        steps += [k * s, -k * s]
+        k += 1
+    path = f"tools.{scene.tools[0].name}.lateral_offset"
+    return [{path: base + o} for o in steps[first:first + count]]
+
+
+def _text(value) -> str:
+    if isinstance(value, float):
+        return repr(float(value))
+    if isinstance(value, (tuple, list)):
+        return ";".join(_text(v) for v in value)
+    return str(value)
+
+
+@dataclasses.dataclass
+class RunCache:
+    """Cached DEM runs of one scene.
+
+    Attributes:
+        scene: The scene every run applies its settings to.
+        folder: The cache folder (created).
+        device: Warp device of the runs ("cpu", "cuda:0").
+        workers: Local worker processes (0: in this process).
+        scheduler: Address of a Dask scheduler (runs go there instead), or a ``client``.
+        window: Travel window [m] of the force statistics (None: the second half of the travel).
+        runs_made: Runs this object has made (not taken from the cache).
+        runs_used: Distinct runs this object has returned (made or cached).
+    """
+
+    scene: Scene
+    folder: Path
+    device: str = "cpu"
+    workers: int = 0
+    scheduler: str | None = None
+    client: object = None
+    window: tuple | None = None
+    progress: object = None
+    runs_made: int = 0
+    runs_used: set = dataclasses.field(default_factory=set)
+
+    def __post_init__(self):
+        from ..scene.usd import scene_text
+
+        self.folder = Path(self.folder)
+        (self.folder / "runs").mkdir(parents=True, exist_ok=True)
+        (self.folder / "beds").mkdir(parents=True, exist_ok=True)
+        self._scene_digest = hashlib.sha256(scene_text(self.scene).encode()).hexdigest()
+        self._memory: dict = {}
+
+    def key(self, settings: dict) -> str:
+        """The cache key of a run: the scene and its settings (path -> value)."""
+        text = json.dumps({"scene": self._scene_digest, "window": list(self.window) if self.window else None,
+                           "settings": {k: _text(v) for k, v in sorted(settings.items())}}, sort_keys=True)
+        return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+    def _load(self, key: str):
+        if key in self._memory:
+            return self._memory[key]
+        path = self.folder / "runs" / f"{key}.json"
+        if path.exists():
+            row = json.loads(path.read_text())
+            self._memory[key] = row
+            return row
+        return None
+
+    def _store(self, key: str, row: dict) -> None:
+        path = self.folder / "runs" / f"{key}.json"
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(json.dumps(row, default=str))
+        os.replace(tmp, path)
+        self._memory[key] = row
+
+    def run(self, settings_list: list, stage: str) -> list[dict]:
+        """The measures of every run in ``settings_list`` (each a dict path -> value), running those not
+        in the cache as one stage. Returns one dict a run: quantity name -> value [SI] (see
+        :data:`warpdem.calibration.measured.QUANTITIES`), plus ``wall_time`` [s].
+
+        Raises:
+            RunFailed: a run failed (the others are kept in the cache).
+        """
+        from ..sweep.execute import run_sweep
+        from ..sweep.plan import Plan
+
+        keys = [self.key(s) for s in settings_list]
+        todo = {}
+        for k, s in zip(keys, settings_list):
+            if self._load(k) is None and k not in todo:
+                todo[k] = s
+        if todo:
+            factors = sorted({p for s in todo.values() for p in s})
+            conditions = [{f: s[f] if f in s else get_parameter(self.scene, f) for f in factors} for s in todo.values()]
+            digest = hashlib.sha256("".join(sorted(todo)).encode()).hexdigest()[:10]
+            folder = self.folder / "stages" / f"{stage}-{digest}"
+            folder.mkdir(parents=True, exist_ok=True)
+            beds = folder / "beds"
+            if not beds.exists():
+                os.symlink(os.path.relpath(self.folder / "beds", folder), beds)
+            start = time.perf_counter()
+            if self.progress:
+                self.progress(f"{stage}: {len(todo)} DEM runs ({len(keys) - len(todo)} from the cache)")
+            resume = (folder / "sweep.csv").exists()
+            result = run_sweep(self.scene, Plan(factors, conditions), folder, workers=self.workers,
+                               device=self.device, client=self.client, scheduler=self.scheduler, resume=resume,
+                               window=self.window, share_bed=tuple(f for f in factors if not f.startswith("bed.")),
+                               previews=False, plots=False)
+            failed, died = [], []
+            for k, row in zip(todo, result.rows):
+                if row.get("status") != "done":
+                    (died if str(row.get("error", "")).startswith("the worker running it died") else failed).append(
+                        f"{row.get('folder')}: {row.get('error')}")
+                    continue
+                out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
+                out["wall_time"] = float(row.get("wall_time", math.nan))
+                self._store(k, out)
+            self.runs_made += len(todo) - len(failed)
+            if self.progress:
+                self.progress(f"{stage}: done in {time.perf_counter() - start:.1f} s")
+            if died:
+                raise WorkerDied(f"{len(died)} of {len(todo)} runs of stage '{stage}' lost their worker (under "
+                                 f"{folder}): " + "; ".join(died[:2]))
+            if failed:
+                raise RunFailed(f"{len(failed)} of {len(todo)} runs of stage '{stage}' failed (under {folder}): "
+                                + "; ".join(failed[:3]))
+        self.runs_used.update(keys)
+        return [dict(self._load(k)) for k in keys]
+
+    def means_many(self, conditions: list, replicas: list, quantities: list, extras: list, stage: str) -> list:
+        """:meth:`means` of several settings dicts, run as one stage (one pool, one sweep folder)."""
+        settings = []
+        for extra in extras:
+            for c in conditions:
+                for r in replicas:
+                    settings.append({**with_travel(self.scene, c), **extra, **r})
+        rows = self.run(settings, stage)
+        values = np.array([[r[q] for q in quantities] for r in rows], float)
+        return list(values.reshape(len(extras), len(conditions), len(replicas), len(quantities)))
+
+    def means(self, conditions: list, replicas: list, quantities: list, extra: dict, stage: str) -> np.ndarray:
+        """Replicate values (conditions, replicates, quantities) of every condition with ``extra``
+        settings, one replicate a settings dict of ``replicas`` (:func:`replicate_settings`) [SI of each
+        quantity]."""
+        settings = []
+        for c in conditions:
+            for r in replicas:
+                settings.append({**with_travel(self.scene, c), **extra, **r})
+        rows = self.run(settings, stage)
+        values = np.array([[r[q] for q in quantities] for r in rows], float)
+        return values.reshape(len(conditions), len(replicas), len(quantities))
+
+    def wall_time(self) -> float:
+        """Sum of the wall times [s] of the distinct runs used."""
+        return float(sum(self._load(k).get("wall_time", 0.0) for k in self.runs_used))

@@ -1,0 +1,127 @@
+"""Statistics of the calibration loop (numpy only): the χ² tail probability, weighted least squares,
+the error summaries of a report, and what a residual follows.
+
+All residuals here are *whitened*: (measured − simulated) / u with u the combined standard
+uncertainty of that point (measurement and simulation noise), so χ² = Σ r².
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+__all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise"]
+
+
+def _gamma_q(a: float, x: float) -> float:
+    """Regularised upper incomplete gamma function Q(a, x) = Γ(a, x) / Γ(a) (a > 0, x ≥ 0)."""
+    if x <= 0.0:
+        return 1.0
+    log_prefix = -x + a * math.log(x) - math.lgamma(a)
+    if x < a + 1.0:  # the series of P(a, x)
+        term = total = 1.0 / a
+        n = a
+        for _ in range(10000):
+            n += 1.0
+            term *= x / n
+            total += term
+            if abs(term) < abs(total) * 1e-15:
+                break
+        return max(0.0, 1.0 - total * math.exp(log_prefix))
+    # Lentz's continued fraction of Q(a, x)
+    tiny = 1e-300
+    b = x + 1.0 - a
+    c = 1.0 / tiny
+    d = 1.0 / b
+    h = d
+    for i in range(1, 10000):
+        an = -i * (i - a)
+        b += 2.0
+        d = an * d + b
+        d = tiny if abs(d) < tiny else d
+        c = b + an / c
+        c = tiny if abs(c) < tiny else c
+        d = 1.0 / d
+        delta = d * c
+        h *= delta
+        if abs(delta - 1.0) < 1e-15:
+            break
+    return min(1.0, math.exp(log_prefix) * h)
+
+
+def chi2_sf(chi2: float, dof: int) -> float:
+    """P(X ≥ chi2) for X ~ χ² with ``dof`` degrees of freedom (the p-value of a χ² test)."""
+    if dof <= 0:
+        return math.nan
+    return _gamma_q(0.5 * dof, 0.5 * max(float(chi2), 0.0))
+
+
+def consistent_with_noise(chi2: float, dof: int, *, alpha: float = 0.01) -> bool:
+    """Whether χ² with ``dof`` degrees of freedom is consistent with noise at significance ``alpha``."""
+    return dof > 0 and chi2_sf(chi2, dof) >= alpha
+
+
+def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The linear step δ minimising |residual − J δ|² and the residual left (both whitened)."""
+    if jacobian.size == 0:
+        return np.zeros(0), residual.copy()
+    delta, *_ = np.linalg.lstsq(jacobian, residual, rcond=None)
+    return delta, residual - jacobian @ delta
+
+
+def errors(measured: np.ndarray, simulated: np.ndarray, u: np.ndarray, quantities: list, *, parameters: int = 0
+           ) -> dict:
+    """Per quantity: MAPE [%], RMSE and bias [quantity's unit], χ²/dof, and the points it is over.
+
+    ``measured``, ``simulated``, ``u``: (rows, quantities); NaN measured values are skipped.
+    ``parameters``: fitted parameters, shared out over the quantities by their share of the points.
+    """
+    out = {}
+    total = int(np.isfinite(measured).sum())
+    for j, q in enumerate(quantities):
+        ok = np.isfinite(measured[:, j]) & np.isfinite(simulated[:, j])
+        if not ok.any():
+            continue
+        m, s, w = measured[ok, j], simulated[ok, j], u[ok, j]
+        diff = s - m
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.abs(diff) / np.abs(m)
+        chi2 = float(np.sum((diff / w) ** 2))
+        dof = ok.sum() - parameters * ok.sum() / max(total, 1)
+        out[q] = {"mape_pct": float(100.0 * np.mean(rel[np.isfinite(rel)])) if np.isfinite(rel).any() else None,
+                  "rmse": float(np.sqrt(np.mean(diff**2))), "bias": float(np.mean(diff)),
+                  "chi2_per_dof": float(chi2 / dof) if dof > 0 else None, "chi2": chi2, "points": int(ok.sum())}
+    return out
+
+
+def residual_structure(residual: np.ndarray, conditions: list, factors: list, quantities: list) -> list[dict]:
+    """What a whitened residual (rows, quantities) follows: per quantity and factor with two or more
+    levels, the share of its scatter about the mean that a straight line in that factor explains (R²)
+    and the slope's sign, strongest first (weighted by the quantity's residual energy); then per quantity
+    its mean offset (``r2`` = mean² / mean square, with its t value)."""
+    out = []
+    for j, q in enumerate(quantities):
+        r = residual[:, j]
+        ok = np.isfinite(r)
+        if ok.sum() < 3:
+            continue
+        rr = r[ok]
+        mean = float(rr.mean())
+        t = mean / (rr.std(ddof=1) / math.sqrt(len(rr))) if rr.std(ddof=1) > 0 else math.inf
+        out.append({"quantity": q, "follows": "offset", "mean_residual": mean, "t": float(t),
+                    "r2": float(mean**2 / np.mean(rr**2)) if np.mean(rr**2) > 0 else 0.0})
+        for f in factors:
+            x = np.array([float(c[f]) if isinstance(c.get(f), (int, float)) else math.nan for c in conditions])[ok]
+            if not np.isfinite(x).all() or len(np.unique(x)) < 2:
+                continue
+            xc, rc = x - x.mean(), rr - rr.mean()
+            denom = float(np.sum(xc**2) * np.sum(rc**2))
+            r2 = float(np.sum(xc * rc) ** 2 / denom) if denom > 0 else 0.0
+            out.append({"quantity": q, "follows": f, "r2": r2, "slope_sign": int(np.sign(np.sum(xc * rc))),
+                        "mean_residual": mean})
+    # factors first (the straight line a factor explains of the scatter about the mean), weighted by the
+    # quantity's residual energy; then the offsets
+    energy = {q: float(np.nanmean(residual[:, j] ** 2)) for j, q in enumerate(quantities)}
+    out.sort(key=lambda e: (e["follows"] == "offset", -e["r2"] * energy[e["quantity"]]))
+    return out
