@@ -639,7 +639,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), window=None, repl
               "dof_null": dof_null, "p_null": stats.chi2_sf(chi2_null, dof_null),
               "chi2_final": model_chi2, "dof_final": N - model_k, "p_final": stats.chi2_sf(model_chi2, N - model_k),
               "alpha": alpha, "bic_margin": bic_margin, "loo_ratio": loo_ratio, "separation": separation,
-              "source": data.source}
+              "source": data.source, "scene": scene.name}
     result = Calibration(
         verdict=verdict, chosen_effect=added[0][0].name if added else None,
         effects_added=[e.name for e, _ in added], parameters=parameters, ranking=ranking_out,

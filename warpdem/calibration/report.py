@@ -66,16 +66,21 @@ def _fmt(v, digits=3) -> str:
 
 def _markdown(r: dict, pngs: list) -> str:
     d = r["design"]
-    lines = [f"# Calibration of scene against {d['source']}", ""]
+    lines = [f"# Calibration of scene '{d.get('scene', '?')}' against {d['source']}", ""]
     verdict = {"effect_added": "an effect was added and the error is at the noise level",
                "nothing_to_add": "the model as given is consistent with the data within the noise",
                "unexplained": "the residual is above the noise and no candidate of the library explains it"}
     lines.append(f"**Verdict: `{r['verdict']}`** — {verdict[r['verdict']]}.")
     if r["effects_added"]:
         lines.append(f"Effects added: {', '.join(r['effects_added'])}.")
+    for i in r["indistinguishable"]:
+        lines.append(f"**The data cannot tell {i['effects'][0]} from {i['effects'][1]}** on this design (see "
+                     "\"Indistinguishable\"): the choice between them is not supported; the measurement named there "
+                     "would settle it.")
     lines += ["", f"{d['points']} measured points ({len(d['conditions'])} conditions × {', '.join(d['quantities'])}); "
-              f"χ² {d['chi2_before']:.1f} before, {d['chi2_null']:.1f} with the free parameters refitted "
-              f"(p = {_fmt(d['p_null'])}), {d['chi2_final']:.1f} after (dof {d['dof_final']}, p = {_fmt(d['p_final'])}). "
+              f"χ² {d['chi2_before']:.1f} before"
+              + (f", {d['chi2_null']:.1f} with the free parameters refitted" if d["free"] else "")
+              + f" (p = {_fmt(d['p_null'])}), {d['chi2_final']:.1f} after (dof {d['dof_final']}, p = {_fmt(d['p_final'])}). "
               f"{r['runs']} DEM runs used ({r['runs_made']} made here), {r['wall_s']:.0f} s.", ""]
     if r["parameters"]:
         lines += ["## Parameters", "", "| parameter | effect | value | unit | 68 % interval |", "|---|---|---|---|---|"]
