@@ -124,3 +124,52 @@ def test_replicates_and_travel():
     assert [r["tools.blade.lateral_offset"] for r in shifts] == pytest.approx([0.0, 0.0045, -0.0045])
     assert with_travel(scene, {"tool.speed": 2.0})["run.duration"] == pytest.approx(0.085)
     assert with_travel(scene, {"tool.speed": 2.0, "run.duration": 0.1})["run.duration"] == 0.1
+
+
+def test_lab_measured_data_and_their_errors(tmp_path):
+    """Lab tests as measured data: lab.normal_stress in kPa converted to Pa, shear_strength a quantity; a lab
+    column beside tool-run quantities, an unknown lab path and a non-positive normal stress are refused,
+    each named."""
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    data = read_measured("scenes/measured/tamas2013_direct_shear.csv", scene)
+    assert data.factors == ["lab.normal_stress"] and data.quantities == ["shear_strength"]
+    assert [c["lab.normal_stress"] for c in data.conditions] == [48697.8, 54130.9, 66741.6, 79352.1]
+    path = _write(tmp_path / "kpa.csv", [["lab.normal_stress", "shear_strength", "shear_strength_sd"],
+                                         ["kPa", "kPa", "kPa"], ["48.7", "51.5", "2"]])
+    d = read_measured(path, scene)
+    assert d.conditions[0]["lab.normal_stress"] == pytest.approx(48.7e3, rel=1e-12)
+    assert d.values[0, 0] == pytest.approx(51.5e3, rel=1e-12) and d.sd[0, 0] == pytest.approx(2e3, rel=1e-12)
+    bad = _write(tmp_path / "bad.csv", [["lab.normal_stress", "lab.sidee", "shear_strength", "draught"],
+                                        ["kPa", "m", "kPa", "N"], ["-5", "0.04", "51.5", "3"]])
+    with pytest.raises(MeasuredDataError) as e:
+        read_measured(bad, scene)
+    assert "lab.sidee" in str(e.value)
+    mixed = _write(tmp_path / "mixed.csv", [["lab.normal_stress", "shear_strength", "draught"],
+                                            ["kPa", "kPa", "N"], ["-5", "51.5", "3"]])
+    with pytest.raises(MeasuredDataError) as e:
+        read_measured(mixed, scene)
+    text = str(e.value)
+    assert "draught" in text and "two data files" in text and "lab.normal_stress" in text and "positive" in text
+    lonely = _write(tmp_path / "lonely.csv", [["tool.depth", "shear_strength"], ["mm", "kPa"], ["20", "51.5"]])
+    with pytest.raises(MeasuredDataError, match="lab.normal_stress column"):
+        read_measured(lonely, scene)
+
+
+def test_lab_effects_and_replicates():
+    """A lab test of the soil alone sees soil effects only: tool adhesion and tool friction are not candidates
+    there (asked for by name: refused, naming what the lab sees); lab replicates are sample seeds."""
+    from warpdem.lab.conditions import LabConditionError, box_of
+
+    scene = blade_scene()
+    lab = [e.name for e in select(scene, "all", lab=True)]
+    assert "cohesion" in lab and "soil_friction" in lab and "rolling_resistance" in lab
+    assert "adhesion" not in lab and "tool_friction" not in lab
+    with pytest.raises(EffectError, match="do not act in a lab test"):
+        select(scene, "cohesion,adhesion", lab=True)
+    assert replicate_settings(scene, 3, mode="lab") == [{"lab.seed": 1}, {"lab.seed": 2}, {"lab.seed": 3}]
+    sigma, box = box_of({"lab.normal_stress": 5e4, "lab.seed": 7, "lab.displacement": 0.005, "soil.friction": 0.3})
+    assert sigma == 5e4 and box.seed == 7 and box.displacement == 0.005
+    with pytest.raises(LabConditionError, match="needs its normal stress"):
+        box_of({"lab.side": 0.04})

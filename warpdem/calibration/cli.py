@@ -19,6 +19,9 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, help="report folder (report.md, report.json, calibrated.usda)")
     p.add_argument("--effects", default="all", help="candidate effects: all, or names (comma separated)")
     p.add_argument("--free", default="", help="base parameters refitted with every candidate, e.g. soil.friction")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="a setting of every run (repeatable): a scene path (changes the scene) or a lab test's "
+                        "lab.* path, e.g. --set lab.displacement=0.005")
     p.add_argument("--window", help="travel window FROM,TO [m] of the force statistics (default: the second half)")
     p.add_argument("--replicates", type=int, default=3, help="realisations per condition (>= 2; default 3)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
@@ -42,6 +45,13 @@ def _calibrate(args) -> int:
             raise SceneError([f"--window '{args.window}': give FROM,TO [m] with FROM < TO"],
                              source="warpdem calibrate") from None
     free = tuple(p.strip() for p in args.free.split(",") if p.strip())
+    settings = {}
+    for text in args.set:
+        path, _, value = text.partition("=")
+        if not path.strip() or not value.strip():
+            raise SceneError([f"--set '{text}': give PATH=VALUE, e.g. lab.displacement=0.005"],
+                             source="warpdem calibrate")
+        settings[path.strip()] = _value(path.strip(), value.strip(), args.scene)
 
     def progress(text: str) -> None:
         print(f"[calibrate] {text}", file=sys.stderr, flush=True)
@@ -51,7 +61,8 @@ def _calibrate(args) -> int:
     from .runs import RunFailed, WorkerDied
 
     try:
-        result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free, window=window,
+        result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free,
+                           settings=settings, window=window,
                            replicates=args.replicates, device=args.device, workers=args.workers,
                            scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite, progress=progress)
     except (CalibrationError, EffectError) as exc:
@@ -66,3 +77,21 @@ def _calibrate(args) -> int:
         print(f"  {path} = {p['value']:.4g} {p['unit']}" + (f"  (68 %: {p['interval'][0]:.4g} .. {p['interval'][1]:.4g})"
                                                            if p.get("interval") else ""))
     return 0
+
+
+def _value(path: str, text: str, scene_path: str):
+    """The value of ``--set PATH=TEXT``: a number for a lab path, the scene's type for a scene path."""
+    from ..lab.conditions import is_lab_path
+    from ..scene.tree import SceneError
+    from ..sweep.plan import _current, coerce
+
+    try:
+        if is_lab_path(path):
+            return float(text)
+        from ..scene.usd_read import load_scene
+
+        return coerce(text, _current(load_scene(scene_path), path), path)
+    except KeyError:
+        raise SceneError([f"--set {path}: not a parameter of scene {scene_path}"], source="warpdem calibrate") from None
+    except ValueError as exc:
+        raise SceneError([f"--set {path}={text}: {exc}"], source="warpdem calibrate") from None

@@ -62,6 +62,8 @@ class Effect:
             are added to the scene's cohesion parts, not replacing them).
         tied: Other paths that take the parameter's value too (e.g. a bond's shear strength).
         separates_by: The measurement that tells it apart from the effects it is often confused with.
+        in_lab: The effect acts between soil particles, so a lab test of the soil alone (the direct shear
+            box, :mod:`warpdem.lab`) sees it; tool, wall and bond effects do not act there.
     """
 
     name: str
@@ -74,6 +76,7 @@ class Effect:
     switch: tuple = ()
     tied: tuple = ()
     separates_by: str = ""
+    in_lab: bool = False
 
     def settings(self, value: float) -> dict:
         """The scene settings (path -> value) of this effect at ``value`` (none at ``off``)."""
@@ -126,7 +129,7 @@ def library(scene: Scene) -> list[Effect]:
     """Every candidate effect this scene can take (see the module docstring), in a fixed order."""
     soil = scene.soil.name
     tool = scene.tools[0].material.name if scene.tools else None
-    wall = scene.wall.name
+    wall = scene.wall_material.name
     cohesion_parts = str(scene.contact.cohesion).split(",")
     out = []
     # the soil's pairs with other materials keep their own energy density (0 unless set) when the soil's changes
@@ -138,7 +141,8 @@ def library(scene: Scene) -> list[Effect]:
         "cohesion", "soil–soil cohesion: SJKR attraction k A between soil particles", "soil.cohesion_energy_density",
         "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if "sjkr" in cohesion_parts else 0.0,
         (5.0e5, 1.0e6, 2.0e6), (0.0, 1.0e7), switch=(("contact.cohesion", "sjkr"),) + keep_pairs,
-        separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept"))
+        separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept",
+        in_lab=True))
     pair = f"pairs.{soil}_{tool}" if tool else None
     if pair and _has(scene, pair + ".friction"):
         out.append(Effect(
@@ -153,23 +157,24 @@ def library(scene: Scene) -> list[Effect]:
         "rolling_resistance", "rolling resistance of the soil particles (their angularity)", "soil.rolling_friction",
         "-", mu_r, tuple(round(mu_r + d, 6) for d in (0.1, 0.25) if mu_r + d <= 0.6), (0.0, 0.6),
         switch=(() if rolling != "none" else (("contact.rolling", "epsd2"),)),
-        separates_by="the vertical force, or the angle of repose"))
+        separates_by="the vertical force, or the angle of repose", in_lab=True))
     if "liquid_bridge" not in cohesion_parts:
         out.append(Effect(
             "rate", "rate dependence: the viscous (lubrication) force of pore-liquid bridges, ∝ viscosity × "
             "approach speed (liquid_bridge, no capillary term)", "contact.fluid_viscosity", "Pa s", 0.0,
             (0.3, 1.0), (0.0, 10.0),
             switch=(("contact.cohesion", "liquid_bridge"), ("contact.surface_tension", 0.0)),
-            separates_by="tests at other tool speeds: only the rate effect grows with speed"))
+            separates_by="tests at other tool speeds (or shear speeds): only the rate effect grows with speed",
+            in_lab=True))
         out.append(Effect(
             "capillary", "capillary cohesion of moist soil: liquid bridges of surface tension 0.072 N/m, "
             "parameter the liquid content", "contact.liquid_content", "-", 0.0, (0.01, 0.05, 0.15), (0.0, 0.25),
             switch=(("contact.cohesion", "liquid_bridge"), ("contact.fluid_viscosity", 0.0)),
-            separates_by="a direct shear box test at low normal stress"))
+            separates_by="a direct shear box test at low normal stress", in_lab=True))
     mu = float(scene.soil.friction)
     out.append(Effect("soil_friction", "sliding friction between soil particles", "soil.friction", "-", mu,
                       _shift_levels(mu, 0.05, 1.5, 0.25, 0.3), (0.05, 1.5),
-                      separates_by="a direct shear box test (the friction angle)"))
+                      separates_by="a direct shear box test (the friction angle)", in_lab=True))
     if pair and _has(scene, pair + ".friction"):
         mu_t = float(get_parameter(scene, pair + ".friction"))
         out.append(Effect("tool_friction", "sliding friction between soil and the tool", pair + ".friction", "-", mu_t,
@@ -190,14 +195,24 @@ def library(scene: Scene) -> list[Effect]:
     return [e for e in out if e.levels]
 
 
-def select(scene: Scene, names="all", *, free: tuple = ()) -> list[Effect]:
+def select(scene: Scene, names="all", *, free: tuple = (), lab: bool = False) -> list[Effect]:
     """The library's effects named in ``names`` ("all", or a list / comma-separated text), less any
-    whose parameter is a free base parameter (it is fitted anyway).
+    whose parameter is a free base parameter (it is fitted anyway); with ``lab``, only those a lab
+    test of the soil sees (:attr:`Effect.in_lab`).
 
     Raises:
-        EffectError: a name the library does not have for this scene (with the names it has).
+        EffectError: a name the library does not have for this scene (with the names it has), or, with
+            ``lab``, one that does not act in a lab test.
     """
     available = library(scene)
+    if lab:
+        if names not in (None, "all"):
+            wanted = [n.strip() for n in (names.split(",") if isinstance(names, str) else names) if n.strip()]
+            outside = [e.name for e in available if e.name in wanted and not e.in_lab]
+            if outside:
+                raise EffectError(f"--effects: {', '.join(outside)} do not act in a lab test of the soil alone "
+                                  f"(the lab sees: {', '.join(e.name for e in available if e.in_lab)})")
+        available = [e for e in available if e.in_lab]
     by_name = {e.name: e for e in available}
     if names in (None, "all"):
         chosen = available

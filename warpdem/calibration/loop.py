@@ -50,11 +50,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ..lab.conditions import is_lab_path
 from ..scene.paths import get_parameter
 from ..scene.tree import Scene
 from . import stats
 from .effects import Effect, select, settings_of
-from .measured import QUANTITIES, MeasuredData, read_measured
+from .measured import QUANTITIES, MeasuredData, is_lab_data, read_measured
 from .runs import RunCache, RunFailed, replicate_settings
 
 __all__ = ["calibrate", "Calibration", "CalibrationError"]
@@ -89,6 +90,7 @@ class Calibration:
     folder: Path | None = None
     calibrated_scene: object = None
     tables: dict = dataclasses.field(default_factory=dict)
+    mohr_coulomb: dict = dataclasses.field(default_factory=dict)
 
     def as_dict(self) -> dict:
         out = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("calibrated_scene", "tables", "folder")}
@@ -230,10 +232,11 @@ def _free_step(scene: Scene, path: str, effects: list) -> float:
     return 0.1 * abs(value) if value != 0 else 0.1
 
 
-def preflight(scene: Scene, settings_list: list) -> list[str]:
+def preflight(scene: Scene, settings_list: list, *, lab: bool = False) -> list[str]:
     """Problems of the scenes the loop will run (each settings dict applied to ``scene``), found without
     running: the scene's validation and its contact pair table (a pair value a part needs but no
-    material or pair gives)."""
+    material or pair gives); with ``lab``, the table of the lab test's materials (soil and walls: the
+    tools are not in a lab test)."""
     from ..scene.build import model_builder
     from ..scene.file_bed import bed_radius_range
     from ..scene.validate import problems as scene_problems
@@ -247,11 +250,17 @@ def preflight(scene: Scene, settings_list: list) -> list[str]:
         except (KeyError, TypeError, ValueError) as exc:
             found.append(f"{label}: {exc}")
             continue
-        found += [f"{label}: {p.path}: {p.message}" for p in scene_problems(changed) if p.path not in base]
+        if not lab:  # a lab test builds only the soil and its walls: the tools' and the bin's checks do not apply
+            found += [f"{label}: {p.path}: {p.message}" for p in scene_problems(changed) if p.path not in base]
         r = float(bed_radius_range(changed.bed)[1])
         centre = np.array([[0.5 * changed.bin.length, 0.5 * changed.bin.width, 2.0 * r]])
         try:
-            builder = model_builder(changed, centre, np.array([r]))
+            if lab:
+                from ..lab.shear_box import sample_builder
+
+                builder = sample_builder(changed, centre, np.array([r]))
+            else:
+                builder = model_builder(changed, centre, np.array([r]))
             part_set = changed.contact.part_set
             builder.pair_table.columns(part_set.columns, part_set.pair_properties)
         except (ValueError, KeyError) as exc:
@@ -259,7 +268,7 @@ def preflight(scene: Scene, settings_list: list) -> list[str]:
     return found
 
 
-def calibrate(measured, scene, out, *, effects="all", free=(), window=None, replicates: int = 3,
+def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, window=None, replicates: int = 3,
               replicate_mode: str = "auto", replicate_shift: float | None = None, device: str = "cpu", workers: int = 0,
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
               loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
@@ -274,6 +283,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), window=None, repl
             is refused unless ``overwrite``).
         effects: Candidate effects, "all" or names (:func:`~warpdem.calibration.effects.library`).
         free: Base parameters refitted with every candidate (scene paths, e.g. ``soil.friction``).
+        settings: Settings of every run (path -> value): scene paths change the scene before anything
+            (they are part of the calibrated scene); ``lab.*`` paths set the lab test of lab data
+            (:data:`~warpdem.lab.conditions.LAB_PARAMETERS`, e.g. ``{"lab.displacement": 0.005}``).
         window: Travel window [m] (from, to) of the force statistics (default: the second half).
         replicates: Realisations per condition (≥ 2: the noise is measured from them).
         replicate_mode: How replicates differ (:func:`~warpdem.calibration.runs.replicate_settings`): "seed"
@@ -301,6 +313,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), window=None, repl
         raise CalibrationError(f"{out}: holds a calibration report already; pass --overwrite or another folder")
     if isinstance(scene, (str, Path)):
         scene = load_scene(scene)
+    settings = dict(settings or {})
+    lab_settings = {k: v for k, v in settings.items() if is_lab_path(k)}
+    scene_settings = {k: v for k, v in settings.items() if not is_lab_path(k)}
+    if scene_settings:
+        from ..sweep.plan import scene_for
+
+        try:
+            scene = scene_for(scene, scene_settings)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise CalibrationError(f"--set: {exc}") from None
     if replicates < 2:
         raise CalibrationError("replicates must be >= 2: the simulation's noise is measured from them")
     free = tuple(free or ())
@@ -312,17 +334,30 @@ def calibrate(measured, scene, out, *, effects="all", free=(), window=None, repl
         if not isinstance(value, (int, float)) or isinstance(value, bool):
             raise CalibrationError(f"--free {path}: {value!r} is not a number")
     data = measured if isinstance(measured, MeasuredData) else read_measured(measured, scene)
-    candidates = list(select(scene, effects, free=free))
+    lab = is_lab_data(data)
+    if lab_settings and not lab:
+        raise CalibrationError(f"--set {', '.join(lab_settings)}: lab settings, but the data are not lab tests "
+                               "(no lab.normal_stress column)")
+    if lab_settings:
+        from ..lab.conditions import LabConditionError, box_of
+
+        try:
+            box_of({"lab.normal_stress": 1.0, **lab_settings})
+        except LabConditionError as exc:
+            raise CalibrationError(f"--set: {exc}") from None
+    if lab and replicate_mode == "auto":
+        replicate_mode = "lab"
+    candidates = list(select(scene, effects, free=free, lab=lab))
     checks = [(f"effect {e.name} at {v:g} {e.unit}", settings_of(scene, [(e, v)])) for e in candidates
               for v in (max(e.levels), e.bounds[1])]
     checks += [(f"--free {p}", {p: float(get_parameter(scene, p)) * 1.1 + 1e-6}) for p in free]
-    found = preflight(scene, checks)
+    found = preflight(scene, checks, lab=lab)
     if found:
         raise CalibrationError("the calibration's runs would fail:\n  - " + "\n  - ".join(found))
     out.mkdir(parents=True, exist_ok=True)
     runs = RunCache(scene, Path(cache) if cache else out / "cache", device=device, workers=workers,
                     scheduler=scheduler, client=client, window=window, progress=say)
-    conditions = data.conditions
+    conditions = [{**lab_settings, **c} for c in data.conditions]
     Q = list(data.quantities)
     allq = list(QUANTITIES)
     replicas = replicate_settings(scene, replicates, mode=replicate_mode, shift=replicate_shift)
@@ -649,11 +684,38 @@ def calibrate(measured, scene, out, *, effects="all", free=(), window=None, repl
         calibrated_scene=calibrated,
         tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred, "null": null_pred,
                 "rows": rows})
+    result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
     from .report import write_report
 
     write_report(result, data, scene, plots=plots)
     result.wall_s = time.perf_counter() - start
     return result
+
+
+def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> dict:
+    """Lab data of shear strength at two or more normal stresses: the Mohr-Coulomb c [Pa] and phi [deg] of
+    the measured points and of the model's predictions before and after, and the errors (fitted rows)."""
+    from ..lab.mohr_coulomb import fit_mohr_coulomb
+
+    if "shear_strength" not in data.quantities or "lab.normal_stress" not in data.factors:
+        return {}
+    j = data.quantities.index("shear_strength")
+    rows = [r for r in data.fitted if np.isfinite(data.values[r, j])]
+    sigma = np.array([float(data.conditions[r]["lab.normal_stress"]) for r in rows])
+    if len(np.unique(sigma)) < 2:
+        return {}
+    out = {}
+    for name, tau in (("measured", data.values[rows, j]), ("before", before[rows, j]), ("after", after[rows, j])):
+        fit = fit_mohr_coulomb(sigma, tau)
+        out[name] = {"cohesion [Pa]": fit.cohesion, "friction_angle [deg]": fit.friction_angle}
+    c, phi = out["measured"]["cohesion [Pa]"], out["measured"]["friction_angle [deg]"]
+    for name in ("before", "after"):
+        e = out[name]
+        e["cohesion_error [Pa]"] = e["cohesion [Pa]"] - c
+        e["cohesion_error [-]"] = (e["cohesion [Pa]"] - c) / abs(c) if c else math.nan
+        e["friction_angle_error [deg]"] = e["friction_angle [deg]"] - phi
+        e["friction_angle_error [-]"] = (e["friction_angle [deg]"] - phi) / abs(phi) if phi else math.nan
+    return out
 
 
 def _unit(path: str) -> str:

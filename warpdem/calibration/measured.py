@@ -16,6 +16,10 @@ Layout (one row a tested condition)::
   schema's unit of the path, or the measure's, and converted to SI.
 - Lines starting with ``#`` are comments.
 
+Lab tests (:mod:`warpdem.lab.conditions`) are data too: a ``lab.normal_stress`` condition column and
+lab measures (``shear_strength``, the peak shear stress, with ``shear_strength_sd``); each row is then one
+direct shear test of the scene's soil, not a tool run.
+
 Every problem (unknown column, wrong unit, a value that is not a number, a missing value) is
 reported at once, naming the row (as the file counts lines) and the column, before any run starts.
 """
@@ -29,10 +33,11 @@ from pathlib import Path
 
 import numpy as np
 
+from ..lab.conditions import LAB_MEASURES, LabConditionError, box_of, is_lab_path, lab_unit
 from ..scene.tree import Scene, SceneError
 
 __all__ = ["MeasuredData", "MeasuredDataError", "read_measured", "QUANTITIES", "UNITS", "convert",
-           "measure_key", "measured_from_rows"]
+           "measure_key", "measured_from_rows", "is_lab_data"]
 
 
 # unit text -> (dimension, factor to SI); one table for every unit the calibration reads
@@ -63,6 +68,8 @@ QUANTITIES = {
     "forward_movement_depth": ("forward_movement_depth", "m", "depth below the tool of forward soil movement"),
     "displacement_mean": ("displacement_mean", "m", "mean displacement of the soil in the tool's path"),
 }
+# the lab tests' measures (warpdem.lab.conditions; conditions lab.normal_stress, ...)
+QUANTITIES.update({name: (name, unit, what) for name, (unit, what) in LAB_MEASURES.items()})
 
 _SCENE_DIMENSION = {"m": "m", "m/s": "m/s", "s": "s", "deg": "deg", "-": "-", "kg/m^3": "kg/m^3", "Pa": "Pa",
                     "N/m": "N/m", "J/m^3": "J/m^3", "Pa s": "Pa s"}
@@ -123,9 +130,12 @@ class MeasuredData:
 
 
 def _path_unit(scene: Scene, path: str) -> str | None:
-    """The scene's SI unit text of a condition path (None if the path is not a scene parameter)."""
+    """The SI unit text of a condition path: a scene parameter's or a lab test's (:data:`~warpdem.lab.conditions.LAB_PARAMETERS`);
+    None if it is neither."""
     from ..sweep.plan import _current, unit_of
 
+    if is_lab_path(path):
+        return lab_unit(path)
     try:
         _current(scene, path)
     except (KeyError, TypeError):
@@ -163,7 +173,7 @@ def measured_from_rows(scene: Scene, header: list, units: list, rows: list, *, s
             if want is None:
                 found.append(f"{where}: neither a measured quantity ({', '.join(QUANTITIES)}, each with an optional "
                              f"_sd column) nor a parameter path of scene '{scene.name}' (e.g. tool.depth, tool.speed, "
-                             "tool.geometry.rake_deg)")
+                             "tool.geometry.rake_deg, or a lab test's lab.normal_stress)")
                 continue
         if unit not in UNITS:
             found.append(f"{where}: unit '{unit}' (row 2) is not one of {', '.join(UNITS)}")
@@ -218,7 +228,9 @@ def measured_from_rows(scene: Scene, header: list, units: list, rows: list, *, s
             if not math.isfinite(number):
                 found.append(f"{where}: '{text}' is not finite")
                 continue
-            if kind == "condition":
+            if kind == "condition" and is_lab_path(header[c]):
+                condition[header[c]] = int(number) if header[c] == "lab.seed" else convert(number, unit)
+            elif kind == "condition":
                 like = _current(scene, header[c])
                 try:
                     condition[header[c]] = coerce(repr(convert(number, unit)), like, header[c]) \
@@ -249,17 +261,45 @@ def measured_from_rows(scene: Scene, header: list, units: list, rows: list, *, s
 
 
 def _check_conditions(scene: Scene, data: MeasuredData) -> None:
-    """Every row's condition must make a valid scene (the sweep plan's checks: travel, placement, ranges)."""
+    """Every row's condition must make a valid scene (the sweep plan's checks: travel, placement, ranges);
+    lab rows a valid lab test, with lab measures only (a row is a lab test or a tool run, not both)."""
     from ..sweep.plan import PlanError, plan_of
 
     from .runs import with_travel
 
-    rows = [with_travel(scene, c) for c in data.conditions]
+    lab = is_lab_data(data)
+    found = []
+    if lab:
+        tool_q = [q for q in data.quantities if q not in LAB_MEASURES]
+        if tool_q:
+            found.append(f"columns {', '.join(tool_q)}: tool-run quantities beside lab conditions "
+                         f"({', '.join(f for f in data.factors if is_lab_path(f))}): give lab tests and tool runs "
+                         "as two data files")
+        for r, c in enumerate(data.conditions):
+            try:
+                box_of(c)
+            except LabConditionError as exc:
+                found.append(f"data row {r + 1}: {exc}")
+    else:
+        lab_q = [q for q in data.quantities if q in LAB_MEASURES]
+        if lab_q:
+            found.append(f"columns {', '.join(lab_q)}: lab measures need the lab test's conditions "
+                         "(a lab.normal_stress column)")
+    if found:
+        raise MeasuredDataError(found, source=data.source)
+    rows = [with_travel(scene, {k: v for k, v in c.items() if not is_lab_path(k)}) for c in data.conditions]
+    if not any(rows):
+        return
     factors = sorted({k for r in rows for k in r})
     try:
         plan_of(scene, factors, [{f: r.get(f, _default(scene, f)) for f in factors} for r in rows])
     except PlanError as exc:
         raise MeasuredDataError([p.replace("run ", "data row ", 1) for p in exc.problems], source=data.source) from None
+
+
+def is_lab_data(data: MeasuredData) -> bool:
+    """Whether the data are lab tests (a ``lab.*`` condition column)."""
+    return any(is_lab_path(f) for f in data.factors)
 
 
 def _default(scene: Scene, path: str):

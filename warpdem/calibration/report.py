@@ -96,6 +96,19 @@ def _markdown(r: dict, pngs: list) -> str:
         lines.append(f"| {q} | {_fmt(b.get('mape_pct'))} | {_fmt(a.get('mape_pct'))} | {_fmt(b.get('rmse'))} | "
                      f"{_fmt(a.get('rmse'))} | {_fmt(b.get('bias'))} | {_fmt(a.get('bias'))} | "
                      f"{_fmt(b.get('chi2_per_dof'))} | {_fmt(a.get('chi2_per_dof'))} |")
+    mc = r.get("mohr_coulomb") or {}
+    if mc:
+        m = mc["measured"]
+        lines += ["", "## Mohr–Coulomb (lab data)", "",
+                  "| | c [kPa] | φ [deg] | c error [%] | φ error [deg] |", "|---|---|---|---|---|",
+                  f"| measured | {_fmt(1e-3 * m['cohesion [Pa]'], 4)} | {_fmt(m['friction_angle [deg]'], 4)} | | |"]
+        for name in ("before", "after"):
+            e = mc[name]
+            lines.append(f"| model {name} | {_fmt(1e-3 * e['cohesion [Pa]'], 4)} | {_fmt(e['friction_angle [deg]'], 4)} | "
+                         f"{_fmt(100 * e['cohesion_error [-]'])} | {_fmt(e['friction_angle_error [deg]'])} |")
+        lines.append("")
+        lines.append("(c and φ of straight lines fitted to the measured shear strengths and to the model's predictions "
+                     "at the same normal stresses.)")
     if r["heldout"]:
         lines += ["", f"Held-out rows {r['heldout']['rows']}: MAPE before/after " + ", ".join(
             f"{q} {_fmt(r['heldout']['before'].get(q, {}).get('mape_pct'))}/"
@@ -134,6 +147,16 @@ def _markdown(r: dict, pngs: list) -> str:
     return "\n".join(lines)
 
 
+def _save(fig, path: Path) -> Path:
+    """Lay out ``fig``, write it to ``path`` (PNG, 110 dpi) and close it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def _plots(result, data, folder: Path) -> list:
     import matplotlib
 
@@ -158,11 +181,7 @@ def _plots(result, data, folder: Path) -> list:
         ax.set_ylabel(f"simulated {q} [{data.units()[q]}]")
         ax.legend(fontsize=8)
     fig.suptitle(f"verdict: {result.verdict}" + (f" ({', '.join(result.effects_added)})" if result.effects_added else ""))
-    fig.tight_layout()
-    path = folder / "measured_vs_simulated.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    out.append(path)
+    out.append(_save(fig, folder / "measured_vs_simulated.png"))
 
     numeric = [f for f in data.factors if all(isinstance(c.get(f), (int, float)) for c in data.conditions)]
     if numeric:
@@ -180,11 +199,28 @@ def _plots(result, data, folder: Path) -> list:
                 ax.set_ylabel(f"{q}: (meas − sim)/u")
                 if j == 0 and k == 0:
                     ax.legend(fontsize=8)
-        fig.tight_layout()
-        path = folder / "residual_vs_factors.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        out.append(path)
+        out.append(_save(fig, folder / "residual_vs_factors.png"))
+
+    mc = result.mohr_coulomb
+    if mc:
+        j = Q.index("shear_strength")
+        sigma = np.array([c["lab.normal_stress"] for c in data.conditions], float)
+        grid = np.linspace(0.0, 1.1 * sigma.max(), 50)
+        fig, ax = plt.subplots(figsize=(6, 4.2))
+        for key, style, label in (("measured", "ko", "measured"), ("before", "C0o", "model before"),
+                                  ("after", "C1s", "model after")):
+            tau = t["measured"][:, j] if key == "measured" else t[key][:, j]
+            line = mc[key]
+            ax.plot(1e-3 * sigma, 1e-3 * tau, style, mfc="none" if key == "before" else None,
+                    label=f"{label}: c {1e-3 * line['cohesion [Pa]']:.3g} kPa, φ {line['friction_angle [deg]']:.3g}°")
+            ax.plot(1e-3 * grid, 1e-3 * (line["cohesion [Pa]"] + grid * math.tan(math.radians(line["friction_angle [deg]"]))),
+                    style[:2] + ("--" if key != "after" else "-"), lw=0.8)
+        ax.set_xlabel("normal stress [kPa]")
+        ax.set_ylabel("shear strength [kPa]")
+        ax.set_xlim(left=0)
+        ax.set_ylim(bottom=0)
+        ax.legend(fontsize=8)
+        out.append(_save(fig, folder / "mohr_coulomb.png"))
 
     interpolated = [c for c in result.ranking if c["stage"] == "interpolated"]
     if interpolated:
@@ -194,9 +230,5 @@ def _plots(result, data, folder: Path) -> list:
         ax.barh(names, values, color=["tab:green" if v < -result.design["bic_margin"] else "tab:gray" for v in values])
         ax.axvline(-result.design["bic_margin"], color="k", ls="--", lw=0.8)
         ax.set_xlabel("ΔBIC against the null model (interpolated; lower explains more)")
-        fig.tight_layout()
-        path = folder / "candidates.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        out.append(path)
+        out.append(_save(fig, folder / "candidates.png"))
     return out

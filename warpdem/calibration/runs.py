@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..lab.conditions import is_lab_path
 from ..scene.paths import get_parameter
 from ..scene.tree import Scene
 from .measured import QUANTITIES, measure_key
@@ -61,12 +62,17 @@ def replicate_settings(scene: Scene, count: int, *, mode: str = "auto", shift: f
     """The settings (path -> value) of ``count`` replicates (realisations of one condition).
 
     ``mode``: ``"seed"`` — each replicate settles its own bed from another seed (``bed.seed`` + first + k;
-    the cleanest realisation: no geometry changes); ``"shift"`` — one bed, the tool shifted sideways by
+    the cleanest realisation: no geometry changes); ``"lab"`` — lab tests, each replicate its own sample
+    (``lab.seed``); ``"shift"`` — one bed, the tool shifted sideways by
     0, +s, -s, +2s, ... (s = ``shift``, default half a mean particle diameter), for beds read from a file,
     which cannot be reseeded; ``"auto"`` — seed, or shift for a file bed.
     """
     if mode == "auto":
         mode = "shift" if scene.bed.kind == "file" else "seed"
+    if mode == "lab":
+        from ..lab.shear_box import ShearBox
+
+        return [{"lab.seed": int(ShearBox().seed) + first + k} for k in range(count)]
     if mode == "seed":
         return [{"bed.seed": int(scene.bed.seed) + first + k} for k in range(count)]
     if mode != "shift":
@@ -166,6 +172,10 @@ class RunCache:
         for k, s in zip(keys, settings_list):
             if self._load(k) is None and k not in todo:
                 todo[k] = s
+        lab = {k: s for k, s in todo.items() if any(is_lab_path(p) for p in s)}
+        if lab:
+            self._run_lab(lab, stage)
+        todo = {k: s for k, s in todo.items() if k not in lab}
         if todo:
             factors = sorted({p for s in todo.values() for p in s})
             conditions = [{f: s[f] if f in s else get_parameter(self.scene, f) for f in factors} for s in todo.values()]
@@ -203,6 +213,33 @@ class RunCache:
                                 + "; ".join(failed[:3]))
         self.runs_used.update(keys)
         return [dict(self._load(k)) for k in keys]
+
+    def _run_lab(self, todo: dict, stage: str) -> None:
+        """Run the lab tests of ``todo`` (key -> settings) and keep their measures (see :meth:`run`)."""
+        from ..lab.conditions import run_lab_many
+
+        start = time.perf_counter()
+        if self.progress:
+            self.progress(f"{stage}: {len(todo)} lab tests")
+        rows = run_lab_many(self.scene, list(todo.values()), device=self.device, workers=self.workers,
+                            client=self.client, scheduler=self.scheduler)
+        failed, died = [], []
+        for k, row in zip(todo, rows):
+            if row.get("status") != "done":
+                (died if str(row.get("error", "")).startswith("the worker running it died") else failed).append(
+                    f"{todo[k]}: {row.get('error')}")
+                continue
+            out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
+            out["wall_time"] = float(row["wall_time"])
+            self._store(k, out)
+            self.runs_made += 1
+        if self.progress:
+            self.progress(f"{stage}: done in {time.perf_counter() - start:.1f} s")
+        if died:
+            raise WorkerDied(f"{len(died)} of {len(todo)} lab tests of stage '{stage}' lost their worker: "
+                             + "; ".join(died[:2]))
+        if failed:
+            raise RunFailed(f"{len(failed)} of {len(todo)} lab tests of stage '{stage}' failed: " + "; ".join(failed[:3]))
 
     def means_many(self, conditions: list, replicas: list, quantities: list, extras: list, stage: str) -> list:
         """:meth:`means` of several settings dicts, run as one stage (one pool, one sweep folder)."""

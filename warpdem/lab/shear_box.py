@@ -34,7 +34,7 @@ from ..interactions.tool import Tool
 from ..scene.file_bed import bed_radius_range
 from .servo import DrivenTool, ServoDrive, StartDrive
 
-__all__ = ["ShearBox", "ShearResult", "shear_test", "open_box_mesh", "lid_mesh"]
+__all__ = ["ShearBox", "ShearResult", "shear_test", "open_box_mesh", "lid_mesh", "sample_builder"]
 
 
 def _quad(a, b, c, d):
@@ -165,7 +165,7 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     positions, radii = _sample(scene, box)
     top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
     gap = float(radii.max()) if box.gap is None else float(box.gap)
-    builder = _builder(scene, positions, radii)
+    builder = sample_builder(scene, positions, radii)
     model = builder.finalize(device)
     dt = float(scene.run.dt)
     area = box.side ** 2
@@ -193,7 +193,7 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     return sim, lower, upper, lid, plan
 
 
-def _builder(scene, positions, radii) -> ModelBuilder:
+def sample_builder(scene, positions, radii) -> ModelBuilder:
     """The scene's soil and wall materials, their pairs, gravity and the sample (no bin walls, no tools)."""
     builder = ModelBuilder(gravity=scene.run.gravity)
     used = {scene.soil.name, scene.wall_material.name}
