@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from warpdem.lab import ShearBox, fit_mohr_coulomb, shear_test
-from warpdem.lab.servo import DrivenTool, ServoDrive
+from warpdem.lab.servo import DrivenTool
 from warpdem.scene.usd import load_scene
 
 from helpers import DEVICE
@@ -120,18 +120,32 @@ def test_lab_bad_normal_stress(tmp_path, capsys):
     assert "--normal-stress" in capsys.readouterr().err
 
 
-def test_driven_tool_needs_graph_off_on_cpu():
+def test_a_driven_plate_drags_a_sphere_to_two_sevenths_of_its_speed():
+    """The drive's velocity is the tool surface's velocity in the contact: a sphere resting on a plate that
+    starts moving at V along +x slides (friction mu m g, forward), spins up and rolls without slipping from
+    then on at (2/7) V (a solid sphere: m a = mu m g, I alpha = mu m g r, I = 2/5 m r^2; slipping stops when
+    v + omega r = V, i.e. v = 2/7 V). Tolerance 2 % (the Hertz-Mindlin contact's tangential compliance and
+    the normal oscillation left from the drop). With the plate's surface velocity left out (before
+    2026-12-21) the sphere saw a plate at rest and stayed at 0."""
     from warpdem import ModelBuilder, Simulation
-    from warpdem.interactions.tool import ToolError
+    from warpdem.lab.servo import StartDrive
     from warpdem.lab.shear_box import lid_mesh
 
     from helpers import material
 
-    if not DEVICE.startswith("cpu"):
-        pytest.skip("CPU capture only")
-    b = ModelBuilder()
-    b.add_material(material("soil"))
-    b.add_particle((0.5, 0.5, 0.5), 0.01, "soil")
-    lid = DrivenTool("lid", *lid_mesh(1.0, 1.0), "soil", drive=ServoDrive(target_force=1.0))
-    with pytest.raises(ToolError, match="use_graph=False"):
-        Simulation(b.finalize(DEVICE), dt=1e-5, interactions=[lid])
+    speed, r, dt = 0.1, 0.01, 1e-5
+    b = ModelBuilder(gravity=(0.0, 0.0, -9.81))
+    b.add_material(material("soil", friction=0.5))
+    b.add_particle((0.5, 0.5, r * 0.999), r, "soil")  # resting on the plate at z = 0
+    plate = DrivenTool("plate", *lid_mesh(1.0, 0.0), "soil", record_every=100,
+                       drive=StartDrive(velocity=(speed, 0.0, 0.0), start_step=5000))
+    sim = Simulation(b.finalize(DEVICE), dt=dt, interactions=[plate])
+    sim.step(5000)  # 0.05 s: the sphere settles on the plate, which is at rest
+    assert abs(sim.velocities()[0, 0]) < 1e-6
+    mu_g = 0.5 * 9.81
+    slip_time = speed / (3.5 * mu_g)  # v + omega r = a t + (5/2) a t = V
+    sim.step(int(round(0.5 * slip_time / dt)))  # half-way through the slip: v = a t
+    assert sim.velocities()[0, 0] == pytest.approx(mu_g * 0.5 * slip_time, rel=0.02)
+    sim.step(int(round(3.0 * slip_time / dt)))  # well after: rolling without slipping
+    assert sim.velocities()[0, 0] == pytest.approx(2.0 / 7.0 * speed, rel=0.02)
+    assert plate.offset()[0] == pytest.approx(speed * sim.dt * (sim.state.step_count - 5000), rel=1e-3)

@@ -1,45 +1,110 @@
-"""Acceptance 1 of issue 14 at the CI scale (CPU): Mohr-Coulomb c and phi of the shear box.
+"""Acceptance 1 of issue 14 at the CI scale (CPU): Mohr-Coulomb c and phi of the shear box, with replicates.
 
-    PYTHONPATH=. python tools/lab_shear_ci.py [--quick]
+    PYTHONPATH=. python tools/lab_shear_ci.py [--seeds 4] [--workers 2] [--out out/lab_shear_ci]
 
-Cohesionless beds at inter-particle friction 0.2 and 0.5 (replicates: lattice seeds 1 and 2),
-and the SJKR bed (friction 0.5, cohesion energy density 2e5 J/m^3), each at normal stresses
-30, 50 and 70 kPa, on scenes/lab_shear_ci.usda; prints the peaks, c and phi with standard errors.
+Each condition of CONDITIONS (cohesionless beds at inter-particle friction 0.2, 0.5 and 0.8, rolling
+friction 0.1 at friction 0.5, SJKR cohesion 2e5 and 5e5 J/m^3 at friction 0.5) runs the direct shear test
+of scenes/lab_shear_ci.usda (the default ShearBox) at normal stresses 30, 50 and 70 kPa for lattice seeds
+1..S (the replicates), through :func:`warpdem.lab.conditions.run_lab_many` (a local process pool).
+
+Per condition: c and phi from all its S x 3 peaks (the residual scatter is the replicates' spread plus the
+misfit of the line, so the standard errors carry it), and per seed. Between conditions, a trend is
+"resolved" when the difference of the estimates exceeds twice its standard error (sqrt(se1^2 + se2^2)).
+Writes ``lab_shear_ci.json`` (every test, every fit) and prints a markdown table for docs/lab.md.
 """
 
-import sys
+import argparse
+import json
+import math
 import time
+from pathlib import Path
 
-from warpdem.lab import ShearBox, fit_mohr_coulomb, shear_test
-from warpdem.scene.usd import load_scene
-from warpdem.sweep.plan import scene_for
+import numpy as np
 
 STRESSES = (30e3, 50e3, 70e3)
+CONDITIONS = {
+    "friction 0.2": {"soil.friction": 0.2},
+    "friction 0.5": {"soil.friction": 0.5},
+    "friction 0.8": {"soil.friction": 0.8},
+    "friction 0.5, rolling 0.1": {"soil.friction": 0.5, "contact.rolling": "epsd2", "soil.rolling_friction": 0.1},
+    "friction 0.5, SJKR 2e5 J/m³": {"soil.friction": 0.5, "contact.cohesion": "sjkr",
+                                    "soil.cohesion_energy_density": 2e5},
+    "friction 0.5, SJKR 5e5 J/m³": {"soil.friction": 0.5, "contact.cohesion": "sjkr",
+                                    "soil.cohesion_energy_density": 5e5},
+}
+# (condition a, condition b, estimate, what acceptance 1 asks): b's estimate must exceed a's
+TRENDS = [
+    ("friction 0.2", "friction 0.5", "friction_angle", "phi rises with inter-particle friction"),
+    ("friction 0.5", "friction 0.8", "friction_angle", "phi rises with inter-particle friction"),
+    ("friction 0.5", "friction 0.5, rolling 0.1", "friction_angle", "phi rises with rolling friction"),
+    ("friction 0.5", "friction 0.5, SJKR 2e5 J/m³", "cohesion", "c rises with the cohesion energy density"),
+    ("friction 0.5, SJKR 2e5 J/m³", "friction 0.5, SJKR 5e5 J/m³", "cohesion", "c rises with the cohesion energy density"),
+]
 
 
-def series(scene, condition, seed):
-    s = scene_for(scene, condition)
-    peaks = []
-    for sigma in STRESSES:
-        r = shear_test(s, sigma, ShearBox(seed=seed))
-        peaks.append(r.peak_shear_stress)
-        print(f"  {condition} seed {seed} sigma {sigma:.0f} Pa: peak {r.peak_shear_stress:.0f} Pa, servo error "
-              f"{100 * r.normal_stress_error():.2f} %, N {r.particles}, {r.wall_seconds:.1f} s", flush=True)
-    fit = fit_mohr_coulomb(STRESSES, peaks)
-    print(f"{condition} seed {seed}: c = {fit.cohesion:.0f} +- {fit.cohesion_se:.0f} Pa, phi = "
-          f"{fit.friction_angle:.2f} +- {fit.friction_angle_se:.2f} deg", flush=True)
-    return fit
+def fit(sigma, tau) -> dict:
+    from warpdem.lab import fit_mohr_coulomb
+
+    f = fit_mohr_coulomb(sigma, tau)
+    return {"cohesion": f.cohesion, "cohesion_se": f.cohesion_se, "friction_angle": f.friction_angle,
+            "friction_angle_se": f.friction_angle_se}
 
 
 def main():
+    from warpdem.lab.conditions import run_lab_many
+    from warpdem.scene.usd import load_scene
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=int, default=4)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--out", default="out/lab_shear_ci")
+    args = parser.parse_args()
     scene = load_scene("scenes/lab_shear_ci.usda")
+    tasks = [(name, seed, sigma) for name in CONDITIONS for seed in range(1, args.seeds + 1) for sigma in STRESSES]
+    settings = [{**CONDITIONS[name], "lab.seed": seed, "lab.normal_stress": sigma} for name, seed, sigma in tasks]
     start = time.perf_counter()
-    seeds = (1,) if "--quick" in sys.argv else (1, 2)
-    for mu in (0.2, 0.5):
-        for seed in seeds:
-            series(scene, {"soil.friction": mu}, seed)
-    series(scene, {"soil.friction": 0.5, "contact.cohesion": "sjkr", "soil.cohesion_energy_density": 2e5}, 1)
-    print(f"total {time.perf_counter() - start:.0f} s")
+    rows = run_lab_many(scene, settings, workers=args.workers)
+    wall = time.perf_counter() - start
+    tests = [{"condition": n, "seed": s, "normal_stress": sig, **row} for (n, s, sig), row in zip(tasks, rows)]
+    failed = [t for t in tests if t["status"] != "done"]
+    if failed:
+        raise SystemExit(f"{len(failed)} tests failed: {failed[:3]}")
+    fits = {}
+    for name in CONDITIONS:
+        mine = [t for t in tests if t["condition"] == name]
+        sigma = np.array([t["normal_stress"] for t in mine])
+        tau = np.array([t["shear_strength"] for t in mine])
+        fits[name] = {"pooled": fit(sigma, tau),
+                      "seeds": {s: fit(sigma[[t["seed"] == s for t in mine]], tau[[t["seed"] == s for t in mine]])
+                                for s in range(1, args.seeds + 1)},
+                      "servo_error_max": max(t["servo_error"] for t in mine),
+                      "peak_displacement_mean": float(np.mean([t["peak_displacement"] for t in mine]))}
+    trends = []
+    for a, b, key, what in TRENDS:
+        fa, fb = fits[a]["pooled"], fits[b]["pooled"]
+        diff = fb[key] - fa[key]
+        se = math.hypot(fa[key + "_se"], fb[key + "_se"])
+        trends.append({"from": a, "to": b, "estimate": key, "what": what, "difference": diff, "se": se,
+                       "resolved": bool(diff > 2 * se)})
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "lab_shear_ci.json").write_text(json.dumps({"tests": tests, "fits": fits, "trends": trends,
+                                                       "wall_s": wall, "workers": args.workers}, indent=1))
+    print(f"{len(tests)} tests, {wall:.0f} s on {args.workers} workers "
+          f"({np.mean([t['wall_time'] for t in tests]):.1f} s a test)\n")
+    print("| condition | c [Pa] (pooled) | phi [deg] (pooled) | c per seed [Pa] | phi per seed [deg] | servo error (max) |")
+    print("|---|---|---|---|---|---|")
+    for name, f in fits.items():
+        p = f["pooled"]
+        c_seeds = ", ".join("%.0f" % s["cohesion"] for s in f["seeds"].values())
+        phi_seeds = ", ".join("%.1f" % s["friction_angle"] for s in f["seeds"].values())
+        print(f"| {name} | {p['cohesion']:.0f} ± {p['cohesion_se']:.0f} | {p['friction_angle']:.1f} ± "
+              f"{p['friction_angle_se']:.1f} | {c_seeds} | {phi_seeds} | {100 * f['servo_error_max']:.2f} % |")
+    print("\n| trend | difference | 2 se | resolved |\n|---|---|---|---|")
+    for t in trends:
+        unit = "Pa" if t["estimate"] == "cohesion" else "deg"
+        print(f"| {t['what']}: {t['from']} → {t['to']} | {t['difference']:.3g} {unit} | {2 * t['se']:.3g} {unit} | "
+              f"{'yes' if t['resolved'] else 'no'} |")
 
 
 if __name__ == "__main__":

@@ -379,14 +379,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     # 1. noise
     base_all = simulate({}, "baseline")
     y_base, v_base = mean_var(base_all)
-    pooled = np.nanmean(base_all.var(axis=1, ddof=1), axis=0)
+    pooled = np.nanmean(base_all[..., qi].var(axis=1, ddof=1), axis=0)  # the measured quantities only
     measured_points = np.isfinite(data.values)
     u_base = np.sqrt(data.sd**2 + v_base / replicates)
     if not np.all(np.isfinite(u_base[measured_points])) or np.any(u_base[measured_points] <= 0):
         raise CalibrationError("the simulation's replicates gave no spread and the data no uncertainty: "
                                "give <quantity>_sd columns or more replicates")
-    noise = {q: {"simulation_sd": float(np.sqrt(pooled[allq.index(q)])),
-                 "simulation_sd_of_mean": float(np.sqrt(pooled[allq.index(q)] / replicates)),
+    noise = {q: {"simulation_sd": float(np.sqrt(pooled[j])),
+                 "simulation_sd_of_mean": float(np.sqrt(pooled[j] / replicates)),
                  "measured_sd_mean": float(np.mean(data.sd[:, j])) if data.sd_given[j] else None,
                  "replicates": replicates, "replicate_settings": replicas}
              for j, q in enumerate(Q)}

@@ -40,18 +40,25 @@ def _clean(value):
 
 
 def write_report(result, data, scene, *, plots: bool = True) -> None:
-    """Write report.json, report.md, calibrated.usda and the PNGs of ``result`` into ``result.folder``."""
-    from ..scene.usd import save_scene
+    """Write report.json, report.md, calibrated.usda, calibrated_soil.usda (the soil's material with its
+    fitted values and the contact parts they assume, for other scenes to reference) and the PNGs of
+    ``result`` into ``result.folder``."""
+    from ..scene.usd import calibrated_with, save_scene, write_material
 
     folder = Path(result.folder)
     folder.mkdir(parents=True, exist_ok=True)
     tmp_scene = folder / f"calibrated.usda.tmp{os.getpid()}.usda"
     save_scene(result.calibrated_scene, tmp_scene)
     os.replace(tmp_scene, folder / "calibrated.usda")
+    calibrated = result.calibrated_scene
+    write_material(folder / "calibrated_soil.usda", calibrated.soil, calibrated.contact,
+                   source=f"warpdem calibrate of scene '{scene.name}': verdict {result.verdict}")
     pngs = _plots(result, data, folder) if plots else []
     payload = _clean(result.as_dict())
     payload["plots"] = [p.name for p in pngs]
     payload["calibrated_scene"] = "calibrated.usda"
+    payload["calibrated_material"] = {"file": "calibrated_soil.usda", "material": calibrated.soil.name,
+                                      "contact_parts": calibrated_with(calibrated.contact)}
     _atomic_text(folder / "report.json", json.dumps(payload, indent=2))
     _atomic_text(folder / "report.md", _markdown(payload, pngs))
 
@@ -143,7 +150,14 @@ def _markdown(r: dict, pngs: list) -> str:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
     if pngs:
         lines += ["", "## Plots", ""] + [f"![{p.stem}]({p.name})" for p in pngs]
-    lines += ["", "Runnable calibrated scene: `warpdem run calibrated.usda`.", ""]
+    lines += ["", "Runnable calibrated scene: `warpdem run calibrated.usda`."]
+    material = r.get("calibrated_material")
+    if material:
+        lines += ["", f"The calibrated soil for other scenes: `{material['file']}`. Reference it from a scene's own "
+                      f"material prim, with no values of its own: `def Material \"{material['material']}\" (prepend "
+                      f"references = @{material['file']}@) {{}}`; that scene must choose the same contact-law parts "
+                      f"({material['contact_parts'].replace(';', ', ')}), or it is refused."]
+    lines += [""]
     return "\n".join(lines)
 
 

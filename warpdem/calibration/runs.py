@@ -3,7 +3,8 @@ sweep machinery (:func:`warpdem.sweep.run_sweep`), kept in a cache folder so tha
 only on the scene, the design and the effect library (the baseline, the replicates, the sensitivity
 levels) are made once and reused by every data set calibrated against the same scene.
 
-A run's key is the SHA-256 of the scene's USD text and its settings; its measures are kept as
+A run's key is the SHA-256 of the scene's USD text, its settings and warpdem's source (:func:`code_digest`:
+another version of the code runs it again); its measures are kept as
 ``<cache>/runs/<key>.json`` (written whole, then renamed: a stopped calibration loses no finished
 run). The runs of one stage go out together (one sweep folder ``<cache>/stages/<stage>-<digest>``;
 a local process pool, a Dask cluster, or in this process), sharing the settled beds of the cache
@@ -17,6 +18,7 @@ other seeds, or, for a bed read from a file, the tool shifted sideways by half a
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import json
 import math
@@ -32,6 +34,18 @@ from ..scene.tree import Scene
 from .measured import QUANTITIES, measure_key
 
 __all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "WorkerDied"]
+
+
+@functools.lru_cache(maxsize=1)
+def code_digest() -> str:
+    """SHA-256 of warpdem's own source files (every .py of the package, by relative path): part of every cache
+    key, so that a run cached by other code (another version, or a change to the engine or the lab tests) is
+    run again rather than reused."""
+    root = Path(__file__).resolve().parent.parent
+    h = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
 
 
 class RunFailed(RuntimeError):
@@ -134,8 +148,9 @@ class RunCache:
         self._memory: dict = {}
 
     def key(self, settings: dict) -> str:
-        """The cache key of a run: the scene and its settings (path -> value)."""
-        text = json.dumps({"scene": self._scene_digest, "window": list(self.window) if self.window else None,
+        """The cache key of a run: the scene, its settings (path -> value) and the code that runs it."""
+        text = json.dumps({"scene": self._scene_digest, "code": code_digest(),
+                           "window": list(self.window) if self.window else None,
                            "settings": {k: _text(v) for k, v in sorted(settings.items())}}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
 

@@ -201,6 +201,7 @@ class Tool:
         self._torque = wp.zeros(n, dtype=wp.vec3, device=device)
         self._total = PairSum(n, device)
         self._rebuild = wp.ones(1, dtype=wp.int32, device=device)
+        self._no_drive = wp.zeros(1, dtype=wp.vec3, device=device)  # a prescribed motion: no device-side offset
         self._built_step = wp.zeros(1, dtype=wp.int32, device=device)
         self._ring_rows = sim.check_interval // self.record_every + 2
         self._ring = wp.zeros((self._ring_rows, 2), dtype=wp.vec3, device=device)
@@ -226,7 +227,7 @@ class Tool:
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
         wp.launch(sim.contact_kernels.tool_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
-            sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, self.material_index,
+            sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, *self.drive_arrays(sim), self.material_index,
             m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
             sim.dt, sim.overlap_limit,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
@@ -237,6 +238,11 @@ class Tool:
         wp.launch(tool_record, dim=1, device=sim.device, inputs=[
             self.record_every, self._ring_rows, s.counters, self._total.total_first,
             self._total.total_second], outputs=[x[self._keys["block_sum"]], self._ring])
+
+    def drive_arrays(self, sim) -> tuple:
+        """(offset [m], velocity [m/s]) on the device that a drive adds to the prescribed motion (index 0 of each;
+        zeros here: :class:`warpdem.lab.servo.DrivenTool` gives its own)."""
+        return self._no_drive, self._no_drive
 
     def after_interval(self, sim) -> None:
         """Copy the history rows completed so far from the device ring to the host (outside any step)."""
@@ -257,7 +263,8 @@ class Tool:
         s = sim.state
         x = s.extra
         wp.launch(tool_candidates, dim=sim.model.particle_count, device=sim.device, inputs=[
-            wp.uint64(self.mesh.id), self._motion, float(sim.dt), float(self.reach), sim.model.particle_radius,
+            wp.uint64(self.mesh.id), self._motion, self.drive_arrays(sim)[0], float(sim.dt), float(self.reach),
+            sim.model.particle_radius,
             s.particle_position, s.counters], outputs=[
             self._near, x[self._keys["history"]], x[self._keys["normal"]],
             self._force, self._torque])

@@ -6,8 +6,11 @@ from ``counters[0]`` on the device) a point x0 of the tool is at
 
     x(t) = R(t) (x0 - pivot) + pivot + v t,    R(t) = rotation by |omega| t about omega,
 
-i.e. the tool translates at v and spins at omega about the pivot, which travels with it.
-Particle centres are taken into the tool frame for the BVH query.
+i.e. the tool translates at v and spins at omega about the pivot, which travels with it; a tool
+driven on the device (warpdem.lab.servo) adds the translation ``drive_offset[0]`` [m] that its
+drive integrates, moving at ``drive_velocity[0]`` [m/s] (both zero for a prescribed motion). The
+surface velocity of the contact point, v + drive velocity + omega x (c - pivot(t)), enters the
+contact's relative velocity. Particle centres are taken into the tool frame for the BVH query.
 
 Contact (../shared/PHYSICS.md, "Tool (triangle mesh) contacts"): one contact per
 (particle, tool), at the closest point of the whole mesh to the centre
@@ -90,6 +93,7 @@ def tool_candidates(
     # Model:
     mesh: wp.uint64,
     motion: ToolMotionParams,
+    drive_offset: wp.array(dtype=wp.vec3),
     dt: float,
     reach: float,
     particle_radius: wp.array(dtype=float),
@@ -109,7 +113,7 @@ def tool_candidates(
     i = wp.tid()
     t = float(counters[0]) * dt
     q = tool_rotation(motion, t)
-    x_local = wp.quat_rotate_inv(q, particle_position[i] - tool_translation(motion, q, t))
+    x_local = wp.quat_rotate_inv(q, particle_position[i] - (tool_translation(motion, q, t) + drive_offset[0]))
     query = wp.mesh_query_point_no_sign(mesh, x_local, particle_radius[i] + reach)
     if query.result:
         near[i] = 1
@@ -151,6 +155,8 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         table: PairTable,
         mesh: wp.uint64,
         motion: ToolMotionParams,
+        drive_offset: wp.array(dtype=wp.vec3),
+        drive_velocity: wp.array(dtype=wp.vec3),
         tool_material: int,
         particle_radius: wp.array(dtype=float),
         particle_mass: wp.array(dtype=float),
@@ -190,7 +196,7 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
             step = counters[0]
             t = float(step) * dt
             q = tool_rotation(motion, t)
-            shift = tool_translation(motion, q, t)
+            shift = tool_translation(motion, q, t) + drive_offset[0]
             x = particle_position[i]
             r = particle_radius[i]
             x_local = wp.quat_rotate_inv(q, x - shift)
@@ -225,8 +231,8 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
                     g.arm_a = wp.max(r - overlap, 0.0)
                     omega = particle_angular_velocity[i]
                     # velocity of the tool surface at the contact point
-                    centre = motion.pivot + motion.velocity * t
-                    v_tool = motion.velocity + wp.cross(motion.angular_velocity, contact - centre)
+                    centre = motion.pivot + motion.velocity * t + drive_offset[0]
+                    v_tool = motion.velocity + drive_velocity[0] + wp.cross(motion.angular_velocity, contact - centre)
                     g.v_rel = particle_velocity[i] + wp.cross(omega, -g.arm_a * n) - v_tool
                     g.omega_rel = omega - motion.angular_velocity
                     m = particle_mass[i]

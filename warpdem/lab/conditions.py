@@ -37,6 +37,7 @@ LAB_PARAMETERS = {
     "lab.fill": ("-", "solid volume of the sample over the volume of both halves"),
     "lab.approach_speed": ("m/s", "speed of the lid while it touches nothing (its descent onto the sample)"),
     "lab.servo_max_speed": ("m/s", "cap on the lid's speed under the servo"),
+    "lab.wall_friction": ("-", "friction between the soil and the box (0: frictionless, the default)"),
 }
 
 # measure key of a lab run -> (SI unit, what it is)
@@ -76,8 +77,9 @@ def box_of(settings: dict, box: ShearBox = ShearBox()) -> tuple[float, ShearBox]
             problems.append(f"{path}: not a lab parameter (one of {', '.join(LAB_PARAMETERS)})")
             continue
         v = float(value)
-        if not math.isfinite(v) or (path != "lab.seed" and v <= 0):
-            problems.append(f"{path} = {value!r}: must be a positive number [{LAB_PARAMETERS[path][0]}]")
+        if not math.isfinite(v) or (path not in ("lab.seed", "lab.wall_friction") and v <= 0) or v < 0:
+            bound = "a number >= 0" if path in ("lab.seed", "lab.wall_friction") else "a positive number"
+            problems.append(f"{path} = {value!r}: must be {bound} [{LAB_PARAMETERS[path][0]}]")
             continue
         if path == "lab.normal_stress":
             sigma = v

@@ -1,10 +1,11 @@
 """Tools driven on the device: a servo-controlled lid and a half box that starts moving at a given step.
 
-A :class:`DrivenTool` is a :class:`warpdem.interactions.tool.Tool` whose mesh is translated on
-the device every step (at the start of its ``apply``, before the contacts) by an offset [m]
-kept in ``sim.state.extra`` (so that a re-run interval restores it) that a small Warp kernel integrates from a velocity it
-also sets on the device; nothing is read back to the host inside a step (the run stays one
-CUDA graph). Two drives:
+A :class:`DrivenTool` is a :class:`warpdem.interactions.tool.Tool` translated on the device every
+step by an offset [m] kept in ``sim.state.extra`` (so that a re-run interval restores it) that a small
+Warp kernel integrates from a velocity it also sets on the device; the contact kernels add both to the
+tool's (zero) prescribed motion (warpdem.kernels.tool_contacts: ``drive_offset``, ``drive_velocity``),
+so the mesh and its BVH stay as built, the surface velocity enters the contact's relative velocity,
+and nothing is read back to the host inside a step (the run stays one graph, CUDA or CPU). Two drives:
 
 * :class:`ServoDrive` (constant normal force): with f = F . a the component of the force of the
   particles ON the tool along the drive axis a (summed over this step, as the tool's per-step
@@ -22,14 +23,9 @@ CUDA graph). Two drives:
   force error relaxes as exp(-G K t), stable while G K dt < 2 (see docs/lab.md).
 * :class:`StartDrive`: the velocity ``velocity`` [m/s] from step ``start_step`` on, at rest before.
 
-The contact kernel sees a tool at rest in its own frame (ToolMotion zero) whose vertices are
-moved: the surface velocity of the tool (a few mm/s in a lab test) is left out of the contact's
-relative velocity (documented in docs/lab.md); the Tool's force history, torque and
-``triangle_load`` are those of this moving mesh. The mesh BVH is refit each step (``Mesh.refit``, kernels
-on the device's stream, captured in the CUDA graph); Warp's CPU capture does not replay that
-call, so on the CPU a simulation with a DrivenTool must run with ``use_graph=False``
-(:func:`warpdem.lab.shear_box.build` does). The candidate search runs again whenever the tool
-may have travelled ``margin`` (the speed bound is ``v_max`` or ``|velocity|``).
+The Tool's force history and torque are those of the translated mesh; ``triangle_load`` is in the
+tool's frame. The candidate search runs again whenever the tool may have travelled ``margin`` (the
+speed bound is ``v_max`` or ``|velocity|``).
 """
 
 from __future__ import annotations
@@ -93,12 +89,6 @@ def drive_step(servo: int, axis: wp.vec3, target: float, gain: float, max_speed:
 
 
 @wp.kernel
-def drive_points(rest: wp.array(dtype=wp.vec3), offset: wp.array(dtype=wp.vec3), points: wp.array(dtype=wp.vec3)):
-    k = wp.tid()
-    points[k] = rest[k] + offset[0]
-
-
-@wp.kernel
 def drive_record(record_every: int, ring_rows: int, counters: wp.array(dtype=wp.int32),
                  offset: wp.array(dtype=wp.vec3), ring: wp.array(dtype=wp.vec3)):
     done = counters[0] + 1
@@ -130,9 +120,6 @@ class DrivenTool(Tool):
         self._offset_rows: list[np.ndarray] = []
 
     def bind(self, sim) -> None:
-        if sim.device.is_cpu and sim.use_graph:
-            raise ToolError(f"tool '{self.name}' is driven on the device: on the CPU run it with "
-                            "Simulation(..., use_graph=False) (Warp's CPU capture does not replay Mesh.refit)")
         super().bind(sim)
         d, device = self.drive, sim.device
         if isinstance(d, ServoDrive):
@@ -142,7 +129,6 @@ class DrivenTool(Tool):
         else:
             self._axis = (0.0, 0.0, 1.0)
             self.speed_bound = float(np.linalg.norm(d.velocity))
-        self._rest = wp.array(self.vertices.astype(np.float32), dtype=wp.vec3, device=device)
         extra = sim.state.extra  # restored with the state when an interval is run again
         for key, dtype in (("offset", wp.vec3), ("velocity", wp.vec3), ("integral", float)):
             extra[f"tool/{self.name}/drive_{key}"] = wp.zeros(1, dtype=dtype, device=device)
@@ -155,12 +141,12 @@ class DrivenTool(Tool):
         # looked up each time: a capacity growth replaces sim.state (and its extra arrays)
         return sim.state.extra[f"tool/{self.name}/drive_{key}"]
 
+    def drive_arrays(self, sim) -> tuple:
+        # the offset and velocity in sim.state.extra: what a re-run of an interval after a contact-capacity
+        # overflow restores; the contact kernels add them to the (zero) prescribed motion
+        return self._drive(sim, "offset"), self._drive(sim, "velocity")
+
     def apply(self, sim) -> None:
-        # place the mesh at this step's offset first: the offset (in sim.state.extra) is what a
-        # re-run of an interval after a contact-capacity overflow restores, and the mesh follows it
-        wp.launch(drive_points, dim=len(self.vertices), device=sim.device, inputs=[self._rest, self._drive(sim, "offset")],
-                  outputs=[self.mesh.points])
-        self.mesh.refit()
         super().apply(sim)
         d = self.drive
         servo = isinstance(d, ServoDrive)

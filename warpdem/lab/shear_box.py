@@ -34,28 +34,46 @@ from ..interactions.tool import Tool
 from ..scene.file_bed import bed_radius_range
 from .servo import DrivenTool, ServoDrive, StartDrive
 
-__all__ = ["ShearBox", "ShearResult", "shear_test", "open_box_mesh", "lid_mesh", "sample_builder"]
+__all__ = ["ShearBox", "ShearResult", "shear_test", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
+           "BOX_MATERIAL"]
 
 
-def _quad(a, b, c, d):
-    return [a, b, c, d]
+def box_faces(side: float, z0: float, z1: float, *, floor: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
+    """The four side walls of a square box [0, side]^2 from z0 to z1 [m] (and the floor at z0 if ``floor``),
+    each its own two-triangle mesh: (name, vertices (4, 3) [m], triangles (2, 3)).
 
-
-def open_box_mesh(side: float, z0: float, z1: float, *, floor: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Four side walls of a square box [0, side]^2 from z0 to z1 [m] (and the floor at z0 if ``floor``)."""
+    One mesh per face, because a tool contact takes the closest point of its mesh only: a sphere in a
+    corner of one box-shaped mesh would feel the nearest face and pass through the other two (it did:
+    a corner sphere of the moving lower half gained 17 m/s and ended 1.5 radii deep in the walls).
+    """
     L = float(side)
-    quads = [
-        [(0, 0, z0), (L, 0, z0), (L, 0, z1), (0, 0, z1)],  # y = 0
-        [(0, L, z0), (0, L, z1), (L, L, z1), (L, L, z0)],  # y = L
-        [(0, 0, z0), (0, 0, z1), (0, L, z1), (0, L, z0)],  # x = 0
-        [(L, 0, z0), (L, L, z0), (L, L, z1), (L, 0, z1)],  # x = L
-    ]
+    quads = {
+        "y0": [(0, 0, z0), (L, 0, z0), (L, 0, z1), (0, 0, z1)],
+        "y1": [(0, L, z0), (0, L, z1), (L, L, z1), (L, L, z0)],
+        "x0": [(0, 0, z0), (0, 0, z1), (0, L, z1), (0, L, z0)],
+        "x1": [(L, 0, z0), (L, L, z0), (L, L, z1), (L, 0, z1)],
+    }
     if floor:
-        quads.append([(0, 0, z0), (0, L, z0), (L, L, z0), (L, 0, z0)])
-    vertices = np.array([p for q in quads for p in q], dtype=np.float64)
-    triangles = np.array([[4 * k, 4 * k + 1, 4 * k + 2] for k in range(len(quads))]
-                         + [[4 * k, 4 * k + 2, 4 * k + 3] for k in range(len(quads))], dtype=np.int32)
-    return vertices, triangles
+        quads["floor"] = [(0, 0, z0), (0, L, z0), (L, L, z0), (L, 0, z0)]
+    triangles = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+    return [(name, np.array(q, dtype=np.float64), triangles) for name, q in quads.items()]
+
+
+class BoxHalf:
+    """The faces of one half of the box (one tool each) seen as one body: their summed force history and,
+    for the driven lower half, its translation (every face has the same drive, so the same offsets)."""
+
+    def __init__(self, tools: list):
+        self.tools = list(tools)
+
+    def force_history(self) -> dict[str, np.ndarray]:
+        """"time" (S,) [s] and "force" (S, 3) [N]: the particles' force on all the faces (Tool.force_history)."""
+        histories = [t.force_history() for t in self.tools]
+        return {"time": histories[0]["time"], "force": np.sum([h["force"] for h in histories], axis=0)}
+
+    def offset_history(self) -> np.ndarray:
+        """(S, 3) translation of the half [m] at the end of each history block (DrivenTool.offset_history)."""
+        return self.tools[0].offset_history()
 
 
 def lid_mesh(side: float, z: float) -> tuple[np.ndarray, np.ndarray]:
@@ -72,7 +90,11 @@ class ShearBox:
     Attributes:
         side: Inner side of the square box [m].
         half_height: Height of each half [m]; the shear plane is at z = half_height.
-        shear_speed: Speed of the lower half along +x [m/s].
+        shear_speed: Speed of the lower half along +x [m/s]. The default 0.02 m/s keeps the CI sample
+            quasi-static: inertial number I = (v / 10 d) d sqrt(rho / sigma) = 6e-4 < 1e-3 for d = 5.5 mm,
+            rho = 3000 kg/m^3, sigma = 30 kPa (a shear band of about ten diameters). At 0.05 m/s (I = 1.6e-3,
+            the default until 2026-12-21) the peak stresses were 25-45 % higher and the lid force jumped
+            above 2 % of its target when force chains collapsed.
         displacement: Shear displacement at the end of the run [m].
         settle_time: Time of the fall and consolidation under the lid before shearing [s].
         fill: Solid volume of the sample over the volume of both halves [-] (sets the sphere count).
@@ -86,11 +108,15 @@ class ShearBox:
         approach_speed: Lid speed [m/s] while it touches nothing (the descent onto the sample).
         samples: Rows of the history over the shear (the record interval is set from it).
         seed: Seed of the lattice jitter and radii.
+        wall_friction: Friction between the soil and the box (both halves and the lid) [-]; 0, the default,
+            is a frictionless box, as DEM shear boxes usually are: the lid's force then reaches the shear
+            plane without the part the walls carry by friction (Janssen), the normal stress that the
+            Mohr-Coulomb fit takes. None: the scene's soil-wall values.
     """
 
     side: float = 0.04
     half_height: float = 0.015
-    shear_speed: float = 0.05
+    shear_speed: float = 0.02
     displacement: float = 0.003
     settle_time: float = 0.4
     gap: float | None = None
@@ -102,6 +128,7 @@ class ShearBox:
     approach_speed: float = 0.1
     samples: int = 40
     seed: int = 1
+    wall_friction: float | None = 0.0
 
 
 @dataclass
@@ -161,50 +188,68 @@ def _sample(scene, box: ShearBox):
 
 
 def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None):
-    """(sim, lower, upper, lid, plan): the shear test of ``scene``'s materials at ``normal_stress`` [Pa]."""
+    """(sim, lower, upper, lid, plan): the shear test of ``scene``'s materials at ``normal_stress`` [Pa];
+    lower and upper are :class:`BoxHalf` (a tool per face), lid a DrivenTool under the servo."""
     positions, radii = _sample(scene, box)
     top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
     gap = float(radii.max()) if box.gap is None else float(box.gap)
-    builder = sample_builder(scene, positions, radii)
+    builder = sample_builder(scene, positions, radii, box.wall_friction)
     model = builder.finalize(device)
     dt = float(scene.run.dt)
     area = box.side ** 2
     settle_steps = int(round(box.settle_time / dt))
     shear_steps = int(round(box.displacement / box.shear_speed / dt))
     record_every = max(1, shear_steps // box.samples)
-    wall = scene.wall_material.name
+    wall = BOX_MATERIAL
     gain = box.servo_gain
     if gain is None:
         gain = box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
-    lower = DrivenTool("lower", *open_box_mesh(box.side, 0.0, box.half_height - 0.5 * gap, floor=True), wall,
-                       drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=settle_steps),
-                       record_every=record_every)
-    upper = Tool("upper", *open_box_mesh(box.side, box.half_height + 0.5 * gap, top, floor=False), wall,
-                 record_every=record_every)
+    lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, wall, record_every=record_every,
+                                drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=settle_steps))
+                     for face, v, t in box_faces(box.side, 0.0, box.half_height - 0.5 * gap, floor=True)])
+    upper = BoxHalf([Tool(f"upper_{face}", v, t, wall, record_every=record_every)
+                     for face, v, t in box_faces(box.side, box.half_height + 0.5 * gap, top, floor=False)])
     lid = DrivenTool("lid", *lid_mesh(box.side, top), wall, record_every=record_every,
                      drive=ServoDrive(axis=(0, 0, 1), target_force=normal_stress * area, gain=gain,
                                       max_speed=box.servo_max_speed,
                                       integral_time=box.servo_integral_time, approach_speed=box.approach_speed))
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=[lower, upper, lid], check_interval=record_every * 10,
-                     use_graph=not model.device.is_cpu)  # Warp's CPU capture does not replay Mesh.refit (servo.py)
+                     interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
     plan = dict(settle_steps=settle_steps, shear_steps=shear_steps, record_every=record_every, area=area,
                 gain=gain, top=top, gap=gap)
     return sim, lower, upper, lid, plan
 
 
-def sample_builder(scene, positions, radii) -> ModelBuilder:
-    """The scene's soil and wall materials, their pairs, gravity and the sample (no bin walls, no tools)."""
+BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
+
+
+def sample_builder(scene, positions, radii, wall_friction: float | None = None) -> ModelBuilder:
+    """The scene's soil, the box material (:data:`BOX_MATERIAL`: a copy of the scene's wall material), the
+    soil-box pair, gravity and the sample (no bin walls, no tools).
+
+    The soil-box pair takes the scene's soil-wall values (its pair entry, or the soil's own where the walls
+    are of soil); with ``wall_friction`` [-] given, the box is that rough (0: frictionless), with no rolling
+    friction and no adhesion (cohesion energy density 0) against the soil.
+    """
+    import dataclasses
+
     builder = ModelBuilder(gravity=scene.run.gravity)
-    used = {scene.soil.name, scene.wall_material.name}
-    for m in scene.materials():
-        if m.name in used:
-            builder.add_material(m)
-    for pair in scene.pairs:
-        if pair.a in used and pair.b in used:
-            builder.set_pair(pair.a, pair.b, friction=pair.friction, restitution=pair.restitution,
-                             rolling_friction=pair.rolling_friction, **pair.properties)
-    builder.add_particles(positions, radii, scene.soil.name)
+    soil, wall = scene.soil, scene.wall_material
+    builder.add_material(soil)
+    builder.add_material(dataclasses.replace(wall, name=BOX_MATERIAL))
+    pair = next((p for p in scene.pairs if {p.a, p.b} == {soil.name, wall.name} and soil.name != wall.name), None)
+    if pair is not None:
+        values = dict(friction=pair.friction, restitution=pair.restitution, rolling_friction=pair.rolling_friction,
+                      **pair.properties)
+    else:  # walls of soil, or of a material that agrees with it (the scene's validation checked that)
+        values = dict(friction=soil.friction, restitution=soil.restitution, rolling_friction=soil.rolling_friction,
+                      **dict(soil.properties))
+    if wall_friction is not None:
+        values.update(friction=float(wall_friction), rolling_friction=0.0)
+        if "cohesion_energy_density" in values or "cohesion_energy_density" in dict(soil.properties):
+            values["cohesion_energy_density"] = 0.0
+    builder.set_pair(soil.name, BOX_MATERIAL, **values)
+    builder.add_particles(positions, radii, soil.name)
     return builder
 
 

@@ -79,6 +79,10 @@ MATERIAL = {
     "shear_stiffness": Attr("warpdem:shearStiffness", D, "stiffness", required=False),
 }
 MATERIAL_DYNAMIC_FRICTION = "physics:dynamicFriction"
+# The contact-law parts a material's values were calibrated with ("cohesion=sjkr;rolling=epsd2"): a
+# scene using the material must choose them too (written by warpdem calibrate into calibrated_soil.usda)
+MATERIAL_CALIBRATED_WITH = Attr("warpdem:material:calibratedWith", Sdf.ValueTypeNames.String, required=False)
+CALIBRATED_PART_KINDS = ("normal", "tangential", "rolling", "cohesion")  # contact.<kind> recorded there
 
 PAIR_MATERIALS = "warpdem:pair:materials"  # relationship to the two material prims
 PAIR = {

@@ -23,7 +23,8 @@ from .files import atomic_write_text
 from .tree import BinSpec, Scene, ToolSpec
 from .usd_read import load_scene, mesh_from_prim, stage_to_scene  # noqa: F401  (re-exported)
 
-__all__ = ["load_scene", "save_scene", "scene_to_stage", "stage_to_scene", "mesh_from_prim", "write_tool_mesh",
+__all__ = ["load_scene", "save_scene", "scene_to_stage", "stage_to_scene", "mesh_from_prim", "write_tool_mesh", "write_material",
+           "calibrated_with",
            "scene_text"]
 
 
@@ -81,6 +82,51 @@ def _bin_display(stage, path: str, b: BinSpec) -> None:
     mesh.CreateDisplayOpacityAttr([0.25])
 
 
+def _material_prim(stage, path: str, m) -> Usd.Prim:
+    """A UsdShade.Material with PhysicsMaterialAPI holding every field of ``m`` (a Material)."""
+    prim = UsdShade.Material.Define(stage, path).GetPrim()
+    UsdPhysics.MaterialAPI.Apply(prim)
+    _set_fields(prim, schema.MATERIAL, m)
+    _set_extra(prim, schema.material_attributes(), dict(m.properties))
+    prim.CreateAttribute(schema.MATERIAL_DYNAMIC_FRICTION, Sdf.ValueTypeNames.Float).Set(m.friction)
+    return prim
+
+
+def calibrated_with(contact) -> str:
+    """The ``warpdem:material:calibratedWith`` text of a contact law: ``normal=hertz;...;cohesion=sjkr``."""
+    return ";".join(f"{kind}={getattr(contact, kind)}" for kind in schema.CALIBRATED_PART_KINDS)
+
+
+def write_material(path, material, contact, *, source: str = "") -> Path:
+    """A .usda holding one physics material (the defaultPrim, named as ``material``) and the contact-law
+    parts its values assume (``warpdem:material:calibratedWith``), written atomically.
+
+    A tillage scene uses it by referencing it from its own material prim, with no opinions of its own::
+
+        def Material "Soil" (prepend references = @calibrated_soil.usda@) {}
+
+    and the scene loader refuses a scene whose contact law lacks one of the recorded parts.
+
+    Args:
+        path: The file to write (.usda).
+        material: The :class:`~warpdem.contact.materials.Material` (SI values).
+        contact: The :class:`~warpdem.contact.law.ContactLaw` the values were calibrated with.
+        source: What the values come from (the layer's documentation).
+    """
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    UsdPhysics.SetStageKilogramsPerUnit(stage, 1.0)
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.z)
+    prim = _material_prim(stage, f"/{material.name}", material)
+    _set(prim, schema.MATERIAL_CALIBRATED_WITH, calibrated_with(contact))
+    stage.SetDefaultPrim(prim)
+    stage.GetRootLayer().documentation = f"physics material written by warpdem: {source}" if source else "physics material"
+    atomic_write_text(path, stage.GetRootLayer().ExportToString())
+    return path
+
+
 def scene_to_stage(scene: Scene, stage: Usd.Stage | None = None) -> Usd.Stage:
     """Write a Scene into a stage (in memory unless given), in metres, kilograms, z up."""
     stage = stage or Usd.Stage.CreateInMemory()
@@ -102,12 +148,7 @@ def scene_to_stage(scene: Scene, stage: Usd.Stage | None = None) -> Usd.Stage:
     UsdGeom.Scope.Define(stage, at("materials"))
     material_prims = {}
     for m in scene.materials():
-        prim = UsdShade.Material.Define(stage, f"{at('materials')}/{m.name}").GetPrim()
-        UsdPhysics.MaterialAPI.Apply(prim)
-        _set_fields(prim, schema.MATERIAL, m)
-        _set_extra(prim, schema.material_attributes(), dict(m.properties))
-        prim.CreateAttribute(schema.MATERIAL_DYNAMIC_FRICTION, Sdf.ValueTypeNames.Float).Set(m.friction)
-        material_prims[m.name] = prim
+        material_prims[m.name] = _material_prim(stage, f"{at('materials')}/{m.name}", m)
     if scene.pairs:
         UsdGeom.Scope.Define(stage, at("pairs"))
     for pair in scene.pairs:

@@ -113,6 +113,7 @@ class _Reader:
         self.units = _Units(stage)
         self.messages: list[str] = []
         self.where: dict[str, tuple[str, str]] = {}  # scene path -> (prim path, attribute)
+        self.calibrated_with: dict[str, tuple] = {}  # material name -> (prim, warpdem:material:calibratedWith)
 
     def problem(self, prim, attribute: str | None, message: str) -> None:
         where = str(prim.GetPath() if hasattr(prim, "GetPath") else prim)
@@ -207,6 +208,32 @@ class _Reader:
         return material
 
 
+def _check_calibrated_parts(reader: _Reader, scene: Scene, contact_prim) -> None:
+    """A material calibrated with contact-law parts (``warpdem:material:calibratedWith``) that this scene
+    uses (soil, walls or a tool) needs the same parts here: without them its calibrated values (a cohesion
+    energy density, a rolling friction) would not act, and the run would look plausible and be wrong."""
+    used = {m.name for m in (scene.soil, scene.wall, *(t.material for t in scene.tools)) if m is not None}
+    where = str(contact_prim.GetPath() if hasattr(contact_prim, "GetPath") else contact_prim)
+    for name, (prim, text) in reader.calibrated_with.items():
+        if name not in used:
+            continue
+        for item in filter(None, (t.strip() for t in text.split(";"))):
+            kind, _, wanted = item.partition("=")
+            if kind not in schema.CALIBRATED_PART_KINDS or not wanted:
+                reader.problem(prim, schema.MATERIAL_CALIBRATED_WITH.name,
+                               f"{item!r} is not KIND=PART with KIND one of {', '.join(schema.CALIBRATED_PART_KINDS)}")
+                continue
+            have = str(getattr(scene.contact, kind, "") or "none")
+            need = [n for n in wanted.split(",") if n and n != "none"]
+            ok = all(n in have.split(",") for n in need) if kind == "cohesion" else have == wanted
+            if not ok:
+                attr = schema.contact_attributes()[kind].name
+                reader.problem(prim, schema.MATERIAL_CALIBRATED_WITH.name,
+                               f"this material was calibrated with contact.{kind} = {wanted!r}, but the scene's is "
+                               f"{have!r}: its values assume that part and would not mean the same here; set {attr} "
+                               f"on {where} to {wanted!r}" + (" (or add it to the list)" if kind == "cohesion" else ""))
+
+
 def _read_materials(reader: _Reader, root: str) -> dict:
     materials = {}
     scope = reader.prim(f"{root}/{schema.PRIMS['materials']}", "the physics materials")
@@ -223,7 +250,10 @@ def _read_materials(reader: _Reader, root: str) -> dict:
                  for p in schema.extra_pair_properties()}
         values["properties"] = tuple(sorted((k, v) for k, v in extra.items() if v is not None))
         reader.unknown_attributes(prim, [a.name for a in schema.material_attributes().values()]
-                                  + [schema.MATERIAL_DYNAMIC_FRICTION])
+                                  + [schema.MATERIAL_DYNAMIC_FRICTION, schema.MATERIAL_CALIBRATED_WITH.name])
+        calibrated = reader.value(prim, schema.MATERIAL_CALIBRATED_WITH, f"materials.{prim.GetName()}.calibrated_with")
+        if calibrated:
+            reader.calibrated_with[prim.GetName()] = (prim, str(calibrated))
         materials[str(prim.GetPath())] = (unvalidated(Material, name=prim.GetName(), **values), str(prim.GetPath()))
     if not materials:
         reader.problem(scope, None, "has no material (a UsdShade.Material with PhysicsMaterialAPI applied)")
@@ -324,6 +354,7 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
             scene.wall = None
     if part["tools"] is not None:
         scene.tools = [_read_tool(reader, prim, materials) for prim in part["tools"].GetChildren()]
+    _check_calibrated_parts(reader, scene, part["contact"] or f"{root}/{schema.PRIMS['contact']}")
     pairs = stage.GetPrimAtPath(f"{root}/{schema.PRIMS['pairs']}")
     for prim in (pairs.GetChildren() if pairs else []):
         targets = prim.GetRelationship(schema.PAIR_MATERIALS).GetTargets() if prim.GetRelationship(
