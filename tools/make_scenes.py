@@ -215,10 +215,11 @@ def lab_shear_ci() -> Scene:
     scene.name = "lab_shear_ci"
     scene.description = ("Shear box at a CI scale (warpdem lab shear, docs/lab.md): the soil of narrow_blade_ci.usda\n"
                          "(3000 kg/m^3, friction 0.5, restitution 0.5, linear law) with spheres of 2.5-3 mm and k_n = k_s =\n"
-                         "2e5 N/m (the overlap under 70 kPa stays below 1 % of the radius), dt 2e-5 s; the blade and the\n"
-                         "bin are not used by the lab.")
+                         "2e5 N/m (the overlap under 70 kPa stays below 1 % of the radius), dt 5e-6 s (0.14 sqrt(m/k):\n"
+                         "at 2e-5 s, 0.55 sqrt(m/k), the sticking contacts' tangential-rotational mode was unstable and\n"
+                         "the peak shear stress 2-5 x too low, docs/lab.md); the blade and the bin are not used by the lab.")
     for path, value in (("soil.normal_stiffness", 2e5), ("soil.shear_stiffness", 2e5), ("bed.radius_min", 0.0025),
-                        ("bed.radius_max", 0.003), ("run.dt", 2e-5)):
+                        ("bed.radius_max", 0.003), ("run.dt", 5e-6)):
         set_parameter(scene, path, value)
     return scene
 

@@ -149,7 +149,8 @@ class _Problem:
     parameter unit]. A model's prediction comes with its own simulation variance (one run's), so
     u² = sd² + var/R; models are compared by their deviance χ² + Σ ln u² (−2 ln L up to a constant)."""
 
-    def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray):
+    def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray, var_floor=0.0):
+        self.var_floor = var_floor  # (Q,) the least simulation variance a prediction is given
         self.y = data.values
         self.sd = data.sd
         self.replicates = replicates
@@ -162,7 +163,9 @@ class _Problem:
         self.p_free = jacobian.shape[2]
 
     def u(self, var: np.ndarray) -> np.ndarray:
-        return np.sqrt(self.sd**2 + var / self.replicates)
+        # an interpolated or shifted variance can fall below what any run gives (to 0 where extrapolated):
+        # floored at half the pooled baseline variance, the least a real run's shrunk variance can be
+        return np.sqrt(self.sd**2 + np.maximum(var, self.var_floor) / self.replicates)
 
     def whitened(self, predicted: np.ndarray, var: np.ndarray, mask=None) -> np.ndarray:
         mask = self.mask if mask is None else mask
@@ -403,7 +406,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         steps[path] = h
         shifted, _ = mean_var(simulate({path: float(get_parameter(scene, path)) + h}, f"free-{path}"))
         jac[..., k] = (shifted - y_base) / h
-    problem = _Problem(data, replicates, jac)
+    problem = _Problem(data, replicates, jac, var_floor=0.5 * pooled)
     N = problem.n
     chi2_before, _ = problem.chi2(y_base, v_base)
     free_values = {p: float(get_parameter(scene, p)) for p in free}
@@ -412,10 +415,25 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return {p: free_values[p] + float(d) for p, d in zip(free, delta)}
 
     null_delta = problem.fit_free(y_base, v_base)[0]
+    null_pred, null_var = y_base, v_base
     if len(free):
-        null_pred, null_var = mean_var(simulate(free_settings(null_delta), "null-free-fit"))
-    else:
-        null_pred, null_var = y_base, v_base
+        # the linear step, checked by real runs; where the response is not linear (friction past its
+        # saturation, a looser packing) the step can make the fit worse: then half the step is run too,
+        # and the null model is the best simulated of no step, half and the whole
+        tried = [(chi2_before, np.zeros(len(free)), y_base, v_base)]
+        for fraction, stage in ((1.0, "null-free-fit"), (0.5, "null-free-fit-half")):
+            pred, var = mean_var(simulate(free_settings(fraction * null_delta), stage))
+            tried.append((problem.chi2(pred, var)[0], fraction * null_delta, pred, var))
+            if tried[-1][0] <= chi2_before:
+                break
+        best_try = min(tried, key=lambda t: t[0])
+        if best_try is not tried[1]:
+            notes.append("the free parameters' linear step (" + ", ".join(
+                f"{p} {free_values[p]:.4g} -> {free_values[p] + d:.4g}" for p, d in zip(free, null_delta))
+                + f") made the fit worse in real runs (chi2 {chi2_before:.4g} -> {tried[1][0]:.4g}); the null "
+                "model keeps " + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
+                + f" (chi2 {best_try[0]:.4g}): the response to them is not linear over that range")
+        _, null_delta, null_pred, null_var = best_try
     chi2_null, dev_null = problem.chi2(null_pred, null_var)
     dof_null = N - len(free)
     bic_null = dev_null + len(free) * math.log(N)
@@ -685,6 +703,17 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred, "null": null_pred,
                 "rows": rows})
     result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
+    after = result.mohr_coulomb.get("after")
+    if after and (abs(after["cohesion_error [-]"]) > 0.1 or abs(after["friction_angle_error [-]"]) > 0.1):
+        measured = result.mohr_coulomb["measured"]
+        sd = noise.get("shear_strength", {}).get("simulation_sd_of_mean")
+        result.notes.append(
+            f"Mohr-Coulomb line of the final model: c {after['cohesion [Pa]']:.4g} Pa, phi "
+            f"{after['friction_angle [deg]']:.3g} deg, against the measured c {measured['cohesion [Pa]']:.4g} Pa, "
+            f"phi {measured['friction_angle [deg]']:.3g} deg (off by {100 * after['cohesion_error [-]']:.0f} % and "
+            f"{after['friction_angle_error [deg]']:.2g} deg): the shear strengths it was fitted to do not pin c and "
+            f"phi on this design" + (f" (simulation sd of a condition's mean {sd:.3g} Pa)" if sd else "")
+            + "; more normal stresses, more replicates or a larger sample would")
     from .report import write_report
 
     write_report(result, data, scene, plots=plots)

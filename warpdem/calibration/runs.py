@@ -36,15 +36,22 @@ from .measured import QUANTITIES, measure_key
 __all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "WorkerDied"]
 
 
+# modules that do not shape a run's numbers (the loop's statistics, its report, the command lines)
+_NOT_IN_RUNS = {"calibration/loop.py", "calibration/stats.py", "calibration/report.py", "calibration/cli.py",
+                "calibration/synthetic.py", "cli.py"}
+
+
 @functools.lru_cache(maxsize=1)
 def code_digest() -> str:
-    """SHA-256 of warpdem's own source files (every .py of the package, by relative path): part of every cache
-    key, so that a run cached by other code (another version, or a change to the engine or the lab tests) is
-    run again rather than reused."""
+    """SHA-256 of warpdem's source files that make a run (every .py of the package but :data:`_NOT_IN_RUNS`,
+    by relative path): part of every cache key, so that a run cached by other code (another version, a
+    change to the engine or the lab tests) is run again rather than reused."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
-        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+        name = path.relative_to(root).as_posix()
+        if name not in _NOT_IN_RUNS:
+            h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
 

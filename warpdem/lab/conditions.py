@@ -38,7 +38,10 @@ LAB_PARAMETERS = {
     "lab.approach_speed": ("m/s", "speed of the lid while it touches nothing (its descent onto the sample)"),
     "lab.servo_max_speed": ("m/s", "cap on the lid's speed under the servo"),
     "lab.wall_friction": ("-", "friction between the soil and the box (0: frictionless, the default)"),
+    "lab.prep_friction": ("-", "inter-particle friction while the sample is prepared (0: dense, the default)"),
 }
+
+_ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.prep_friction")  # may be 0
 
 # measure key of a lab run -> (SI unit, what it is)
 LAB_MEASURES = {
@@ -77,8 +80,8 @@ def box_of(settings: dict, box: ShearBox = ShearBox()) -> tuple[float, ShearBox]
             problems.append(f"{path}: not a lab parameter (one of {', '.join(LAB_PARAMETERS)})")
             continue
         v = float(value)
-        if not math.isfinite(v) or (path not in ("lab.seed", "lab.wall_friction") and v <= 0) or v < 0:
-            bound = "a number >= 0" if path in ("lab.seed", "lab.wall_friction") else "a positive number"
+        if not math.isfinite(v) or (path not in _ZERO_ALLOWED and v <= 0) or v < 0:
+            bound = "a number >= 0" if path in _ZERO_ALLOWED else "a positive number"
             problems.append(f"{path} = {value!r}: must be {bound} [{LAB_PARAMETERS[path][0]}]")
             continue
         if path == "lab.normal_stress":

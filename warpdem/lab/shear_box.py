@@ -112,23 +112,29 @@ class ShearBox:
             is a frictionless box, as DEM shear boxes usually are: the lid's force then reaches the shear
             plane without the part the walls carry by friction (Janssen), the normal stress that the
             Mohr-Coulomb fit takes. None: the scene's soil-wall values.
+        prep_friction: Inter-particle friction [-] while the sample falls and consolidates under the lid
+            (no rolling friction then); the test's own values take over at the start of the shear. 0, the
+            default, gives a dense sample whatever the tested friction, as laboratory samples are prepared to
+            a density; None: the test's own friction throughout (the higher it is, the looser the sample:
+            at friction 1.05 the CI box gave phi 14 deg, no more than at 0.5).
     """
 
     side: float = 0.04
     half_height: float = 0.015
     shear_speed: float = 0.02
     displacement: float = 0.003
-    settle_time: float = 0.4
+    settle_time: float = 0.2
     gap: float | None = None
     fill: float = 0.55
     servo_gain: float | None = None
     servo_alpha: float = 1.5
     servo_integral_time: float = 2e-3
     servo_max_speed: float = 0.05
-    approach_speed: float = 0.1
+    approach_speed: float = 0.5
     samples: int = 40
     seed: int = 1
     wall_friction: float | None = 0.0
+    prep_friction: float | None = 0.0
 
 
 @dataclass
@@ -187,13 +193,24 @@ def _sample(scene, box: ShearBox):
     return lattice_bed((nx, nx, nz), spacing, r0, r1, seed=box.seed)
 
 
-def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None):
+def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, sample=None):
     """(sim, lower, upper, lid, plan): the shear test of ``scene``'s materials at ``normal_stress`` [Pa];
-    lower and upper are :class:`BoxHalf` (a tool per face), lid a DrivenTool under the servo."""
-    positions, radii = _sample(scene, box)
-    top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
+    lower and upper are :class:`BoxHalf` (a tool per face), lid a DrivenTool under the servo.
+
+    ``sample``: None (the lattice, falling; the lower half starts at ``settle_time``), or a prepared sample
+    to shear at once: a dict of ``positions``, ``velocities``, ``angular_velocities`` (N, 3) [m, m/s,
+    rad/s], ``radii`` (N,) [m], ``top`` (the upper half's top) and ``lid`` (the lid's height) [m].
+    """
+    if sample is None:
+        positions, radii = _sample(scene, box)
+        top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
+        lid_z, velocities, spins = top, None, None
+    else:
+        positions, radii, top, lid_z = sample["positions"], sample["radii"], sample["top"], sample["lid"]
+        velocities, spins = sample["velocities"], sample["angular_velocities"]
     gap = float(radii.max()) if box.gap is None else float(box.gap)
-    builder = sample_builder(scene, positions, radii, box.wall_friction)
+    builder = sample_builder(scene, None, radii, box.wall_friction)
+    builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
     model = builder.finalize(device)
     dt = float(scene.run.dt)
     area = box.side ** 2
@@ -204,19 +221,20 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     gain = box.servo_gain
     if gain is None:
         gain = box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
+    start = settle_steps if sample is None else 0
     lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, wall, record_every=record_every,
-                                drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=settle_steps))
+                                drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=start))
                      for face, v, t in box_faces(box.side, 0.0, box.half_height - 0.5 * gap, floor=True)])
     upper = BoxHalf([Tool(f"upper_{face}", v, t, wall, record_every=record_every)
                      for face, v, t in box_faces(box.side, box.half_height + 0.5 * gap, top, floor=False)])
-    lid = DrivenTool("lid", *lid_mesh(box.side, top), wall, record_every=record_every,
+    lid = DrivenTool("lid", *lid_mesh(box.side, lid_z), wall, record_every=record_every,
                      drive=ServoDrive(axis=(0, 0, 1), target_force=normal_stress * area, gain=gain,
                                       max_speed=box.servo_max_speed,
                                       integral_time=box.servo_integral_time, approach_speed=box.approach_speed))
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
                      interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
     plan = dict(settle_steps=settle_steps, shear_steps=shear_steps, record_every=record_every, area=area,
-                gain=gain, top=top, gap=gap)
+                gain=gain, top=top, lid=lid_z, gap=gap, radii=radii)
     return sim, lower, upper, lid, plan
 
 
@@ -225,7 +243,7 @@ BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall
 
 def sample_builder(scene, positions, radii, wall_friction: float | None = None) -> ModelBuilder:
     """The scene's soil, the box material (:data:`BOX_MATERIAL`: a copy of the scene's wall material), the
-    soil-box pair, gravity and the sample (no bin walls, no tools).
+    soil-box pair, gravity and the sample (no bin walls, no tools; no particles if ``positions`` is None).
 
     The soil-box pair takes the scene's soil-wall values (its pair entry, or the soil's own where the walls
     are of soil); with ``wall_friction`` [-] given, the box is that rough (0: frictionless), with no rolling
@@ -249,7 +267,8 @@ def sample_builder(scene, positions, radii, wall_friction: float | None = None) 
         if "cohesion_energy_density" in values or "cohesion_energy_density" in dict(soil.properties):
             values["cohesion_energy_density"] = 0.0
     builder.set_pair(soil.name, BOX_MATERIAL, **values)
-    builder.add_particles(positions, radii, soil.name)
+    if positions is not None:
+        builder.add_particles(positions, radii, soil.name)
     return builder
 
 
@@ -270,25 +289,57 @@ def _lid_stiffness(scene, box: ShearBox, radii) -> float:
 
 
 def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, progress=None) -> ShearResult:
-    """Run one direct shear test of ``scene``'s soil at the normal stress [Pa]; returns the histories."""
+    """Run one direct shear test of ``scene``'s soil at the normal stress [Pa]; returns the histories.
+
+    With ``box.prep_friction`` set (the default), the sample falls and is consolidated under the lid with
+    that inter-particle friction and no rolling friction; then the test's own contact law takes over for
+    the shear: a new simulation from the consolidated state (positions, velocities, spins, the lid's height
+    and its servo's integral; the contacts' tangential springs start from zero). With None, one simulation
+    with the test's contact law throughout (its friction then also sets how loose the sample packs).
+    """
     import time as _time
 
-    sim, lower, upper, lid, plan = build(scene, normal_stress, box, device=device)
     start = _time.perf_counter()
-    total = plan["settle_steps"] + plan["shear_steps"]
-    every = plan["record_every"]
-    total = int(math.ceil(total / every)) * every
-    sim.step(total)
+    if box.prep_friction is None:
+        sim, lower, upper, lid, plan = build(scene, normal_stress, box, device=device)
+        every = plan["record_every"]
+        sim.step(int(math.ceil((plan["settle_steps"] + plan["shear_steps"]) / every)) * every)
+        phases = [(sim, lower, upper, lid, 0, plan["top"])]
+    else:
+        from ..sweep.plan import scene_for
+
+        prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0})
+        first, lower1, upper1, lid1, plan = build(prep, normal_stress, box, device=device)
+        every = plan["record_every"]
+        settle = int(math.ceil(plan["settle_steps"] / every)) * every
+        first.step(settle)
+        sample = dict(positions=first.positions(), velocities=first.velocities(),
+                      angular_velocities=first.angular_velocities(), radii=plan["radii"], top=plan["top"],
+                      lid=plan["lid"] + float(lid1.offset()[2]))
+        sim, lower, upper, lid, _ = build(scene, normal_stress, box, device=device, sample=sample)
+        key = f"tool/{lid.name}/drive_integral"
+        sim.state.extra[key].assign(first.state.extra[key])
+        sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
+        phases = [(first, lower1, upper1, lid1, 0, plan["top"]), (sim, lower, upper, lid, settle, sample["lid"])]
     wall_seconds = _time.perf_counter() - start
     area = plan["area"]
-    h_up, h_lid = upper.force_history(), lid.force_history()
-    offset = lower.offset_history()
-    lid_offset = lid.offset_history()
-    time = h_up["time"]
-    shear = (h_up["force"][:, 0] + h_lid["force"][:, 0]) / area
-    shearing = time > plan["settle_steps"] * sim.dt + 1e-12
-    return ShearResult(normal_stress=float(normal_stress), area=area, time=time, displacement=offset[:, 0],
-                       shear_stress=shear, lid_force=h_lid["force"][:, 2], lid_height=plan["top"] + lid_offset[:, 2],
-                       shearing=shearing, particles=sim.model.particle_count, steps=total,
-                       wall_seconds=wall_seconds, info=dict(gain=plan["gain"], dt=sim.dt,
-                                                            lower_force_x=lower.force_history()["force"][:, 0]))
+    parts = {k: [] for k in ("time", "shear", "lid_force", "lid_height", "displacement", "lower_x", "shearing")}
+    for s, lo, up, li, step0, lid_z in phases:
+        h_up, h_lid = up.force_history(), li.force_history()
+        t = h_up["time"] + step0 * s.dt
+        parts["time"].append(t)
+        parts["shear"].append((h_up["force"][:, 0] + h_lid["force"][:, 0]) / area)
+        parts["lid_force"].append(h_lid["force"][:, 2])
+        parts["lid_height"].append(lid_z + li.offset_history()[:, 2])
+        parts["displacement"].append(lo.offset_history()[:, 0])
+        parts["lower_x"].append(lo.force_history()["force"][:, 0])
+        if len(phases) == 1:  # the lower half starts at settle_steps
+            parts["shearing"].append(t > plan["settle_steps"] * s.dt + 1e-12)
+        else:  # preparation, then the shear from its first step
+            parts["shearing"].append(np.full(len(t), step0 > 0))
+    joined = {k: np.concatenate(v) for k, v in parts.items()}
+    return ShearResult(normal_stress=float(normal_stress), area=area, time=joined["time"],
+                       displacement=joined["displacement"], shear_stress=joined["shear"],
+                       lid_force=joined["lid_force"], lid_height=joined["lid_height"], shearing=joined["shearing"],
+                       particles=sim.model.particle_count, steps=int(sum(p[0].state.step_count for p in phases)),
+                       wall_seconds=wall_seconds, info=dict(gain=plan["gain"], dt=sim.dt, lower_force_x=joined["lower_x"]))
