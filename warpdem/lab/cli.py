@@ -23,7 +23,7 @@ def add_parser(sub) -> None:
     p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
     p.add_argument("--side", type=float, help="inner side of the square box [m] (default 0.04)")
     p.add_argument("--displacement", type=float, help="shear displacement [m] (default 0.003)")
-    p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.05)")
+    p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.02)")
     p.set_defaults(handler=_shear)
 
 
