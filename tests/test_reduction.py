@@ -5,7 +5,7 @@ import pytest
 import warp as wp
 
 from helpers import DEVICE
-from warpdem.engine.reduction import PairSum
+from warpdem.engine.reduction import PairSum, SegmentedPairSum
 
 
 @pytest.mark.parametrize("count", [1, 31, 32, 33, 1025, 181_704])
@@ -27,3 +27,26 @@ def test_pair_sum_matches_float64_and_repeats_bitwise(count):
     total.launch(a, b)  # the same order again: bitwise the same
     assert np.array_equal(total.total_first.numpy()[0], got_first)
     assert np.array_equal(total.total_second.numpy()[0], got_second)
+
+
+def test_segmented_sum_is_bitwise_each_segment_alone():
+    # segments of unequal lengths (one stage to four), placed with gaps in one array: each total equals the
+    # PairSum of that segment alone bit for bit, and the float64 sum within the same bound as above
+    counts, gap = [1, 31, 33, 1025, 40_000], 7
+    starts = list(np.cumsum([0] + [c + gap for c in counts[:-1]]))
+    rng = np.random.default_rng(5)
+    size = starts[-1] + counts[-1]
+    first = rng.normal(size=(size, 3)).astype(np.float32)
+    second = rng.uniform(-5.0, 5.0, size=(size, 3)).astype(np.float32)
+    total = SegmentedPairSum(counts, starts, DEVICE)
+    total.launch(wp.array(first, dtype=wp.vec3, device=DEVICE), wp.array(second, dtype=wp.vec3, device=DEVICE))
+    got_first, got_second = total.total_first.numpy(), total.total_second.numpy()
+    for s, (c, s0) in enumerate(zip(counts, starts)):
+        alone = PairSum(c, DEVICE)
+        alone.launch(wp.array(first[s0:s0 + c], dtype=wp.vec3, device=DEVICE),
+                     wp.array(second[s0:s0 + c], dtype=wp.vec3, device=DEVICE))
+        assert np.array_equal(got_first[s], alone.total_first.numpy()[0]), s
+        assert np.array_equal(got_second[s], alone.total_second.numpy()[0]), s
+        exact = first[s0:s0 + c].astype(np.float64).sum(axis=0)
+        bound = 4 * len(alone.stage_sizes) * 32 * np.finfo(np.float32).eps * np.abs(first[s0:s0 + c]).sum(axis=0)
+        assert np.all(np.abs(got_first[s] - exact) <= bound + 1e-30)

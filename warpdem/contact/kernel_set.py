@@ -32,6 +32,7 @@ class ContactKernels(NamedTuple):
     slot_forces: wp.Kernel
     gather_slot_forces: wp.Kernel
     tool_contact_forces: wp.Kernel
+    tool_group_contact_forces: wp.Kernel
 
     @property
     def module(self) -> wp.Module:
@@ -52,4 +53,4 @@ def contact_kernels(part_set) -> ContactKernels:
     wp.set_module_options({"enable_backward": False}, module=module)
     contact_pair = define_contact_pair(part_set, module)
     sphere = define_sphere_kernels(part_set, contact_pair, module, define_contact_apart(part_set, module))
-    return ContactKernels(*sphere, define_tool_contact_forces(part_set, contact_pair, module))
+    return ContactKernels(*sphere, *define_tool_contact_forces(part_set, contact_pair, module))

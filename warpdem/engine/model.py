@@ -75,6 +75,13 @@ class Model:
     host: dict[str, np.ndarray] = field(default_factory=dict)
     particle_radius_max: float = 0.0  # [m]
     particle_radius_min: float = 0.0  # [m]
+    world_ranges: tuple = ()  # ((first particle, count), ...) of each world, in order (batched worlds)
+    particle_world: wp.array | None = None  # world index, int32 (N,)
+
+    @property
+    def world_count(self) -> int:
+        """Independent runs this model holds (batched worlds, :meth:`ModelBuilder.begin_world`); 1 for a plain model."""
+        return max(1, len(self.world_ranges))
 
     @property
     def materials(self) -> list[Material]:
@@ -104,6 +111,38 @@ class ModelBuilder:
         self.walls: list[Wall] = []
         self._box: tuple[np.ndarray, np.ndarray] | None = None
         self._count = 0
+        self._world_starts: list[int] = [0]  # first particle of each world
+
+    # worlds ----------------------------------------------------------------------
+    def begin_world(self) -> int:
+        """Start a new world: the particles added from now on form an independent run that shares the walls,
+        materials and time step but never touches the particles of other worlds (batched worlds: each
+        world's particles may occupy the same region of space as the others'). Returns its index.
+
+        Worlds are contiguous index ranges in the order they are begun; a world needs particles.
+        """
+        if self._count == self._world_starts[-1]:
+            raise ModelError([f"world {len(self._world_starts) - 1} has no particles: add its particles "
+                              "before begin_world() starts the next"])
+        self._world_starts.append(self._count)
+        return len(self._world_starts) - 1
+
+    def replicate_world(self, copies: int) -> list[int]:
+        """Add ``copies`` more worlds, each a copy of the particles of world 0 (its only world so far);
+        returns their indices. E.g. one settled bed run under W different tools."""
+        if len(self._world_starts) != 1 or self._count == 0:
+            raise ModelError(["replicate_world() copies world 0: call it once, after adding world 0's "
+                              "particles and before begin_world()"])
+        parts = [list(p) for p in (self._positions, self._radii, self._materials, self._velocities,
+                                   self._angular_velocities, self._dynamic)]
+        worlds = []
+        for _ in range(int(copies)):
+            worlds.append(self.begin_world())
+            for store, part in zip((self._positions, self._radii, self._materials, self._velocities,
+                                    self._angular_velocities, self._dynamic), parts):
+                store.extend(a.copy() for a in part)
+            self._count += self._world_starts[1]
+        return worlds
 
     # materials ---------------------------------------------------------------
     def add_material(self, material: Material) -> int:
@@ -218,6 +257,8 @@ class ModelBuilder:
         if len(bad):
             problems.append(f"particle {bad[0]} has radius {radius[bad[0]]} m: radii must be finite and > 0 "
                             f"({len(bad)} particles in all)")
+        if len(self._world_starts) > 1 and self._world_starts[-1] >= len(pos):
+            problems.append(f"world {len(self._world_starts) - 1} has no particles: add them after begin_world()")
         if len(self.walls) > 32:
             problems.append(f"{len(self.walls)} walls: at most 32 plane walls are supported "
                             "(use a triangle-mesh wall for more complex containers)")
@@ -261,6 +302,10 @@ class ModelBuilder:
             "material": mat,
             "dynamic": cat(self._dynamic, (0,), np.int32),
         }
+        starts = self._world_starts + [len(pos)]
+        world_ranges = tuple((starts[k], starts[k + 1] - starts[k]) for k in range(len(starts) - 1))
+        world = np.repeat(np.arange(len(world_ranges), dtype=np.int32), [c for _, c in world_ranges])
+        host["world"] = world
         walls = self.walls
         wall_point = np.array([w.point for w in walls], dtype=np.float32).reshape(-1, 3)
         wall_normal = np.array([w.normal for w in walls], dtype=np.float32).reshape(-1, 3)
@@ -283,6 +328,8 @@ class ModelBuilder:
             host=host,
             particle_radius_max=float(radius.max()),
             particle_radius_min=float(radius.min()),
+            world_ranges=world_ranges,
+            particle_world=wp.array(world, dtype=wp.int32, device=device),
         )
 
 

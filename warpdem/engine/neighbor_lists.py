@@ -31,7 +31,8 @@ class NeighborLists:
         pos = model.host["position"]
         n = model.particle_count
         self.grid_extent = pos.max(axis=0) - pos.min(axis=0) if n else None  # [m], shapes cell-grid tables
-        self.grid = CellGrid(n, self.cell_size, self.device, extent=self.grid_extent)
+        self.grid = CellGrid(n, self.cell_size, self.device, extent=self.grid_extent,
+                             particle_world=model.particle_world, world_count=model.world_count)
         self.allocate(1)
 
     def allocate(self, capacity: int) -> None:
@@ -53,7 +54,7 @@ class NeighborLists:
         self.grid.build(state.particle_position, state.status)
         wp.launch(build_neighbor_list, dim=m.particle_count, device=self.device, inputs=[
             *self.grid.query_arguments(), self.grid.bucket_fill, self.grid.bucket_items, self.grid.particle_cell,
-            m.particle_radius, self.skin, state.neighbor_capacity, m.wall_count, m.wall_point, m.wall_normal,
+            self.grid.particle_world, m.particle_radius, self.skin, state.neighbor_capacity, m.wall_count, m.wall_point, m.wall_normal,
             state.particle_position, self.previous_count, self.previous_index, self.previous_history,
         ], outputs=[
             state.neighbor_count, state.neighbor_index, state.contact_history, state.position_at_rebuild,

@@ -21,11 +21,20 @@ class CellGrid:
         extent: Size [m] of the region the particles occupy, (3,); shapes the bucket table.
     """
 
-    def __init__(self, particle_count: int, cell_size: float, device, bucket_capacity: int = 16, extent=None):
+    def __init__(self, particle_count: int, cell_size: float, device, bucket_capacity: int = 16, extent=None,
+                 particle_world: wp.array | None = None, world_count: int = 1):
         self.cell_size = float(cell_size)
         self.inverse_cell_size = 1.0 / self.cell_size
         self.device = device
-        self.table_dims = table_dimensions(extent, self.cell_size, particle_count)
+        self.world_count = max(1, int(world_count))
+        self.world_stride = world_stride(extent, self.cell_size, self.world_count)
+        self.particle_world = (particle_world if particle_world is not None
+                               else wp.zeros(particle_count, dtype=wp.int32, device=device))
+        table_extent = extent
+        if self.world_count > 1:  # the worlds side by side along x, in cells of their own
+            table_extent = np.asarray(extent, float).copy()
+            table_extent[0] = self.world_count * self.world_stride * self.cell_size
+        self.table_dims = table_dimensions(table_extent, self.cell_size, particle_count)
         self.bucket_count = int(np.prod(self.table_dims))
         self.particle_cell = wp.zeros(particle_count, dtype=wp.vec3i, device=device)
         self.allocate(bucket_capacity)
@@ -39,7 +48,7 @@ class CellGrid:
         """Bin the particles; a bucket overflow is flagged in ``status`` (slot 7)."""
         wp.launch(clear_buckets, dim=self.bucket_count, inputs=[self.bucket_fill], device=self.device)
         wp.launch(insert_particles, dim=particle_position.shape[0], device=self.device, inputs=[
-            particle_position, self.inverse_cell_size, wp.vec3i(*self.table_dims), self.bucket_capacity,
+            particle_position, self.particle_world, self.world_stride, self.inverse_cell_size, wp.vec3i(*self.table_dims), self.bucket_capacity,
             self.bucket_fill, self.bucket_items, self.particle_cell, status])
         wp.launch(sort_buckets, dim=self.bucket_count, device=self.device,
                   inputs=[self.bucket_capacity, self.bucket_fill, self.bucket_items])
@@ -51,6 +60,16 @@ class CellGrid:
     @property
     def nbytes(self) -> int:
         return self.bucket_count * (self.bucket_capacity + 1) * 4
+
+
+def world_stride(extent, cell_size: float, world_count: int) -> int:
+    """Cells [-] between the cell grids of neighbouring batched worlds along x: a world's extent [m] in
+    cells plus a margin (its particles may spread), so that no cell, and no neighbour of a cell, of one
+    world is a cell of another. 0 for a single world."""
+    if world_count <= 1:
+        return 0
+    span = float(np.asarray(extent, float)[0]) if extent is not None else cell_size
+    return int(np.ceil(3.0 * max(span, cell_size) / cell_size)) + 4
 
 
 def table_dimensions(extent, cell_size: float, particle_count: int) -> tuple[int, int, int]:

@@ -10,14 +10,25 @@ total is the same run to run and on replay of a captured graph.
 
 from __future__ import annotations
 
+import numpy as np
 import warp as wp
 
-from ..kernels.reduce import strided_sum_pair
+from ..kernels.reduce import segmented_strided_sum_pair, strided_sum_pair
 
-__all__ = ["PairSum", "FAN_IN"]
+__all__ = ["PairSum", "SegmentedPairSum", "FAN_IN"]
 
 FAN_IN = 32
 """Elements summed by one thread in each stage."""
+
+
+def stage_sizes(count: int) -> list[int]:
+    """Partial counts of the stages of a sum of ``count`` elements: N -> ceil(N / FAN_IN) -> ... -> 1."""
+    sizes = []
+    n = max(int(count), 1)
+    while n > 1:
+        n = -(-n // FAN_IN)
+        sizes.append(n)
+    return sizes or [1]
 
 
 class PairSum:
@@ -31,13 +42,7 @@ class PairSum:
     def __init__(self, count: int, device):
         self.count = int(count)
         self.device = device
-        sizes = []
-        n = max(self.count, 1)
-        while n > 1:
-            n = -(-n // FAN_IN)
-            sizes.append(n)
-        if not sizes:
-            sizes = [1]
+        sizes = stage_sizes(self.count)
         self.stage_sizes = sizes
         self._stages = [(wp.zeros(size, dtype=wp.vec3, device=device), wp.zeros(size, dtype=wp.vec3, device=device))
                         for size in sizes]
@@ -59,3 +64,55 @@ class PairSum:
             wp.launch(strided_sum_pair, dim=size, device=self.device, inputs=[count, size, first, second],
                       outputs=[out_first, out_second])
             first, second, count = out_first, out_second, size
+
+
+class SegmentedPairSum:
+    """:class:`PairSum` of S segments at once (e.g. the tools of batched worlds): segment s is ``counts[s]``
+    elements from ``starts[s]``; each total is bitwise what a PairSum of that segment alone gives (the same
+    stages, the same order of additions), in ``total_first[s]`` and ``total_second[s]``. Segments with fewer
+    stages than the longest carry their total through the extra stages unchanged (a sum of one element).
+
+    Args:
+        counts: Length of each segment, (S,) ints.
+        starts: First element of each segment, (S,) ints.
+        device: Warp device.
+    """
+
+    def __init__(self, counts, starts, device):
+        counts = [int(c) for c in counts]
+        starts = [int(s) for s in starts]
+        if len(counts) != len(starts) or not counts:
+            raise ValueError(f"SegmentedPairSum: {len(counts)} counts and {len(starts)} starts: give one of each "
+                             "per segment, at least one")
+        self.segments = S = len(counts)
+        self.device = device
+        plans = [stage_sizes(c) for c in counts]
+        depth = max(len(p) for p in plans)
+        plans = [p + [1] * (depth - len(p)) for p in plans]  # a total carried through: one element, one partial
+        self._stages = []
+        inputs, in_starts = counts, starts
+        for d in range(depth):
+            partials = [plans[s][d] for s in range(S)]
+            out_starts = [int(v) for v in np.cumsum([0] + partials[:-1])]
+            arrays = [wp.array(np.asarray(v, dtype=np.int32), dtype=wp.int32, device=device)
+                      for v in (inputs, partials, in_starts, out_starts)]
+            total = int(sum(partials))
+            outputs = (wp.zeros(total, dtype=wp.vec3, device=device), wp.zeros(total, dtype=wp.vec3, device=device))
+            self._stages.append((max(partials), arrays, outputs))
+            inputs, in_starts = partials, out_starts
+
+    @property
+    def total_first(self) -> wp.array:
+        """The segments' sums of the first input, (S,) vec3 (valid after :meth:`launch`)."""
+        return self._stages[-1][2][0]
+
+    @property
+    def total_second(self) -> wp.array:
+        return self._stages[-1][2][1]
+
+    def launch(self, first: wp.array, second: wp.array) -> None:
+        """Sum every segment of ``first`` and ``second`` (launches only: capturable)."""
+        for width, arrays, (out_first, out_second) in self._stages:
+            wp.launch(segmented_strided_sum_pair, dim=(self.segments, width), device=self.device,
+                      inputs=[*arrays, first, second], outputs=[out_first, out_second])
+            first, second = out_first, out_second

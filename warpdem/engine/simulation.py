@@ -179,6 +179,9 @@ class Simulation(SimulationReaders):
         if every < 0:
             raise ValueError(f"reorder_every = {reorder_every} steps must be >= 0 (0: never reorder)")
         unable = self._not_renumberable()
+        if every > 0 and self.model.world_count > 1:
+            raise ValueError(f"reorder_every = {reorder_every}: a model of {self.model.world_count} batched worlds "
+                             "keeps each world's particles in one index range; pass reorder_every=0")
         if every > 0 and unable:
             raise ValueError(f"reorder_every = {reorder_every}: the interactions {unable} cannot be renumbered "
                              "(they have no reorder method); pass reorder_every=0")
@@ -276,6 +279,9 @@ class Simulation(SimulationReaders):
         unable = self._not_renumberable()
         if unable:
             raise ValueError(f"the interactions {unable} cannot be renumbered (they have no reorder method)")
+        if self.model.world_count > 1:
+            raise ValueError(f"a model of {self.model.world_count} batched worlds cannot be reordered "
+                             "(each world's particles keep one index range)")
         self._own_model()
         s = self.state
         r = spatial_order(s.particle_position, self.grid.inverse_cell_size)

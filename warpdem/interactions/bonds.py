@@ -108,6 +108,9 @@ class Bonds(BondReports):
             raise ValueError("this Bonds object is already bound to another Simulation: make one per run")
         self._sim = sim
         model = sim.model
+        if model.world_count > 1:
+            raise ValueError(f"bonds in a model of {model.world_count} batched worlds are not supported yet: "
+                             "run bonded beds one world a simulation")
         self._pairs = self._resolve_pairs(model)
         self.table = self._table_struct(model)
         self.critical_time, self._critical_basis = self._pair_critical_time(model, coordination=1)

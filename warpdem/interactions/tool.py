@@ -153,10 +153,13 @@ class Tool:
         reference_point: Point [m] (at t = 0, moving with the tool) about which the torque is reported.
         record_every: Each history row is the mean over this many steps.
         margin: Tool travel [m] allowed between candidate searches (default: the skin).
+        world: The batched world whose particles the tool acts on (engine.model.ModelBuilder.begin_world);
+            None: every particle of a one-world model. In a model of several worlds each tool names its world.
     """
 
     def __init__(self, name: str, vertices, triangles, material, *, motion: ToolMotion | None = None,
-                 reference_point=(0.0, 0.0, 0.0), record_every: int = 1, margin: float | None = None):
+                 reference_point=(0.0, 0.0, 0.0), record_every: int = 1, margin: float | None = None,
+                 world: int | None = None):
         self.name = str(name)
         self.vertices, self.triangles = validate_mesh(vertices, triangles, name=f"tool '{self.name}'")
         self.material = material
@@ -170,23 +173,19 @@ class Tool:
         if margin is not None and not (margin > 0):
             raise ToolError(f"tool '{self.name}': margin = {margin} m must be > 0")
         self._margin = margin
+        if world is not None and (not isinstance(world, (int, np.integer)) or world < 0):
+            raise ToolError(f"tool '{self.name}': world = {world!r} must be a world index >= 0")
+        self.world = None if world is None else int(world)
+        self._triangle_rows = slice(None)  # its rows of the triangle-load array (a ToolGroup's are shared)
         self._sim = None
         self._rows: list[np.ndarray] = []
 
     # Interaction protocol ----------------------------------------------------------------
     def bind(self, sim) -> None:
         """Resolve the material, build the BVH and allocate the arrays (history into ``sim.state.extra``)."""
-        model = sim.model
-        self.material_index = self._resolve_material(model, sim.contact.normal)
-        device = sim.device
-        self._sim = sim
-        n = model.particle_count
-        self.mesh = wp.Mesh(points=wp.array(self.vertices.astype(np.float32), dtype=wp.vec3, device=device),
-                            indices=wp.array(self.triangles.reshape(-1), dtype=wp.int32, device=device))
+        self.prepare(sim)
+        device, n = sim.device, self.particle_span
         self._motion = self.motion.params(self.reference_point)
-        self.margin = float(self._margin if self._margin is not None else sim.skin)
-        self.reach = sim.skin + self.margin
-        self.speed_bound = self.motion.speed_bound(self.vertices)
         extra = sim.state.extra
         keys = {k: f"tool/{self.name}/{k}" for k in ("history", "normal", "block_sum", "triangle_load")}
         if any(key in extra for key in keys.values()):
@@ -212,6 +211,32 @@ class Tool:
         """Find the particles within r + skin + margin of the tool (launches only)."""
         self._launch_candidates(sim)
 
+    def prepare(self, sim) -> None:
+        """What every way of running the tool needs (its own launches or a ToolGroup's): the material index, the
+        particle range (its world), the BVH, the margin [m], reach [m] and speed bound [m/s]."""
+        model, device = sim.model, sim.device
+        self.material_index = self._resolve_material(model, sim.contact.normal)
+        self._sim = sim
+        self.first, self.particle_span = self._particle_range(model)  # it acts on first .. first + span - 1
+        self.mesh = wp.Mesh(points=wp.array(self.vertices.astype(np.float32), dtype=wp.vec3, device=device),
+                            indices=wp.array(self.triangles.reshape(-1), dtype=wp.int32, device=device))
+        self.margin = float(self._margin if self._margin is not None else sim.skin)
+        self.reach = sim.skin + self.margin
+        self.speed_bound = self.motion.speed_bound(self.vertices)
+
+    def _particle_range(self, model) -> tuple[int, int]:
+        """(first particle, count) the tool acts on: its world's, or every particle of a one-world model."""
+        worlds = model.world_ranges or ((0, model.particle_count),)
+        if self.world is None:
+            if len(worlds) > 1:
+                raise ToolError(f"tool '{self.name}': the model holds {len(worlds)} batched worlds: give the tool "
+                                "its world (Tool(..., world=k))")
+            return 0, model.particle_count
+        if self.world >= len(worlds):
+            raise ToolError(f"tool '{self.name}': world {self.world} does not exist (the model has {len(worlds)} "
+                            f"world{'s' if len(worlds) > 1 else ''})")
+        return int(worlds[self.world][0]), int(worlds[self.world][1])
+
     def reorder(self, sim, reordering) -> None:
         """Permute the per-particle contact history and scratch with the particles (warpdem.engine.reorder)."""
         x = sim.state.extra
@@ -226,9 +251,9 @@ class Tool:
             s.counters, self._built_step, sim.dt, self.speed_bound, self.margin], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        wp.launch(sim.contact_kernels.tool_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
+        wp.launch(sim.contact_kernels.tool_contact_forces, dim=self.particle_span, device=sim.device, inputs=[
             sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, *self.drive_arrays(sim), self.material_index,
-            m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
+            self.first, m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
             sim.dt, sim.overlap_limit,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]],
@@ -262,8 +287,8 @@ class Tool:
     def _launch_candidates(self, sim) -> None:
         s = sim.state
         x = s.extra
-        wp.launch(tool_candidates, dim=sim.model.particle_count, device=sim.device, inputs=[
-            wp.uint64(self.mesh.id), self._motion, self.drive_arrays(sim)[0], float(sim.dt), float(self.reach),
+        wp.launch(tool_candidates, dim=self.particle_span, device=sim.device, inputs=[
+            wp.uint64(self.mesh.id), self._motion, self.drive_arrays(sim)[0], self.first, float(sim.dt), float(self.reach),
             sim.model.particle_radius,
             s.particle_position, s.counters], outputs=[
             self._near, x[self._keys["history"]], x[self._keys["normal"]],
@@ -313,7 +338,7 @@ class Tool:
         A contact at an edge or vertex is booked to one of the triangles that share it.
         """
         self._require_bound()
-        load = self._sim.state.extra[self._keys["triangle_load"]].numpy()
+        load = self._sim.state.extra[self._keys["triangle_load"]].numpy()[self._triangle_rows]
         return load.astype(np.float64) * LOAD_QUANTUM
 
     def triangle_areas(self) -> np.ndarray:

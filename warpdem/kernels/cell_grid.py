@@ -5,6 +5,8 @@ Space is cut into cubic cells of edge ``cell_size``; cell (ix, iy, iz) maps to b
 ``bucket_capacity`` slots. The table wraps around (cells far apart may share a
 bucket; queries check a particle's own cell), and neighbouring cells map to
 neighbouring buckets, which keeps queries cache-friendly.
+Batched worlds (engine.model.ModelBuilder.begin_world) share space but not cells: the cells of
+world w are shifted by w x ``world_stride`` along x, so their particles never meet.
 A build clears the buckets, inserts every particle with an integer atomic (which
 only decides slot order) and then sorts each bucket by particle index, so that the
 grid, and every neighbour list built from it, is the same run to run.
@@ -54,6 +56,8 @@ def clear_buckets(bucket_fill: wp.array(dtype=wp.int32)):
 @wp.kernel
 def insert_particles(
     particle_position: wp.array(dtype=wp.vec3),
+    particle_world: wp.array(dtype=wp.int32),
+    world_stride: int,
     inverse_cell_size: float,
     table_dims: wp.vec3i,
     bucket_capacity: int,
@@ -64,6 +68,9 @@ def insert_particles(
 ):
     i = wp.tid()
     cell = cell_of(particle_position[i], inverse_cell_size)
+    # batched worlds share space but not cells: world w's cells are shifted by w * world_stride along x
+    # (more than a world's extent in cells), so a query never finds a particle of another world
+    cell = cell + wp.vec3i(particle_world[i] * world_stride, 0, 0)
     particle_cell[i] = cell
     b = bucket_of(cell[0], cell[1], cell[2], table_dims)
     slot = wp.atomic_add(bucket_fill, b, 1)

@@ -29,6 +29,7 @@ def build_neighbor_list(
     bucket_items: wp.array2d(dtype=wp.int32),
     particle_cell: wp.array(dtype=wp.vec3i),
     # Model:
+    particle_world: wp.array(dtype=wp.int32),
     particle_radius: wp.array(dtype=float),
     skin: float,
     capacity: int,
@@ -54,6 +55,7 @@ def build_neighbor_list(
     count = int(0)
     old_count = wp.min(previous_count[i], capacity)
     home = particle_cell[i]
+    world = particle_world[i]
     # the cell edge is 2 r_max + skin, so every partner lies in the 27 cells around x
     for dz in range(-1, 2):
         for dy in range(-1, 2):
@@ -63,7 +65,8 @@ def build_neighbor_list(
                 for k in range(wp.min(bucket_fill[b], bucket_capacity)):
                     j = bucket_items[b, k]
                     # buckets are shared by hashed cells: take j only in its own cell
-                    if j != i and particle_cell[j] == cell:
+                    # (and of its own world: batched worlds' cells differ, this guards against aliasing)
+                    if j != i and particle_cell[j] == cell and particle_world[j] == world:
                         xj = particle_position[j]
                         cutoff = r + particle_radius[j] + skin
                         d = x - xj

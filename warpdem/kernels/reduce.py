@@ -31,3 +31,33 @@ def strided_sum_pair(
         b += second_in[i]
     first_out[k] = a
     second_out[k] = b
+
+
+@wp.kernel
+def segmented_strided_sum_pair(
+    segment_count: wp.array(dtype=wp.int32),
+    segment_partials: wp.array(dtype=wp.int32),
+    segment_start: wp.array(dtype=wp.int32),
+    segment_out: wp.array(dtype=wp.int32),
+    # In:
+    first_in: wp.array(dtype=wp.vec3),
+    second_in: wp.array(dtype=wp.vec3),
+    # Out:
+    first_out: wp.array(dtype=wp.vec3),
+    second_out: wp.array(dtype=wp.vec3),
+):
+    """:func:`strided_sum_pair` of S segments at once (thread (s, k)): segment s is ``segment_count[s]``
+    elements from ``segment_start[s]``, summed into ``segment_partials[s]`` partials at
+    ``first_out[segment_out[s] + k]`` (the same order of additions as that segment alone)."""
+    s, k = wp.tid()
+    partials = segment_partials[s]
+    if k >= partials:
+        return
+    base = segment_start[s]
+    a = wp.vec3(0.0)
+    b = wp.vec3(0.0)
+    for i in range(k, segment_count[s], partials):
+        a += first_in[base + i]
+        b += second_in[base + i]
+    first_out[segment_out[s] + k] = a
+    second_out[segment_out[s] + k] = b
