@@ -198,8 +198,8 @@ def test_a_worker_that_dies_is_a_failed_row(tmp_path):
             super().__init__()
             self.set_exception(BrokenProcessPool("a process in the pool was terminated abruptly"))
 
-    row = execute._result(Dead(), {"index": 3, "condition": {"tool.speed": 2.0}, "folder": str(tmp_path),
-                                   "device": "cpu"})
+    (row,) = execute._result(Dead(), [{"index": 3, "condition": {"tool.speed": 2.0}, "folder": str(tmp_path),
+                                       "device": "cpu"}])  # a group of one task (a batch gives one row a task)
     assert row["run"] == 3 and row["status"] == "failed" and row["tool.speed"] == 2.0
     assert "worker running it died" in row["error"] and "BrokenProcessPool" in row["error"]
     assert math.isnan(row["draught_mean"])

@@ -95,7 +95,8 @@ class Simulation(SimulationReaders):
         contact_path: One of :data:`CONTACT_PATHS` ("once" is pairs_once=True, "particle" False;
             "slot": a thread per neighbour-list slot, then a gather, for a GPU with a bed too
             small to fill it). Default: as pairs_once on the CPU; on a GPU "slot" for a dense bed
-            of fewer than ``SLOT_THREADS_BELOW`` particles, else "particle".
+            of fewer than ``SLOT_THREADS_BELOW`` particles (in its largest world, for batched worlds:
+            each world then runs the path of its run alone), else "particle".
         reorder_every: Renumber the particles in the spatial order of their cells (warpdem.engine.reorder)
             at the end of the first checked interval that reaches each multiple of this many steps
             (0: never, the default). Pays where a bed's particle data outgrows the caches and
@@ -141,8 +142,9 @@ class Simulation(SimulationReaders):
         self.path = make_contact_path("particle", model.particle_count, self.device, False)
         measured, mean_neighbors = measure_capacity(self)
         capacity = neighbor_capacity or measured
-        self.contact_path = choose_contact_path(contact_path, pairs_once, mean_neighbors, self.device,
-                                                model.particle_count)
+        # batched worlds take the path of their largest world run alone: each world's numbers are then its own
+        world_size = max(c for _, c in model.world_ranges) if model.world_count > 1 else model.particle_count
+        self.contact_path = choose_contact_path(contact_path, pairs_once, mean_neighbors, self.device, world_size)
         self.particle_major = self.contact_path == "once" and self.device.is_cpu
         self.lists.particle_major = self.particle_major
         self.path = make_contact_path(self.contact_path, model.particle_count, self.device, self.particle_major)

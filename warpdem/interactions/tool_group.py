@@ -68,9 +68,6 @@ class ToolGroup:
         if len(set(worlds)) != len(worlds):
             raise ToolError(f"tool group '{self.name}': two tools in one world ({worlds}): a group holds one "
                             "tool a world; put the others in a second group")
-        names = [t.name for t in self.tools]
-        if len(set(names)) != len(names):
-            raise ToolError(f"tool group '{self.name}': two tools share a name: give each its own")
         every = {t.record_every for t in self.tools}
         if len(every) != 1:
             raise ToolError(f"tool group '{self.name}': the tools record every {sorted(every)} steps: "
@@ -157,9 +154,9 @@ class ToolGroup:
 
     def parts(self) -> dict[str, str]:
         out = {}
-        for tool in self.tools:
-            out.update(tool.parts())
-            out[f"tool:{tool.name}"] += f", world={tool.world}, group={self.name}"
+        for tool in self.tools:  # (tools of different worlds may share a name: the key names the world)
+            (key, text), = tool.parts().items()
+            out[f"{key}[world {tool.world}]"] = f"{text}, group={self.name}"
         return out
 
     def _launch_candidates(self, sim) -> None:

@@ -262,7 +262,8 @@ def _run(scene: Scene, folder: Path, device: str, resume: bool, progress: Progre
                      loop_seconds=loop_seconds)
     writer.close(report)
     atomic_write_text(folder / "report.json", json.dumps(report, indent=2, default=str))
-    pngs = _previews(folder, scene, bed, sim, tools, writer.csv_path) if previews else []
+    pngs = _previews(folder, scene, bed, sim.positions(), sim.velocities(), sim.time, tools,
+                     writer.csv_path) if previews else []
     return RunResult(folder, writer.root_path, writer.csv_path, pngs, report,
                      writer.bonds_csv_path if bonds is not None else None)
 
@@ -279,12 +280,13 @@ def _save_checkpoint(path: Path, sim, tools, writer, meta: dict) -> None:
     atomic_save_npz(path, {**arrays, "meta": np.array(json.dumps(meta))})
 
 
-def _previews(folder: Path, scene: Scene, bed, sim, tools, csv_path) -> list:
-    """The PNG previews of the finished run (side view, forces)."""
+def _previews(folder: Path, scene: Scene, bed, positions, velocities, time_s: float, tools, csv_path) -> list:
+    """The PNG previews of the finished run (side view, forces) from its last positions [m] and velocities [m/s]
+    at ``time_s`` [s]."""
     from .preview import write_previews
 
-    return write_previews(folder, scene, bed, sim.positions(), sim.velocities(),
-                          [tool.vertices_at(sim.time) for tool in tools], [tool.triangles for tool in tools],
+    return write_previews(folder, scene, bed, positions, velocities,
+                          [tool.vertices_at(time_s) for tool in tools], [tool.triangles for tool in tools],
                           csv_path)
 
 
@@ -308,10 +310,12 @@ def _read_checkpoint(scene: Scene, folder: Path, digest: str, device: str):
 
 
 def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int, settle_seconds: float,
-            build_seconds: float, step_seconds: float, write_seconds: float, loop_seconds: float) -> dict:
-    """The run's report.json: the simulation's report, the run's timings [s], the bed, bonds and porosity."""
+            build_seconds: float, step_seconds: float, write_seconds: float, loop_seconds: float,
+            positions=None, report: dict | None = None) -> dict:
+    """The run's report.json: the simulation's report (or ``report``), the run's timings [s], the bed, bonds and
+    porosity (of ``positions`` [m] at the end, default the simulation's)."""
     run = scene.run
-    report = sim.report()
+    report = sim.report() if report is None else report
     report.update({
         "scene": scene.name, "frames": frames, "steps_per_frame": steps_per_frame,
         "settle_seconds": round(settle_seconds, 3),
@@ -326,7 +330,7 @@ def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int,
         report["bonds"]["intact_fraction"] = b["intact"] / b["bonds"] if b["bonds"] else None
         report["bonds"]["model"] = report["parts"]["bonds"]
     if "porosity" in run.measurements:
-        report.update(_porosity_report(scene, bed, sim))
+        report.update(_porosity_report(scene, bed, sim.positions() if positions is None else positions))
     return report
 
 
@@ -337,10 +341,10 @@ def _bond_frame(bonds, t: float) -> dict | None:
     return {**bonds.snapshot(), "time": t}
 
 
-def _porosity_report(scene: Scene, bed, sim) -> dict:
-    """Porosity of a control volume in the middle of the bed, before and after the run [-]."""
+def _porosity_report(scene: Scene, bed, positions) -> dict:
+    """Porosity of a control volume in the middle of the bed, before and after the run (``positions`` [m]) [-]."""
     lower, upper = bed_control_volume(scene, bed.surface)
     radii = bed.radii
     return {"porosity_control_volume_m": [lower, upper],
             "porosity_before": porosity(bed.positions, radii, lower, upper, resolution=0.25 * float(radii.min())),
-            "porosity_after": porosity(sim.positions(), radii, lower, upper, resolution=0.25 * float(radii.min()))}
+            "porosity_after": porosity(positions, radii, lower, upper, resolution=0.25 * float(radii.min()))}

@@ -38,7 +38,21 @@ def add_parser(sub) -> None:
                         "scene's own values there")
     p.add_argument("--resume", action="store_true", help="continue a stopped sweep: rows already done are kept")
     p.add_argument("--no-previews", action="store_true", help="no PNG previews per run")
+    p.add_argument("--batch", default="auto", metavar="auto|W",
+                   help="runs that differ only in their tools share one simulation, W at most (auto: 16 on a GPU, "
+                        "none on the CPU; 1: every run alone); results are those of each run alone")
     p.set_defaults(handler=_sweep)
+
+
+def _batch_number(text: str) -> int:
+    from .plan import PlanError
+
+    try:
+        value = int(text)
+        assert value >= 1
+    except (ValueError, AssertionError):
+        raise PlanError([f"--batch {text}: give 'auto' or a number of runs >= 1"]) from None
+    return value
 
 
 def _devices(device: str, workers: int) -> tuple[str | None, list | None]:
@@ -89,7 +103,8 @@ def _sweep(args) -> int:
         result = run_sweep(scene, plan, out, workers=args.workers, device=device, devices=devices,
                            scheduler=args.scheduler, resume=args.resume, window=window,
                            share_bed=tuple(p for p in args.share_bed.split(",") if p),
-                           previews=not args.no_previews, on_row=progress)
+                           previews=not args.no_previews, on_row=progress,
+                           batch=args.batch if args.batch == "auto" else _batch_number(args.batch))
     except KeyboardInterrupt:
         print(f"warpdem: error: stopped; finished rows are in {out / 'sweep.csv'}\n"
               f"  continue with: warpdem sweep {args.scene} ... -o {out} --resume", file=sys.stderr)

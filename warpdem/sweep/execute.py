@@ -48,7 +48,7 @@ from .measures import MEASURES
 from .plan import Plan, _text, scene_for
 from .table import read_table, write_plots, write_sweep_stage, write_table
 
-__all__ = ["run_sweep", "run_one", "SweepResult", "SweepError"]
+__all__ = ["run_sweep", "run_one", "run_batch_tasks", "batches", "batch_size", "SweepResult", "SweepError"]
 
 TABLE, STAGE, META, LOCK = "sweep.csv", "sweep.usda", "sweep.json", "sweep.lock"
 
@@ -130,11 +130,9 @@ def run_one(task: dict) -> dict:
     run_folder = folder / "runs" / f"run_{index:03d}"
     device = task.get("device") or _WORKER_DEVICE
     row = {"run": index, **task["condition"], **{m: float("nan") for m in MEASURES}, "status": "failed",
-           "error": "", "device": str(device), "bed": "", "folder": str(run_folder.relative_to(folder))}
+           "error": "", "device": str(device), "batch": 1, "bed": "", "folder": str(run_folder.relative_to(folder))}
     try:
-        scene = scene_for(task["scene"], task["condition"])
-        shared = tuple(task.get("share_bed") or ())
-        bed_scene = scene_for(task["scene"], {p: v for p, v in task["condition"].items() if not _shared(p, shared)})
+        scene, bed_scene = _task_scenes(task)
         row["bed"] = bed_key(bed_scene)
         device = str(wp.get_device(device))
         row["device"] = device
@@ -157,6 +155,95 @@ def run_one(task: dict) -> dict:
         (run_folder / "error.txt").write_text(traceback.format_exc())
     row["wall_time"] = round(time.perf_counter() - start, 3)
     return row
+
+
+def _task_scenes(task: dict):
+    """(the run's scene, the scene its bed is settled with) of a task."""
+    shared = tuple(task.get("share_bed") or ())
+    scene = scene_for(task["scene"], task["condition"])
+    bed_scene = scene_for(task["scene"], {p: v for p, v in task["condition"].items() if not _shared(p, shared)})
+    return scene, bed_scene
+
+
+def run_batch_tasks(tasks: list[dict]) -> list[dict]:
+    """Run tasks that can share a simulation (:func:`batches`) as batched worlds (warpdem.scene.batch) and return
+    their rows; never raises. If the batch fails (one world's error stops them all), each task runs again
+    alone, so that a failing run is a row with its own reason and the others are done."""
+    if len(tasks) == 1:
+        return [run_one(tasks[0])]
+    import warp as wp
+
+    _quiet(wp)
+    from ..scene.batch import run_batch
+    from ..scene.build import bed_key, make_tool
+    from .measures import run_measures
+
+    start = time.perf_counter()
+    folder = Path(tasks[0]["folder"])
+    try:
+        device = str(wp.get_device(tasks[0].get("device") or _WORKER_DEVICE))
+        scenes, folders = [], []
+        cache = BedCache(folder / "beds")
+        for task in tasks:
+            scene, bed_scene = _task_scenes(task)
+            run_folder = folder / "runs" / f"run_{int(task['index']):03d}"
+            cache.prepare(bed_scene, device=device)
+            cache.link_into(bed_scene, run_folder, as_scene=scene)
+            scenes.append(scene)
+            folders.append(run_folder)
+        results = run_batch(scenes, folders, device=device, overwrite=True, previews=bool(tasks[0].get("previews", True)))
+        wall = round(time.perf_counter() - start, 3)
+        rows = []
+        for task, scene, run_folder, result in zip(tasks, scenes, folders, results):
+            _, bed_scene = _task_scenes(task)
+            row = {"run": int(task["index"]), **task["condition"], **{m: float("nan") for m in MEASURES},
+                   "status": "done", "error": "", "device": device, "batch": len(tasks), "bed": bed_key(bed_scene),
+                   "folder": str(run_folder.relative_to(folder))}
+            tools = [make_tool(scene.tools[0], float(result.report["bed_surface_m"]), scene.bin.width)]
+            row.update(run_measures(scene, result, tools, window=task.get("window"),
+                                    bed_porosity=cache.info(bed_scene).get("porosity")))
+            row["wall_time"] = wall
+            rows.append(row)
+        return rows
+    except Exception:  # noqa: BLE001 - the batch failed: every run alone, each a row of its own
+        return [run_one(task) for task in tasks]
+
+
+def batches(tasks: list[dict], size: int) -> list[list[dict]]:
+    """The tasks in groups that can share a simulation (warpdem.scene.batch.batch_key: they differ only in their
+    tools), at most ``size`` a group, in plan order within each group; a task that cannot be batched is a group
+    of its own."""
+    from ..scene.batch import batch_key, batch_problems
+    from ..scene.build import bed_key
+
+    groups: dict = {}
+    for task in tasks:
+        scene, bed_scene = _task_scenes(task)
+        key = (batch_key(scene), bed_key(bed_scene)) if not batch_problems([scene]) else ("alone", task["index"])
+        groups.setdefault(key, []).append(task)
+    out = []
+    for group in groups.values():
+        out += [group[k:k + size] for k in range(0, len(group), max(1, int(size)))]
+    return out
+
+
+def batch_size(batch, device) -> int:
+    """Worlds a batch: ``batch`` as given (an int), or for "auto" 16 on a GPU (the measured best of
+    tools/bench_batch.py on an H200: 3 x the single run's throughput; 32 gave less) and 1 on the CPU (one thread:
+    a batch runs no faster than its runs one after another)."""
+    if batch in (None, "", 0, 1, "1"):
+        return 1
+    if batch == "auto":
+        import warp as wp
+
+        try:
+            return 1 if wp.get_device(device).is_cpu else 16
+        except (ValueError, RuntimeError):
+            return 1
+    size = int(batch)
+    if size < 1:
+        raise SweepError([f"batch = {batch}: give a number of worlds >= 1, or 'auto'"])
+    return size
 
 
 # --------------------------------------------------------------------------------------------
@@ -187,7 +274,7 @@ def _typed(row: dict, condition: dict) -> dict:
     out = dict(row)
     out["run"] = int(row["run"])
     out.update(condition)
-    for key in list(MEASURES) + ["wall_time"]:
+    for key in list(MEASURES) + ["wall_time", "batch"]:
         text = row.get(key, "")
         try:
             out[key] = int(text) if text.lstrip("-").isdigit() else float(text) if text else float("nan")
@@ -199,7 +286,7 @@ def _typed(row: dict, condition: dict) -> dict:
 def run_sweep(scene: Scene, plan: Plan, folder, *, workers: int = 1, device: str | None = "cpu",
               devices: list | None = None, client=None, scheduler: str | None = None, resume: bool = False,
               window: tuple[float, float] | None = None, share_bed: tuple = (), previews: bool = True,
-              plots: bool = True, on_row=None) -> SweepResult:
+              plots: bool = True, on_row=None, batch=None) -> SweepResult:
     """Run every condition of ``plan`` on ``scene`` into ``folder`` (see the module docstring).
 
     Args:
@@ -218,6 +305,10 @@ def run_sweep(scene: Scene, plan: Plan, folder, *, workers: int = 1, device: str
             scene's own values there (the same packing, another law for the tool run).
         previews: Each run's PNG previews.  plots: The sweep's PNGs.
         on_row: Called as ``on_row(row)`` after each run's row is written.
+        batch: Runs that differ only in their tools share one simulation as batched worlds, this many at
+            most ("auto": 16 on a GPU, none on the CPU: :func:`batch_size`; None or 1: every run alone).
+            Each run's results are bitwise those of the run alone on the same device; a batch is one task of
+            the pool or cluster.
 
     Raises:
         SweepError: another sweep holds the folder, the folder holds a sweep and ``resume`` is off,
@@ -233,13 +324,14 @@ def run_sweep(scene: Scene, plan: Plan, folder, *, workers: int = 1, device: str
     try:
         return _run_locked(scene, plan, folder, workers=workers, device=device, devices=devices, client=client,
                            scheduler=scheduler, resume=resume, window=window, share_bed=tuple(share_bed),
-                           previews=previews, plots=plots, on_row=on_row)
+                           previews=previews, plots=plots, on_row=on_row,
+                           batch=batch_size(batch, (devices or [device])[0]))
     finally:
         lock.__exit__(None, None, None)
 
 
 def _run_locked(scene, plan, folder, *, workers, device, devices, client, scheduler, resume, window, share_bed,
-                previews, plots, on_row) -> SweepResult:
+                previews, plots, on_row, batch) -> SweepResult:
     from ..scene.usd import save_scene
 
     digest = _digest(scene)
@@ -255,7 +347,7 @@ def _run_locked(scene, plan, folder, *, workers, device, devices, client, schedu
             "conditions": [{k: _text(v) for k, v in c.items()} for c in plan.conditions],
             "window_m": list(window) if window is not None else None, "share_bed": list(share_bed),
             "executor": "dask" if (client is not None or scheduler) else ("local" if workers else "in-process"),
-            "devices": devices or [device]}
+            "devices": devices or [device], "batch": batch}
     (folder / META).write_text(json.dumps(meta, indent=2))
     rows = {i: kept.get(i) or _pending_row(i, c, folder) for i, c in enumerate(plan.conditions)}
     write_table(folder / TABLE, plan.factors, list(rows.values()))
@@ -264,43 +356,50 @@ def _run_locked(scene, plan, folder, *, workers, device, devices, client, schedu
               "device": None if (devices and client is None and scheduler is None and workers) else device,
               "window": window, "share_bed": share_bed, "previews": previews} for i in todo]
 
-    def record(row: dict) -> None:
-        rows[int(row["run"])] = row
+    def record(rows_done: list) -> None:
+        for row in rows_done:
+            rows[int(row["run"])] = row
         write_table(folder / TABLE, plan.factors, list(rows.values()))
         if on_row is not None:
-            on_row(row)
+            for row in rows_done:
+                on_row(row)
 
+    groups = batches(tasks, batch) if batch > 1 else [[task] for task in tasks]
     if client is not None or scheduler:
-        _run_dask(tasks, record, client, scheduler)
-    elif workers and tasks:
-        _run_pool(tasks, record, workers, devices or [device])
+        _run_dask(groups, record, client, scheduler)
+    elif workers and groups:
+        _run_pool(groups, record, workers, devices or [device])
     else:
-        for task in tasks:
-            record(run_one(task))
+        for group in groups:
+            record(run_batch_tasks(group))
     ordered = [rows[i] for i in sorted(rows)]
     usd = write_sweep_stage(folder / STAGE, plan.factors, ordered)
     pngs = write_plots(folder / "plots", plan.factors, ordered) if plots else []
     return SweepResult(folder, folder / TABLE, usd, pngs, ordered, todo)
 
 
-def _result(future, task: dict) -> dict:
-    """The row of a finished future; a failed row when its worker died (run_one itself never raises)."""
+def _result(future, group: list) -> list:
+    """The rows of a finished future (a group of tasks); failed rows when its worker died (run_batch_tasks itself
+    never raises)."""
     try:
         return future.result()
     except Exception as exc:  # noqa: BLE001 - a worker process that died (a crash, killed for memory)
-        row = _pending_row(int(task["index"]), task["condition"], Path(task["folder"]))
-        row.update({m: float("nan") for m in MEASURES})
-        row.update(status="failed", error=f"the worker running it died: {type(exc).__name__}: {exc}"[:2000],
-                   device=str(task.get("device") or ""), wall_time=float("nan"))
-        return row
+        rows = []
+        for task in group:
+            row = _pending_row(int(task["index"]), task["condition"], Path(task["folder"]))
+            row.update({m: float("nan") for m in MEASURES})
+            row.update(status="failed", error=f"the worker running it died: {type(exc).__name__}: {exc}"[:2000],
+                       device=str(task.get("device") or ""), wall_time=float("nan"), batch=len(group))
+            rows.append(row)
+        return rows
 
 
-def _run_pool(tasks, record, workers: int, devices: list) -> None:
+def _run_pool(groups, record, workers: int, devices: list) -> None:
     context = multiprocessing.get_context("spawn")
     counter = context.Value("i", 0)
-    with cf.ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context,
+    with cf.ProcessPoolExecutor(max_workers=min(int(workers), len(groups)), mp_context=context,
                                 initializer=_init_worker, initargs=(list(devices), counter)) as pool:
-        futures = {pool.submit(run_one, task): task for task in tasks}
+        futures = {pool.submit(run_batch_tasks, group): group for group in groups}
         try:
             for future in cf.as_completed(futures):
                 record(_result(future, futures[future]))
@@ -310,7 +409,7 @@ def _run_pool(tasks, record, workers: int, devices: list) -> None:
             raise
 
 
-def _run_dask(tasks, record, client, scheduler) -> None:
+def _run_dask(groups, record, client, scheduler) -> None:
     try:
         from dask.distributed import Client, as_completed
     except ImportError:
@@ -319,8 +418,8 @@ def _run_dask(tasks, record, client, scheduler) -> None:
     if own:
         client = Client(scheduler)
     try:
-        futures = {client.submit(run_one, task, pure=False, key=f"warpdem-run-{task['index']}-{os.getpid()}"): task
-                   for task in tasks}
+        futures = {client.submit(run_batch_tasks, group, pure=False,
+                                 key=f"warpdem-run-{group[0]['index']}-{os.getpid()}"): group for group in groups}
         for future in as_completed(futures):
             record(_result(future, futures[future]))
     finally:

@@ -3,8 +3,9 @@
 
 Header of sweep.csv: ``run``, each factor as ``PATH [UNIT]``, each measure as ``NAME [UNIT]``
 (:data:`warpdem.sweep.measures.MEASURES`), then ``status`` (``done``, ``failed`` or ``pending``),
-``error``, ``device``, ``wall_time [s]``, ``bed`` (the key of its settled bed) and ``folder``
-(the run's folder, relative to the sweep's). Numbers are written with all their digits (repr).
+``error``, ``device``, ``wall_time [s]`` (of the run, or of its whole batch), ``batch`` (the number of runs
+that shared its simulation as batched worlds: 1 for a run alone, warpdem.scene.batch), ``bed`` (the key of
+its settled bed) and ``folder`` (the run's folder, relative to the sweep's). Numbers are written with all their digits (repr).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ from .plan import _text, unit_of
 
 __all__ = ["TAIL", "header", "write_table", "read_table", "write_plots", "write_sweep_stage", "column_key"]
 
-TAIL = {"status": None, "error": None, "device": None, "wall_time": "s", "bed": None, "folder": None}
+TAIL = {"status": None, "error": None, "device": None, "wall_time": "s", "batch": None, "bed": None, "folder": None}
 _UNIT = re.compile(r"^(.*) \[([^\]]*)\]$")
 
 
