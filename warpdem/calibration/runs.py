@@ -130,6 +130,7 @@ class RunCache:
         workers: Local worker processes (0: in this process).
         scheduler: Address of a Dask scheduler (runs go there instead), or a ``client``.
         window: Travel window [m] of the force statistics (None: the second half of the travel).
+        batch: Batched worlds of the stage's runs (:func:`warpdem.sweep.run_sweep`'s ``batch``; "auto" by default).
         runs_made: Runs this object has made (not taken from the cache).
         runs_used: Distinct runs this object has returned (made or cached).
     """
@@ -142,6 +143,7 @@ class RunCache:
     client: object = None
     window: tuple | None = None
     progress: object = None
+    batch: object = "auto"  # runs that differ only in their tools as batched worlds (run_sweep: 16 on a GPU, off on the CPU)
     runs_made: int = 0
     runs_used: set = dataclasses.field(default_factory=set)
 
@@ -214,7 +216,7 @@ class RunCache:
             result = run_sweep(self.scene, Plan(factors, conditions), folder, workers=self.workers,
                                device=self.device, client=self.client, scheduler=self.scheduler, resume=resume,
                                window=self.window, share_bed=tuple(f for f in factors if not f.startswith("bed.")),
-                               previews=False, plots=False)
+                               previews=False, plots=False, batch=self.batch)
             failed, died = [], []
             for k, row in zip(todo, result.rows):
                 if row.get("status") != "done":

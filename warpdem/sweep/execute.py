@@ -192,7 +192,7 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             scenes.append(scene)
             folders.append(run_folder)
         results = run_batch(scenes, folders, device=device, overwrite=True, previews=bool(tasks[0].get("previews", True)))
-        wall = round(time.perf_counter() - start, 3)
+        wall = time.perf_counter() - start
         rows = []
         for task, scene, run_folder, result in zip(tasks, scenes, folders, results):
             _, bed_scene = _task_scenes(task)
@@ -202,7 +202,7 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             tools = [make_tool(scene.tools[0], float(result.report["bed_surface_m"]), scene.bin.width)]
             row.update(run_measures(scene, result, tools, window=task.get("window"),
                                     bed_porosity=cache.info(bed_scene).get("porosity")))
-            row["wall_time"] = wall
+            row["wall_time"] = round(wall / len(tasks), 3)  # its share: the rows' wall times add up to the batch's
             rows.append(row)
         return rows
     except Exception:  # noqa: BLE001 - the batch failed: every run alone, each a row of its own

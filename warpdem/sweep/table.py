@@ -3,7 +3,7 @@
 
 Header of sweep.csv: ``run``, each factor as ``PATH [UNIT]``, each measure as ``NAME [UNIT]``
 (:data:`warpdem.sweep.measures.MEASURES`), then ``status`` (``done``, ``failed`` or ``pending``),
-``error``, ``device``, ``wall_time [s]`` (of the run, or of its whole batch), ``batch`` (the number of runs
+``error``, ``device``, ``wall_time [s]`` (of the run; in a batch its share, the batch's wall time / the batch's runs), ``batch`` (the number of runs
 that shared its simulation as batched worlds: 1 for a run alone, warpdem.scene.batch), ``bed`` (the key of
 its settled bed) and ``folder`` (the run's folder, relative to the sweep's). Numbers are written with all their digits (repr).
 """
