@@ -15,9 +15,8 @@ import math
 import numpy as np
 import pytest
 
-from warpdem.lab import ShearBox, fit_mohr_coulomb, shear_test
+from warpdem.lab import ShearBox, fit_mohr_coulomb
 from warpdem.lab.servo import DrivenTool
-from warpdem.scene.usd import load_scene
 
 from helpers import DEVICE
 
@@ -85,9 +84,6 @@ def _csv(path):
         return list(csv.DictReader(f))
 
 
-@pytest.mark.xfail(strict=True, reason="acceptance 2 not met since the time step was fixed (2026-12-21): at dt 5e-6 s "
-                   "the sample is 2-5 x stronger than at the unstable 2e-5 s, and the lid's stress reaches 3.1 % off "
-                   "its target at 30 kPa (a steady +1 % and force-chain collapses); docs/lab.md")
 def test_servo_holds_normal_stress_while_shearing(lab_run):
     """Acceptance 2: the lid's normal stress (lid force history / area, curves.csv) stays within 2 %
     of the target (30 and 50 kPa) while the lower half shears the sample 3 mm; the first 10 % of

@@ -99,7 +99,8 @@ class ShearBox:
         settle_time: Time of the fall and consolidation under the lid before shearing [s].
         fill: Solid volume of the sample over the volume of both halves [-] (sets the sphere count).
         servo_gain: Lid gain G [m/(s N)]; None: G = servo_alpha / (k_n n_lid dt) (docs/lab.md).
-        servo_alpha: Fraction of the stability bound used by the default gain [-].
+        servo_alpha: The default gain's G K_est dt [-]: 0.4 (at 1.5, the default until 2026-12-21, the lid
+            oscillated: K_est underestimates the loaded sample's stiffness; docs/lab.md, "The servo").
         gap: Vertical gap between the halves [m] (None: the largest sphere radius, too narrow for a
             sphere to pass); the lower half's walls end at half_height - gap/2, the upper's start at
             half_height + gap/2.
@@ -127,7 +128,7 @@ class ShearBox:
     gap: float | None = None
     fill: float = 0.55
     servo_gain: float | None = None
-    servo_alpha: float = 1.5
+    servo_alpha: float = 0.4
     servo_integral_time: float = 2e-3
     servo_max_speed: float = 0.05
     approach_speed: float = 0.5
