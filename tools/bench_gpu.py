@@ -4,8 +4,10 @@
         [--tool-cases | --only-tool-cases] [--pairs-once auto|on|off|both] [--t-steps N] [--sweep]
 
 For each size: build case S (poly radii), warm up 50 steps (compiles and captures the
-CUDA graph), then time --steps steps with wp.synchronize() around them. Also runs the
-100k case twice to check that results are bitwise identical run to run, and estimates
+CUDA graph), then time --steps steps with wp.synchronize() around them. Also runs case S at
+1M for 2,000 steps twice (``--determinism N STEPS``), the dense T_narrow for 2,000 steps twice and
+with bonds for 1,000 steps twice (``--only-determinism``: just these), to check that positions, velocities and spins (and the tool force, the bonds) are
+bitwise identical run to run, and estimates
 the bytes each particle-step moves (from the measured neighbour and contact counts)
 against the card's bandwidth. Prints a table and one JSON line per case.
 
@@ -81,7 +83,8 @@ def run_size(n: int, steps: int, device) -> dict:
     card = card_name(device)
     result = {
         "case": "S", "variant": "poly", "n": n, "steps": steps, "device": str(device), "card": card,
-        "wall_s": round(wall, 4), "setup_s": round(setup, 2),
+        "wall_s": round(wall, 4), "setup_s": round(setup, 2), "warm_up_steps": 50,
+        "timed": "the steps only (kernel compilation, graph capture and 50 warm-up steps before, excluded)",
         "particle_steps_per_s": float(f"{rate:.4g}"), "ns_per_particle_step": round(1e9 / rate, 4),
         "rebuilds": sim.state.rebuild_count, "neighbor_capacity": sim.state.neighbor_capacity,
         "neighbors_per_particle": round(float(counts.mean()), 3),
@@ -158,29 +161,44 @@ def run_bonded_s(n: int, steps: int, device) -> dict:
             "cost_vs_plain": round(out["plain"] / out["bonded"], 2)}
 
 
-def determinism(device, n=100_000, steps=500) -> dict:
-    first = build_case_s(n, "poly", device)
-    first.step(steps)
-    second = build_case_s(n, "poly", device)
-    second.step(steps)
-    same = bool(np.array_equal(first.positions(), second.positions())
-                and np.array_equal(first.velocities(), second.velocities()))
-    return {"check": "determinism", "n": first.model.particle_count, "steps": steps, "identical": same}
+def _state(sim) -> tuple:
+    return sim.positions(), sim.velocities(), sim.angular_velocities()
 
 
-def determinism_dense(device, steps=1000) -> dict:
-    """T_narrow with the peers' bed and blade, twice, plus bonds: positions, tool force history and bond
-    states bitwise the same (the GPU default for this bed is the slot path, bonds included)."""
+def _same(a: tuple, b: tuple) -> bool:
+    return all(np.array_equal(x, y) for x, y in zip(a, b))
+
+
+def determinism(device, n=1_000_000, steps=2000) -> dict:
+    """Case S run twice: positions, velocities and spins bitwise the same."""
+    states = []
+    for _ in range(2):
+        sim = build_case_s(n, "poly", device)
+        sim.step(steps)
+        states.append(_state(sim))
+    return {"check": "determinism", "case": "S", "n": sim.model.particle_count, "steps": steps,
+            "compared": "positions, velocities, spins", "identical": _same(*states)}
+
+
+def determinism_dense(device, steps=2000, bonded: bool = False) -> dict:
+    """T_narrow with the peers' bed and blade run twice (with ``bonded``: bonds between all touching spheres
+    too): positions, velocities, spins, the tool force history (and bond states) bitwise the same (the GPU
+    default for this bed is the slot path, bonds included). The bonded bed is far stiffer: past about 1,900
+    steps the blade crushes it into the overlap guard, so that check runs 1,000 steps."""
     runs = []
     for _ in range(2):
-        bonds = Bonds(mouldboard_bonds(), gap=0.0005)
-        sim, tool, _ = build_case_t("T_narrow", device, interactions=[bonds])
-        bonds.create(sim)
+        bonds = Bonds(mouldboard_bonds(), gap=0.0005) if bonded else None
+        sim, tool, _ = build_case_t("T_narrow", device, interactions=[bonds] if bonded else [])
+        if bonded:
+            bonds.create(sim)
         sim.step(steps)
-        runs.append((sim.positions(), tool.force_history()["force"], bonds.report()["state"], sim.contact_path))
-    (p1, f1, b1, path), (p2, f2, b2, _) = runs
-    same = bool(np.array_equal(p1, p2) and np.array_equal(f1, f2) and np.array_equal(b1, b2))
-    return {"check": "determinism", "case": "T_narrow+bonds", "contact_path": path, "steps": steps, "identical": same}
+        runs.append((*_state(sim), tool.force_history()["force"], *([bonds.report()["state"]] if bonded else []),
+                     sim.contact_path))
+    path = runs[0][-1]
+    same = _same(runs[0][:-1], runs[1][:-1])
+    return {"check": "determinism", "case": "T_narrow+bonds" if bonded else "T_narrow", "contact_path": path,
+            "steps": steps, "compared": "positions, velocities, spins, tool force history"
+            + (", bond states" if bonded else ""), "identical": same}
 
 
 def main(argv=None) -> int:
@@ -207,6 +225,10 @@ def main(argv=None) -> int:
     p.add_argument("--shuffle", type=int, default=None,
                    help="T / T_narrow: list the particles in a random order of this seed first")
     p.add_argument("--bonded-n", type=int, default=1_000_000, help="particles of the bonded case-S run (0: none)")
+    p.add_argument("--determinism", type=int, nargs=2, default=[1_000_000, 2000], metavar=("N", "STEPS"),
+                   help="case S run twice at N particles for STEPS steps, compared bit for bit (then T_narrow "
+                        "2,000 steps and T_narrow with bonds 1,000 steps, twice each)")
+    p.add_argument("--only-determinism", action="store_true", help="just the determinism checks")
     p.add_argument("--t-cases", nargs="+", default=["T_narrow", "T", "T_narrow_fine", "T_narrow_3000"],
                    choices=["T_narrow", "T", "T_narrow_fine", "T_narrow_3000"],
                    help="which tool-case runs (T_narrow 15,000 steps, T 20,000, T_narrow with a 56k-triangle "
@@ -217,6 +239,11 @@ def main(argv=None) -> int:
     device = wp.get_device(args.device)
     print(f"device {device} ({device.name})", file=sys.stderr)
     rows = []
+    if args.only_determinism:
+        print(json.dumps(determinism(device, *args.determinism)), flush=True)
+        print(json.dumps(determinism_dense(device, steps=2000)), flush=True)
+        print(json.dumps(determinism_dense(device, steps=1000, bonded=True)), flush=True)
+        return 0
     for n in ([] if args.only_tool_cases else args.sizes):
         try:
             row = run_size(n, args.steps, device)
@@ -225,8 +252,9 @@ def main(argv=None) -> int:
         rows.append(row)
         print(json.dumps(row), flush=True)
     if not args.only_tool_cases:
-        print(json.dumps(determinism(device)), flush=True)
-        print(json.dumps(determinism_dense(device)), flush=True)
+        print(json.dumps(determinism(device, *args.determinism)), flush=True)
+        print(json.dumps(determinism_dense(device, steps=2000)), flush=True)
+        print(json.dumps(determinism_dense(device, steps=1000, bonded=True)), flush=True)
     if args.tool_cases or args.only_tool_cases:
         pairs = [False, True] if args.pairs_once == "both" else [PAIRS_ONCE[args.pairs_once]]
 
