@@ -153,3 +153,43 @@ def test_a_driven_plate_drags_a_sphere_to_two_sevenths_of_its_speed():
     sim.step(int(round(3.0 * slip_time / dt)))  # well after: rolling without slipping
     assert sim.velocities()[0, 0] == pytest.approx(2.0 / 7.0 * speed, rel=0.02)
     assert plate.offset()[0] == pytest.approx(speed * sim.dt * (sim.state.step_count - 5000), rel=1e-3)
+
+
+def test_batched_shear_tests_are_bitwise_each_test_alone():
+    """Two tests (30 kPa on lattice seed 1, 50 kPa on seed 2) as batched worlds of one simulation (each phase:
+    preparation at friction 0, then the shear) give, array for array, the histories of the tests run alone
+    (warpdem.lab.shear_box.shear_tests; a short preparation and 0.5 mm of shear keep it quick)."""
+    import dataclasses
+
+    from warpdem.lab import shear_tests
+    from warpdem.lab.shear_box import shear_test
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")  # (the suite runs from the project root, as the tests above)
+    box = dataclasses.replace(ShearBox(), settle_time=0.05, displacement=0.0005)
+    batch = shear_tests(scene, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE)
+    for result, (sigma, seed) in zip(batch, [(30e3, 1), (50e3, 2)]):
+        alone = shear_test(scene, sigma, dataclasses.replace(box, seed=seed), device=DEVICE)
+        assert result.normal_stress == sigma and result.particles == alone.particles
+        for name in ("time", "shear_stress", "lid_force", "lid_height", "displacement", "shearing"):
+            assert np.array_equal(getattr(result, name), getattr(alone, name)), name
+    assert not np.array_equal(batch[0].shear_stress, batch[1].shear_stress)  # two different tests
+
+
+def test_lab_runs_batch_what_can_share_a_simulation():
+    """run_lab_many (the calibration loop's lab runs) puts the tests that differ only in normal stress and seed
+    into one batch and keeps the others apart; every row is what run_lab gives for that test alone."""
+    from warpdem.lab.conditions import _groups, run_lab, run_lab_many
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    short = {"lab.settle_time": 0.05, "lab.displacement": 0.0005}
+    settings = [{**short, "lab.normal_stress": 30e3, "lab.seed": 1}, {**short, "soil.friction": 0.3, "lab.normal_stress": 30e3},
+                {**short, "lab.normal_stress": 50e3, "lab.seed": 2}]
+    assert _groups(settings, 16) == [[0, 2], [1]]
+    assert _groups(settings, 1) == [[0], [2], [1]]
+    rows = run_lab_many(scene, settings, device=DEVICE, batch=16)
+    assert [r["status"] for r in rows] == ["done"] * 3, rows
+    for k in (0, 1):
+        alone = run_lab(scene, settings[k], device=DEVICE)
+        assert rows[k]["shear_strength"] == alone["shear_strength"] and rows[k]["dilation"] == alone["dilation"]

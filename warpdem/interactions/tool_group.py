@@ -20,8 +20,9 @@ records one launch over the tools. The physics is the Tool's (the same :func:`to
 warpdem.kernels.tool_contacts); each tool's force history, mean force and triangle load are read from the
 Tool objects as usual, bit for bit those of the tool run alone (tests/test_worlds.py).
 
-Limits (refused with a message): tools of prescribed motion only (no device drives), one tool of the
-group per world, one ``record_every``.
+Limits (refused with a message): Tools of prescribed motion (driven tools only with a drive for the whole
+group, :class:`warpdem.lab.servo.DriveGroup`, which sets the group's drive arrays), one tool of the group
+per world, one ``record_every``.
 """
 
 from __future__ import annotations
@@ -57,10 +58,10 @@ class ToolGroup:
         if not self.tools:
             raise ToolError(f"tool group '{self.name}': give it at least one tool")
         for tool in self.tools:
-            if type(tool) is not Tool:
+            if not isinstance(tool, Tool) or (type(tool) is not Tool and not getattr(tool, "groupable", False)):
                 raise ToolError(f"tool group '{self.name}': tool '{getattr(tool, 'name', tool)}' is a "
-                                f"{type(tool).__name__}; a group runs plain Tools of prescribed motion "
-                                "(pass driven tools to the simulation on their own)")
+                                f"{type(tool).__name__}; a group runs Tools (and driven tools with a group drive, "
+                                "warpdem.lab.servo.DriveGroup)")
             if tool.world is None:
                 raise ToolError(f"tool group '{self.name}': tool '{tool.name}' has no world: "
                                 "give each tool of a group its world (Tool(..., world=k))")
@@ -90,7 +91,6 @@ class ToolGroup:
         g.mesh = wp.array([t.mesh.id for t in self.tools], dtype=wp.uint64, device=device)
         g.motion = wp.array([t.motion.params(t.reference_point) for t in self.tools], dtype=ToolMotionParams,
                             device=device)
-        g.drive = wp.zeros(T, dtype=wp.vec3, device=device)
         g.material = wp.array([t.material_index for t in self.tools], dtype=wp.int32, device=device)
         g.face_offset = wp.array(faces[:-1].astype(np.int32), dtype=wp.int32, device=device)
         g.speed_bound = wp.array([t.speed_bound for t in self.tools], dtype=float, device=device)
@@ -98,7 +98,8 @@ class ToolGroup:
         g.world_tool = wp.array(world_tool, dtype=wp.int32, device=device)
         self._params = g
         extra = sim.state.extra
-        keys = {k: f"toolgroup/{self.name}/{k}" for k in ("history", "normal", "block_sum", "triangle_load")}
+        keys = {k: f"toolgroup/{self.name}/{k}" for k in ("history", "normal", "block_sum", "triangle_load",
+                                                           "drive_offset", "drive_velocity")}
         if any(key in extra for key in keys.values()):
             raise ToolError(f"two tool groups are named '{self.name}': give each its own name")
         self._keys = keys
@@ -106,6 +107,10 @@ class ToolGroup:
         extra[keys["normal"]] = wp.zeros(n, dtype=wp.vec3, device=device)
         extra[keys["block_sum"]] = wp.zeros((T, 2), dtype=wp.vec3, device=device)
         extra[keys["triangle_load"]] = wp.zeros((int(faces[-1]), 3), dtype=wp.int64, device=device)
+        # each tool's translation [m] and its velocity [m/s] set on the device by a drive (zero without one:
+        # warpdem.lab.servo.DriveGroup drives a group's DrivenTools)
+        extra[keys["drive_offset"]] = wp.zeros(T, dtype=wp.vec3, device=device)
+        extra[keys["drive_velocity"]] = wp.zeros(T, dtype=wp.vec3, device=device)
         self._near = wp.zeros(n, dtype=wp.int32, device=device)
         self._force = wp.zeros(n, dtype=wp.vec3, device=device)
         self._torque = wp.zeros(n, dtype=wp.vec3, device=device)
@@ -130,7 +135,7 @@ class ToolGroup:
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
         wp.launch(sim.contact_kernels.tool_group_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
-            sim.contact_settings, sim.pair_table, self._params, m.particle_world,
+            sim.contact_settings, sim.pair_table, self._params, *self.drive_arrays(sim), m.particle_world,
             m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material, sim.dt, sim.overlap_limit,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]], x[self._keys["triangle_load"]],
@@ -140,6 +145,18 @@ class ToolGroup:
         wp.launch(tool_group_record, dim=len(self.tools), device=sim.device, inputs=[
             self.record_every, self._ring_rows, s.counters, self._total.total_first, self._total.total_second],
             outputs=[x[self._keys["block_sum"]], self._ring])
+
+    def drive_arrays(self, sim) -> tuple:
+        """(offset [m], velocity [m/s]) of every tool, (T,) vec3 on the device (in ``sim.state.extra``: looked up at
+        each launch, a capacity growth replaces the state)."""
+        x = sim.state.extra
+        return x[self._keys["drive_offset"]], x[self._keys["drive_velocity"]]
+
+    @property
+    def totals(self):
+        """The per-step force [N] and torque [N m] of the particles on each tool, (T,) vec3 each (valid after
+        this step's :meth:`apply`)."""
+        return self._total.total_first, self._total.total_second
 
     def after_interval(self, sim) -> None:
         """Copy the completed history rows of every tool from the device ring to its Tool (outside any step)."""
@@ -163,7 +180,8 @@ class ToolGroup:
         s = sim.state
         x = s.extra
         wp.launch(tool_group_candidates, dim=sim.model.particle_count, device=sim.device, inputs=[
-            self._params, sim.model.particle_world, float(sim.dt), float(sim.skin), sim.model.particle_radius,
+            self._params, self.drive_arrays(sim)[0], sim.model.particle_world, float(sim.dt), float(sim.skin),
+            sim.model.particle_radius,
             s.particle_position, s.counters], outputs=[
             self._near, x[self._keys["history"]], x[self._keys["normal"]], self._force, self._torque])
         wp.launch(tool_mark_built, dim=1, device=sim.device, inputs=[s.counters, self._built_step, self._rebuild])

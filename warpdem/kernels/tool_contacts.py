@@ -312,6 +312,8 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         settings: SettingsVec,
         table: PairTable,
         group: ToolGroupParams,
+        drive_offset: wp.array(dtype=wp.vec3),
+        drive_velocity: wp.array(dtype=wp.vec3),
         particle_world: wp.array(dtype=wp.int32),
         particle_radius: wp.array(dtype=float),
         particle_mass: wp.array(dtype=float),
@@ -337,14 +339,15 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         status: wp.array(dtype=wp.int32),
     ):
         """:func:`tool_contact_forces` for every tool of a group at once: thread i is particle i, its tool the
-        one of its world (``group.world_tool``, -1: none); the group's arrays are indexed by particle."""
+        one of its world (``group.world_tool``, -1: none); the group's arrays are indexed by particle, the
+        drive offset [m] and velocity [m/s] by tool (zero for a prescribed motion)."""
         i = wp.tid()
         tool = group.world_tool[particle_world[i]]
         if tool < 0:
             return
         if near[i] == 0:
             return
-        tool_contact(settings, table, group.mesh[tool], group.motion[tool], group.drive[tool], wp.vec3(0.0),
+        tool_contact(settings, table, group.mesh[tool], group.motion[tool], drive_offset[tool], drive_velocity[tool],
                      group.material[tool], i, i, group.face_offset[tool],
                      particle_radius, particle_mass, particle_inertia, particle_material, dt, overlap_limit,
                      particle_position, particle_velocity, particle_angular_velocity, counters[0],
@@ -360,7 +363,6 @@ class ToolGroupParams:
 
     mesh: wp.array(dtype=wp.uint64)  # BVH ids
     motion: wp.array(dtype=ToolMotionParams)
-    drive: wp.array(dtype=wp.vec3)  # device-side offset [m] (zero: prescribed motions only)
     material: wp.array(dtype=wp.int32)  # index in the pair table
     face_offset: wp.array(dtype=wp.int32)  # first row of the tool's triangles in the group's triangle_load
     speed_bound: wp.array(dtype=float)  # [m/s], as tool_check_travel
@@ -371,6 +373,7 @@ class ToolGroupParams:
 @wp.kernel
 def tool_group_candidates(
     group: ToolGroupParams,
+    drive_offset: wp.array(dtype=wp.vec3),
     particle_world: wp.array(dtype=wp.int32),
     dt: float,
     skin: float,
@@ -393,7 +396,7 @@ def tool_group_candidates(
     motion = group.motion[tool]
     t = float(counters[0]) * dt
     q = tool_rotation(motion, t)
-    x_local = wp.quat_rotate_inv(q, particle_position[i] - (tool_translation(motion, q, t) + group.drive[tool]))
+    x_local = wp.quat_rotate_inv(q, particle_position[i] - (tool_translation(motion, q, t) + drive_offset[tool]))
     query = wp.mesh_query_point_no_sign(group.mesh[tool], x_local, particle_radius[i] + skin + group.margin[tool])
     if query.result:
         near[i] = 1

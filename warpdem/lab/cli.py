@@ -41,7 +41,8 @@ def _stresses(text: str) -> list[float]:
 
 
 def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None) -> dict:
-    """Run one shear test per normal stress (one after another) and write the outputs into ``folder``.
+    """Run one shear test per normal stress (all as batched worlds of one simulation: the same numbers as one
+    after another, in a fraction of the time) and write the outputs into ``folder``.
 
     Writes ``curves.csv`` (every test's shear stress-displacement curve, servo normal stress
     and lid height), ``curves.png``, ``lab.csv`` (one row per test: ``lab.normal_stress [Pa]``,
@@ -50,15 +51,13 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None) -
     {"results": [ShearResult], "fit": MohrCoulombFit or None}.
     """
     from .mohr_coulomb import fit_mohr_coulomb
-    from .shear_box import ShearBox, shear_test
+    from .shear_box import ShearBox, shear_tests
 
     box = box or ShearBox()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    results = []
-    for sigma in normal_stresses:
-        log.info("shear test at %.4g Pa", sigma)
-        results.append(shear_test(scene, sigma, box, device=device))
+    log.info("shear tests at %s Pa, as batched worlds of one simulation", ", ".join(f"{s:.4g}" for s in normal_stresses))
+    results = shear_tests(scene, normal_stresses, box, device=device)  # bitwise each test alone
     with open(folder / "curves.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["lab.normal_stress [Pa]", "time [s]", "displacement [m]", "shear_stress [Pa]",

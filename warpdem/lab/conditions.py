@@ -102,13 +102,11 @@ def run_lab(scene, settings: dict, device: str = "cpu") -> dict:
     Returns the measures of :data:`LAB_MEASURES` [SI], ``servo_error`` [-], ``particles``, ``steps`` and
     ``wall_time`` [s] (the whole call, build included).
     """
-    from ..sweep.plan import scene_for
-    from .shear_box import shear_test
+    return run_lab_batch(scene, [settings], device)[0]
 
-    start = time.perf_counter()
-    sigma, box = box_of(settings)
-    changed = scene_for(scene, {k: v for k, v in settings.items() if not is_lab_path(k)})
-    result = shear_test(changed, sigma, box, device=device)
+
+def _measures(result, wall_time: float) -> dict:
+    """The lab measures of a ShearResult (see :func:`run_lab`)."""
     sel = result.shearing
     tau = result.shear_stress[sel]
     tail = max(1, len(tau) // 10)
@@ -117,47 +115,103 @@ def run_lab(scene, settings: dict, device: str = "cpu") -> dict:
     return {"shear_strength": float(tau[i_peak]), "residual_shear_stress": float(tau[-tail:].mean()),
             "peak_displacement": float(result.displacement[sel][i_peak]),
             "dilation": float(lid[i_peak] - lid[0]), "servo_error": result.normal_stress_error(),
-            "particles": int(result.particles), "steps": int(result.steps),
-            "wall_time": time.perf_counter() - start}
+            "particles": int(result.particles), "steps": int(result.steps), "wall_time": wall_time}
 
 
-def _run_task(task) -> dict:
-    scene, settings, device = task
+def batch_key(settings: dict) -> str:
+    """Settings that may share one simulation as batched worlds (warpdem.lab.shear_box.shear_tests) have the
+    same key: the same scene settings and box, whatever their normal stress and lattice seed."""
+    sigma, box = box_of(settings)
+    scene_part = sorted((k, repr(v)) for k, v in settings.items() if not is_lab_path(k))
+    return repr((scene_part, dataclasses.replace(box, seed=0)))
+
+
+def run_lab_batch(scene, settings_list: list, device: str = "cpu") -> list[dict]:
+    """:func:`run_lab` of settings that share a :func:`batch_key`, as batched worlds of one simulation (bitwise
+    each test alone); each row's ``wall_time`` is its share of the batch's."""
+    from ..sweep.plan import scene_for
+    from .shear_box import shear_tests
+
+    start = time.perf_counter()
+    boxes = [box_of(s) for s in settings_list]
+    if len({batch_key(s) for s in settings_list}) != 1:
+        raise LabConditionError("run_lab_batch: the settings differ in more than the normal stress and seed")
+    first = settings_list[0]
+    changed = scene_for(scene, {k: v for k, v in first.items() if not is_lab_path(k)})
+    results = shear_tests(changed, [sigma for sigma, _ in boxes], boxes[0][1], seeds=[b.seed for _, b in boxes],
+                          device=device)
+    share = (time.perf_counter() - start) / len(results)
+    return [_measures(r, share) for r in results]
+
+
+def _run_task(task) -> list:
+    scene, group, device = task
     try:
-        return {"status": "done", **run_lab(scene, settings, device)}
-    except Exception as exc:  # noqa: BLE001 - reported in the run's row; the others go on
-        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"[:2000]}
+        return [{"status": "done", **row} for row in run_lab_batch(scene, group, device)]
+    except Exception as exc:  # noqa: BLE001 - a failed batch: each test alone, so each row says why it failed
+        if len(group) > 1:
+            return [row for s in group for row in _run_task((scene, [s], device))]
+        return [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"[:2000]}]
+
+
+def _groups(settings_list: list, size: int) -> list[list[int]]:
+    """Indices of ``settings_list`` in batches of at most ``size`` that share a batch key, in order."""
+    by_key: dict = {}
+    for i, s in enumerate(settings_list):
+        by_key.setdefault(batch_key(s), []).append(i)
+    return [idx[k:k + size] for idx in by_key.values() for k in range(0, len(idx), max(1, size))]
 
 
 def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: int = 0, client=None,
-                 scheduler: str | None = None) -> list[dict]:
+                 scheduler: str | None = None, batch="auto") -> list[dict]:
     """:func:`run_lab` of every settings dict: in this process (``workers`` 0), a local process pool, or a
-    Dask cluster. A run that fails is a row ``{"status": "failed", "error": ...}``; the others go on."""
+    Dask cluster; tests that differ only in normal stress and seed run as batched worlds of one simulation
+    (``batch``: at most this many a simulation; "auto": 16 on a GPU, on the CPU as many as spread the tests
+    over the workers; 1: each alone). The numbers are those of each test alone. A run that fails is a row
+    ``{"status": "failed", "error": ...}``; the others go on."""
+    import warp as wp
+
     for s in settings_list:  # bad lab paths are refused before anything runs
         box_of(s)
-    tasks = [(scene, s, device) for s in settings_list]
+    n = len(settings_list)
+    if batch == "auto":
+        try:
+            gpu = not wp.get_device(device).is_cpu
+        except (ValueError, RuntimeError):
+            gpu = False
+        size = 16 if gpu else max(1, math.ceil(n / max(1, int(workers) if client is None and scheduler is None else 1)))
+    else:
+        size = max(1, int(batch))
+    groups = _groups(settings_list, size)
+    tasks = [(scene, [settings_list[i] for i in g], device) for g in groups]
     if client is not None or scheduler is not None:
         from dask.distributed import Client
 
         own = client is None
         client = client or Client(scheduler)
         try:
-            return client.gather(client.map(_run_task, tasks, pure=False))
+            rows = client.gather(client.map(_run_task, tasks, pure=False))
         finally:
             if own:
                 client.close()
-    if workers and len(tasks) > 1:
+    elif workers and len(tasks) > 1:
         import concurrent.futures as cf
         import multiprocessing
 
         with cf.ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)),
                                     mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = [pool.submit(_run_task, t) for t in tasks]
-            out = []
-            for f in futures:
+            rows = []
+            for f, g in zip(futures, groups):
                 try:
-                    out.append(f.result())
+                    rows.append(f.result())
                 except Exception as exc:  # noqa: BLE001 - the worker died
-                    out.append({"status": "failed", "error": f"the worker running it died: {type(exc).__name__}: {exc}"})
-            return out
-    return [_run_task(t) for t in tasks]
+                    rows.append([{"status": "failed", "error": f"the worker running it died: {type(exc).__name__}: "
+                                  f"{exc}"}] * len(g))
+    else:
+        rows = [_run_task(t) for t in tasks]
+    out = [None] * n
+    for g, group_rows in zip(groups, rows):
+        for i, row in zip(g, group_rows):
+            out[i] = row
+    return out

@@ -37,7 +37,7 @@ import warp as wp
 
 from ..interactions.tool import Tool, ToolError
 
-__all__ = ["DrivenTool", "ServoDrive", "StartDrive"]
+__all__ = ["DrivenTool", "DriveGroup", "ServoDrive", "StartDrive"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,32 @@ class StartDrive:
     start_step: int = 0
 
 
+@wp.func
+def drive_law(servo: int, axis: wp.vec3, target: float, gain: float, max_speed: float, approach: float,
+              integral_time: float, velocity: wp.vec3, start_step: int, dt: float, step: int, total_force: wp.vec3,
+              integral: float):
+    """This step's tool velocity [m/s] and the servo's new integral [N s] (the module docstring's law)."""
+    v = wp.vec3(0.0)
+    i_new = integral
+    if servo == 1:
+        f = wp.dot(total_force, axis)
+        e = f - target
+        i_term = float(0.0)
+        if integral_time > 0.0:
+            bound = max_speed * integral_time / gain
+            i_new = wp.clamp(integral + e * dt, -bound, bound)
+            i_term = i_new / integral_time
+        s = wp.clamp(gain * (e + i_term), -max_speed, max_speed)
+        if f <= 0.0 and approach > 0.0:
+            s = -approach
+            i_new = 0.0
+        v = axis * s
+    else:
+        if step >= start_step:
+            v = velocity
+    return v, i_new
+
+
 @wp.kernel
 def drive_step(servo: int, axis: wp.vec3, target: float, gain: float, max_speed: float, approach: float,
                integral_time: float, velocity: wp.vec3,
@@ -67,25 +93,52 @@ def drive_step(servo: int, axis: wp.vec3, target: float, gain: float, max_speed:
                target_scale: wp.array(dtype=float), tool_velocity: wp.array(dtype=wp.vec3),
                offset: wp.array(dtype=wp.vec3), integral: wp.array(dtype=float)):
     """Sets this step's tool velocity [m/s] and integrates the offset [m] (one thread)."""
-    v = wp.vec3(0.0)
-    if servo == 1:
-        f = wp.dot(total_force[0], axis)
-        e = f - target * target_scale[0]
-        i_term = float(0.0)
-        if integral_time > 0.0:
-            bound = max_speed * integral_time / gain
-            integral[0] = wp.clamp(integral[0] + e * dt, -bound, bound)
-            i_term = integral[0] / integral_time
-        s = wp.clamp(gain * (e + i_term), -max_speed, max_speed)
-        if f <= 0.0 and approach > 0.0:
-            s = -approach
-            integral[0] = 0.0
-        v = axis * s
-    else:
-        if counters[0] >= start_step:
-            v = velocity
+    v, i_new = drive_law(servo, axis, target * target_scale[0], gain, max_speed, approach, integral_time, velocity,
+                         start_step, dt, counters[0], total_force[0], integral[0])
+    integral[0] = i_new
     tool_velocity[0] = v
     offset[0] = offset[0] + v * dt
+
+
+@wp.struct
+class DriveGroupParams:
+    """The drives of a tool group (one per tool; a tool without a drive: servo 0, velocity 0), as drive_step's
+    arguments indexed by tool."""
+
+    servo: wp.array(dtype=wp.int32)
+    axis: wp.array(dtype=wp.vec3)
+    target: wp.array(dtype=float)  # [N]
+    gain: wp.array(dtype=float)  # [m/(s N)]
+    max_speed: wp.array(dtype=float)  # [m/s]
+    approach: wp.array(dtype=float)  # [m/s]
+    integral_time: wp.array(dtype=float)  # [s]
+    velocity: wp.array(dtype=wp.vec3)  # [m/s]
+    start_step: wp.array(dtype=wp.int32)
+    target_scale: wp.array(dtype=float)  # [-]
+
+
+@wp.kernel
+def drive_group_step(params: DriveGroupParams, dt: float, counters: wp.array(dtype=wp.int32),
+                     total_force: wp.array(dtype=wp.vec3), tool_velocity: wp.array(dtype=wp.vec3),
+                     offset: wp.array(dtype=wp.vec3), integral: wp.array(dtype=float)):
+    """:func:`drive_step` for tool ``tid`` of a group."""
+    k = wp.tid()
+    v, i_new = drive_law(params.servo[k], params.axis[k], params.target[k] * params.target_scale[k], params.gain[k],
+                         params.max_speed[k], params.approach[k], params.integral_time[k], params.velocity[k],
+                         params.start_step[k], dt, counters[0], total_force[k], integral[k])
+    integral[k] = i_new
+    tool_velocity[k] = v
+    offset[k] = offset[k] + v * dt
+
+
+@wp.kernel
+def drive_group_record(record_every: int, ring_rows: int, counters: wp.array(dtype=wp.int32),
+                       offset: wp.array(dtype=wp.vec3), ring: wp.array2d(dtype=wp.vec3)):
+    """:func:`drive_record` for tool ``tid`` of a group: ring[tid, row]."""
+    k = wp.tid()
+    done = counters[0] + 1
+    if done % record_every == 0:
+        ring[k, (done / record_every - 1) % ring_rows] = offset[k]
 
 
 @wp.kernel
@@ -104,9 +157,9 @@ class DrivenTool(Tool):
     """
 
     def __init__(self, name, vertices, triangles, material, *, drive, record_every: int = 1, margin=None,
-                 reference_point=(0.0, 0.0, 0.0)):
+                 reference_point=(0.0, 0.0, 0.0), world: int | None = None):
         super().__init__(name, vertices, triangles, material, record_every=record_every, margin=margin,
-                         reference_point=reference_point)
+                         reference_point=reference_point, world=world)
         if not isinstance(drive, (ServoDrive, StartDrive)):
             raise ToolError(f"tool '{self.name}': drive must be a ServoDrive or a StartDrive")
         if isinstance(drive, ServoDrive):
@@ -118,10 +171,13 @@ class DrivenTool(Tool):
                                 f"({drive.max_speed}) must be > 0")
         self.drive = drive
         self._offset_rows: list[np.ndarray] = []
+        self._group = None  # (DriveGroup, index) when a DriveGroup drives it
 
-    def bind(self, sim) -> None:
-        super().bind(sim)
-        d, device = self.drive, sim.device
+    groupable = True  # (a ToolGroup may hold it, with a DriveGroup to drive the group)
+
+    def prepare(self, sim) -> None:
+        super().prepare(sim)
+        d = self.drive
         if isinstance(d, ServoDrive):
             axis = np.asarray(d.axis, dtype=np.float64)
             self._axis = tuple(axis / np.linalg.norm(axis))
@@ -129,6 +185,10 @@ class DrivenTool(Tool):
         else:
             self._axis = (0.0, 0.0, 1.0)
             self.speed_bound = float(np.linalg.norm(d.velocity))
+
+    def bind(self, sim) -> None:
+        super().bind(sim)
+        device = sim.device
         extra = sim.state.extra  # restored with the state when an interval is run again
         for key, dtype in (("offset", wp.vec3), ("velocity", wp.vec3), ("integral", float)):
             extra[f"tool/{self.name}/drive_{key}"] = wp.zeros(1, dtype=dtype, device=device)
@@ -139,6 +199,9 @@ class DrivenTool(Tool):
 
     def _drive(self, sim, key: str) -> wp.array:
         # looked up each time: a capacity growth replaces sim.state (and its extra arrays)
+        if self._group is not None:  # this tool's element of its drive group's arrays (a view)
+            group, k = self._group
+            return group.drive_array(sim, key)[k:k + 1]
         return sim.state.extra[f"tool/{self.name}/drive_{key}"]
 
     def drive_arrays(self, sim) -> tuple:
@@ -186,3 +249,92 @@ class DrivenTool(Tool):
         out = super().parts()
         out[f"tool:{self.name}"] += f", drive={type(self.drive).__name__}"
         return out
+
+
+class DriveGroup:
+    """The drives of a :class:`~warpdem.interactions.tool_group.ToolGroup` whose tools are DrivenTools (or plain
+    Tools, at rest), run as one launch a step: each tool's drive as :class:`DrivenTool` runs it (the same
+    :func:`drive_law`), reading the group's per-step totals and setting the group's drive arrays. Put it
+    right after its group in the simulation's interactions (a DrivenTool alone drives itself right after
+    its contacts: the same order). Each DrivenTool's ``offset()``, ``offset_history()`` and its drive's
+    state read the group's arrays.
+
+    Args:
+        group: The ToolGroup (its tools' drives are read at bind).
+    """
+
+    def __init__(self, group):
+        self.group = group
+        self.name = f"{group.name}_drives"
+
+    def bind(self, sim) -> None:
+        g, device = self.group, sim.device
+        if g._sim is not sim:
+            raise ToolError(f"drive group '{self.name}': its tool group '{g.name}' must come before it in the "
+                            "simulation's interactions")
+        tools = g.tools
+        T = len(tools)
+        rows = {k: [] for k in ("servo", "axis", "target", "gain", "max_speed", "approach", "integral_time",
+                                "velocity", "start_step")}
+        for k, tool in enumerate(tools):
+            d = getattr(tool, "drive", None)
+            servo = isinstance(d, ServoDrive)
+            rows["servo"].append(int(servo))
+            rows["axis"].append(tool._axis if d is not None else (0.0, 0.0, 1.0))
+            rows["target"].append(float(d.target_force) if servo else 0.0)
+            rows["gain"].append(float(d.gain) if servo else 0.0)
+            rows["max_speed"].append(float(d.max_speed) if servo else 0.0)
+            rows["approach"].append(float(d.approach_speed) if servo else 0.0)
+            rows["integral_time"].append(float(d.integral_time) if servo else 0.0)
+            rows["velocity"].append(tuple(d.velocity) if isinstance(d, StartDrive) else (0.0, 0.0, 0.0))
+            rows["start_step"].append(int(d.start_step) if isinstance(d, StartDrive) else 0)
+            if isinstance(tool, DrivenTool):
+                tool._group = (self, k)
+                tool._offset_rows = []
+        p = DriveGroupParams()
+        for key, dtype in (("servo", wp.int32), ("axis", wp.vec3), ("target", float), ("gain", float),
+                           ("max_speed", float), ("approach", float), ("integral_time", float),
+                           ("velocity", wp.vec3), ("start_step", wp.int32)):
+            setattr(p, key, wp.array(rows[key], dtype=dtype, device=device))
+        self.target_scale = wp.ones(T, dtype=float, device=device)  # each servo's target is target_force * this
+        p.target_scale = self.target_scale
+        self._params = p
+        self._key = f"toolgroup/{g.name}/drive_integral"
+        sim.state.extra[self._key] = wp.zeros(T, dtype=float, device=device)
+        self._ring_rows = g._ring_rows
+        self._ring = wp.zeros((T, self._ring_rows), dtype=wp.vec3, device=device)
+        self._flushed = 0
+
+    def drive_array(self, sim, key: str) -> wp.array:
+        """The group's (T,) array of ``key`` ("offset" [m], "velocity" [m/s], "integral" [N s])."""
+        if key == "integral":
+            return sim.state.extra[self._key]
+        offset, velocity = self.group.drive_arrays(sim)
+        return offset if key == "offset" else velocity
+
+    def on_rebuild(self, sim) -> None:
+        pass
+
+    def apply(self, sim) -> None:
+        offset, velocity = self.group.drive_arrays(sim)
+        T = len(self.group.tools)
+        wp.launch(drive_group_step, dim=T, device=sim.device, inputs=[
+            self._params, float(sim.dt), sim.state.counters, self.group.totals[0]],
+            outputs=[velocity, offset, sim.state.extra[self._key]])
+        wp.launch(drive_group_record, dim=T, device=sim.device, inputs=[
+            self.group.record_every, self._ring_rows, sim.state.counters, offset], outputs=[self._ring])
+
+    def after_interval(self, sim) -> None:
+        done = sim.state.step_count // self.group.record_every
+        if done <= self._flushed:
+            return
+        ring = self._ring.numpy()
+        slots = np.arange(self._flushed, done) % self._ring_rows
+        for k, tool in enumerate(self.group.tools):
+            if isinstance(tool, DrivenTool):
+                tool._offset_rows.append(ring[k, slots].astype(np.float64))
+        self._flushed = done
+
+    def parts(self) -> dict[str, str]:
+        kinds = sorted({type(getattr(t, "drive", None)).__name__ for t in self.group.tools if hasattr(t, "drive")})
+        return {f"drives:{self.group.name}": f"group drive of {len(self.group.tools)} tools ({', '.join(kinds)})"}

@@ -34,7 +34,7 @@ from ..interactions.tool import Tool
 from ..scene.file_bed import bed_radius_range
 from .servo import DrivenTool, ServoDrive, StartDrive
 
-__all__ = ["ShearBox", "ShearResult", "shear_test", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
+__all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
            "BOX_MATERIAL"]
 
 
@@ -194,6 +194,17 @@ def _sample(scene, box: ShearBox):
     return lattice_bed((nx, nx, nz), spacing, r0, r1, seed=box.seed)
 
 
+def _sample_state(scene, box: ShearBox, sample):
+    """(positions, radii, velocities, spins, top, lid height) of a test's sample: the falling lattice of ``box``
+    (velocities and spins None) or the prepared ``sample`` (see :func:`build`)."""
+    if sample is None:
+        positions, radii = _sample(scene, box)
+        top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
+        return positions, radii, None, None, top, top
+    return (sample["positions"], sample["radii"], sample["velocities"], sample["angular_velocities"], sample["top"],
+            sample["lid"])
+
+
 def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, sample=None):
     """(sim, lower, upper, lid, plan): the shear test of ``scene``'s materials at ``normal_stress`` [Pa];
     lower and upper are :class:`BoxHalf` (a tool per face), lid a DrivenTool under the servo.
@@ -202,13 +213,7 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     to shear at once: a dict of ``positions``, ``velocities``, ``angular_velocities`` (N, 3) [m, m/s,
     rad/s], ``radii`` (N,) [m], ``top`` (the upper half's top) and ``lid`` (the lid's height) [m].
     """
-    if sample is None:
-        positions, radii = _sample(scene, box)
-        top = max(2.0 * box.half_height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
-        lid_z, velocities, spins = top, None, None
-    else:
-        positions, radii, top, lid_z = sample["positions"], sample["radii"], sample["top"], sample["lid"]
-        velocities, spins = sample["velocities"], sample["angular_velocities"]
+    positions, radii, velocities, spins, top, lid_z = _sample_state(scene, box, sample)
     gap = float(radii.max()) if box.gap is None else float(box.gap)
     builder = sample_builder(scene, None, radii, box.wall_friction)
     builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
@@ -218,25 +223,34 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     settle_steps = int(round(box.settle_time / dt))
     shear_steps = int(round(box.displacement / box.shear_speed / dt))
     record_every = max(1, shear_steps // box.samples)
-    wall = BOX_MATERIAL
     gain = box.servo_gain
     if gain is None:
         gain = box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
     start = settle_steps if sample is None else 0
-    lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, wall, record_every=record_every,
-                                drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=start))
-                     for face, v, t in box_faces(box.side, 0.0, box.half_height - 0.5 * gap, floor=True)])
-    upper = BoxHalf([Tool(f"upper_{face}", v, t, wall, record_every=record_every)
-                     for face, v, t in box_faces(box.side, box.half_height + 0.5 * gap, top, floor=False)])
-    lid = DrivenTool("lid", *lid_mesh(box.side, lid_z), wall, record_every=record_every,
-                     drive=ServoDrive(axis=(0, 0, 1), target_force=normal_stress * area, gain=gain,
-                                      max_speed=box.servo_max_speed,
-                                      integral_time=box.servo_integral_time, approach_speed=box.approach_speed))
+    lower, upper, lid = _box_tools(box, gap, top, lid_z, normal_stress * area, gain, record_every, start)
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
                      interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
     plan = dict(settle_steps=settle_steps, shear_steps=shear_steps, record_every=record_every, area=area,
                 gain=gain, top=top, lid=lid_z, gap=gap, radii=radii)
     return sim, lower, upper, lid, plan
+
+
+def _box_tools(box: ShearBox, gap: float, top: float, lid_z: float, target_force: float, gain: float,
+               record_every: int, start_step: int, world: int | None = None):
+    """(lower BoxHalf, upper BoxHalf, lid DrivenTool) of one test: the lower half's faces driven along +x from
+    ``start_step``, the upper half's at rest up to ``top`` [m], the lid at ``lid_z`` [m] under the servo at
+    ``target_force`` [N] with ``gain`` [m/(s N)]; ``world``: the batched world they act on (None: alone)."""
+    wall = BOX_MATERIAL
+    lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, wall, record_every=record_every, world=world,
+                                drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=start_step))
+                     for face, v, t in box_faces(box.side, 0.0, box.half_height - 0.5 * gap, floor=True)])
+    upper = BoxHalf([Tool(f"upper_{face}", v, t, wall, record_every=record_every, world=world)
+                     for face, v, t in box_faces(box.side, box.half_height + 0.5 * gap, top, floor=False)])
+    lid = DrivenTool("lid", *lid_mesh(box.side, lid_z), wall, record_every=record_every, world=world,
+                     drive=ServoDrive(axis=(0, 0, 1), target_force=target_force, gain=gain,
+                                      max_speed=box.servo_max_speed,
+                                      integral_time=box.servo_integral_time, approach_speed=box.approach_speed))
+    return lower, upper, lid
 
 
 BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
@@ -323,6 +337,11 @@ def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, devic
         sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
         phases = [(first, lower1, upper1, lid1, 0, plan["top"]), (sim, lower, upper, lid, settle, sample["lid"])]
     wall_seconds = _time.perf_counter() - start
+    return _result(normal_stress, plan, phases, sim.model.particle_count, wall_seconds)
+
+
+def _result(normal_stress: float, plan: dict, phases: list, particles: int, wall_seconds: float) -> ShearResult:
+    """The ShearResult of one test from its phases: (sim, lower, upper, lid, first step, lid height [m])."""
     area = plan["area"]
     parts = {k: [] for k in ("time", "shear", "lid_force", "lid_height", "displacement", "lower_x", "shearing")}
     for s, lo, up, li, step0, lid_z in phases:
@@ -339,8 +358,104 @@ def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, devic
         else:  # preparation, then the shear from its first step
             parts["shearing"].append(np.full(len(t), step0 > 0))
     joined = {k: np.concatenate(v) for k, v in parts.items()}
+    sim = phases[-1][0]
     return ShearResult(normal_stress=float(normal_stress), area=area, time=joined["time"],
                        displacement=joined["displacement"], shear_stress=joined["shear"],
                        lid_force=joined["lid_force"], lid_height=joined["lid_height"], shearing=joined["shearing"],
-                       particles=sim.model.particle_count, steps=int(sum(p[0].state.step_count for p in phases)),
+                       particles=particles, steps=int(sum(p[0].state.step_count for p in phases)),
                        wall_seconds=wall_seconds, info=dict(gain=plan["gain"], dt=sim.dt, lower_force_x=joined["lower_x"]))
+
+
+def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None, samples=None):
+    """(sim, [(lower, upper, lid, plan)]): the shear tests ``tests`` ((normal stress [Pa], lattice seed) each) as
+    batched worlds of one simulation (warpdem.engine.model.ModelBuilder.begin_world): face j of every test's
+    box is one ToolGroup (with a DriveGroup where it is driven), so a step is one set of launches for all.
+    Each world is bitwise the test :func:`build` makes alone (tests/test_lab.py). ``samples``: None or, per
+    test, a prepared sample as :func:`build`'s ``sample``."""
+    import dataclasses
+
+    from ..interactions.tool_group import ToolGroup
+    from .servo import DriveGroup
+
+    dt = float(scene.run.dt)
+    area = box.side ** 2
+    settle_steps = int(round(box.settle_time / dt))
+    shear_steps = int(round(box.displacement / box.shear_speed / dt))
+    record_every = max(1, shear_steps // box.samples)
+    builder = None
+    worlds = []
+    for k, (normal_stress, seed) in enumerate(tests):
+        own = dataclasses.replace(box, seed=int(seed))
+        sample = None if samples is None else samples[k]
+        positions, radii, velocities, spins, top, lid_z = _sample_state(scene, own, sample)
+        if builder is None:
+            builder = sample_builder(scene, None, radii, box.wall_friction)
+        else:
+            builder.begin_world()
+        builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
+        gap = float(radii.max()) if box.gap is None else float(box.gap)
+        gain = box.servo_gain if box.servo_gain is not None else box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
+        lower, upper, lid = _box_tools(box, gap, top, lid_z, normal_stress * area, gain, record_every,
+                                       settle_steps if sample is None else 0, world=k)
+        worlds.append((lower, upper, lid, dict(settle_steps=settle_steps, shear_steps=shear_steps,
+                                               record_every=record_every, area=area, gain=gain, top=top, lid=lid_z,
+                                               gap=gap, radii=radii)))
+    model = builder.finalize(device)
+    interactions = []
+    slots = [[w[0].tools[j] for w in worlds] for j in range(len(worlds[0][0].tools))]
+    slots += [[w[1].tools[j] for w in worlds] for j in range(len(worlds[0][1].tools))]
+    slots += [[w[2] for w in worlds]]
+    for tools in slots:
+        group = ToolGroup(tools, name=tools[0].name)
+        interactions.append(group)
+        if isinstance(tools[0], DrivenTool):
+            interactions.append(DriveGroup(group))
+    sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
+                     interactions=interactions, check_interval=record_every * 10)
+    return sim, worlds
+
+
+def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=None, device=None) -> list[ShearResult]:
+    """:func:`shear_test` at each normal stress [Pa] (with each lattice seed of ``seeds``, default the box's), all
+    as batched worlds of one simulation (each phase); the results are bitwise those of the tests run alone.
+    On a GPU a test alone is launch-bound (tools/BENCHMARKS.md, "Virtual lab"): a batch costs about as much."""
+    import time as _time
+
+    stresses = [float(v) for v in normal_stresses]
+    seeds = [box.seed] * len(stresses) if seeds is None else [int(v) for v in seeds]
+    if len(seeds) != len(stresses):
+        raise ValueError(f"{len(stresses)} normal stresses and {len(seeds)} seeds: give one seed a test")
+    tests = list(zip(stresses, seeds))
+    start = _time.perf_counter()
+    if box.prep_friction is None:
+        sim, worlds = build_worlds(scene, tests, box, device=device)
+        plan = worlds[0][3]
+        every = plan["record_every"]
+        sim.step(int(math.ceil((plan["settle_steps"] + plan["shear_steps"]) / every)) * every)
+        phases = [[(sim, lo, up, li, 0, p["top"])] for lo, up, li, p in worlds]
+    else:
+        from ..sweep.plan import scene_for
+
+        prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0})
+        first, worlds1 = build_worlds(prep, tests, box, device=device)
+        plan = worlds1[0][3]
+        every = plan["record_every"]
+        settle = int(math.ceil(plan["settle_steps"] / every)) * every
+        first.step(settle)
+        x, v, w = first.positions(), first.velocities(), first.angular_velocities()
+        samples = []
+        for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
+            sl = slice(a, a + n)
+            samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
+                                top=p["top"], lid=p["lid"] + float(lid1.offset()[2])))
+        sim, worlds = build_worlds(scene, tests, box, device=device, samples=samples)
+        for (_, _, lid1, _), (_, _, lid2, _) in zip(worlds1, worlds):  # the lid servos' integrals carry over
+            lid2._drive(sim, "integral").assign(lid1._drive(first, "integral"))
+        sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
+        phases = [[(first, lo1, up1, li1, 0, p1["top"]), (sim, lo, up, li, settle, smp["lid"])]
+                  for (lo1, up1, li1, p1), (lo, up, li, _), smp in zip(worlds1, worlds, samples)]
+    wall_seconds = _time.perf_counter() - start
+    ranges = sim.model.world_ranges
+    return [_result(sigma, world[3], ph, n, wall_seconds / len(tests))
+            for (sigma, _), world, ph, (_, n) in zip(tests, worlds, phases, ranges)]
+
