@@ -12,9 +12,12 @@ candidates' levels) are made once for the whole module (one run cache), as the l
 used; each data set then costs its own realisations and fits.
 
 Acceptance: for each effect of EFFECTS (two at this scale; issue 15 asks four), the loop names that effect first, recovers its value within
-20 % and brings chi2 to the noise (p >= 0.01); the same model plus noise gives nothing_to_add; a blade
-2.5 x thicker than the scene says gives unexplained with the factor the residual follows; two effects
+20 % and brings chi2 to the noise (p >= 0.01); the same model plus noise gives nothing_to_add; the tool
+run at half the declared speed gives unexplained with the factor the residual follows; two effects
 whose patterns coincide on this design give indistinguishable, naming both.
+
+Cost (tools/BENCHMARKS.md, "Calibration loop"): 15-16.5 min on 2 CPU cores, most of it the first test
+(the baseline and the library's 456 runs); fewer replicates or a shorter travel each broke a verdict here.
 """
 
 import json

@@ -13,7 +13,7 @@ from warpdem.bench.blade_ci import blade_scene
 from warpdem.calibration import MeasuredDataError, read_measured
 from warpdem.calibration.effects import EffectError, library, select, settings_of
 from warpdem.calibration.loop import preflight
-from warpdem.calibration.runs import replicate_settings, with_travel
+from warpdem.calibration.runs import RunCache, RunFailed, replicate_settings, with_travel
 from warpdem.calibration.stats import chi2_sf, consistent_with_noise, residual_structure
 
 
@@ -124,6 +124,43 @@ def test_replicates_and_travel():
     assert [r["tools.blade.lateral_offset"] for r in shifts] == pytest.approx([0.0, 0.0045, -0.0045])
     assert with_travel(scene, {"tool.speed": 2.0})["run.duration"] == pytest.approx(0.085)
     assert with_travel(scene, {"tool.speed": 2.0, "run.duration": 0.1})["run.duration"] == 0.1
+
+
+def test_a_run_the_physics_refused_is_not_made_again(tmp_path, monkeypatch):
+    """A run refused by a guard (overlap, time step) is kept as refused: the same settings fail again at once,
+    with the error; a run that failed otherwise (here a file error) is made again."""
+    from types import SimpleNamespace
+
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.sweep import execute
+
+    made = []
+    errors = {9.0: "SimulationError: overlap of 0.6 radii (limit 0.5) at step 8", 8.0: "OSError: no space left"}
+
+    def sweep(scene, plan, folder, **options):
+        made.extend(c["soil.friction"] for c in plan.conditions)
+        rows = []
+        for i, c in enumerate(plan.conditions):
+            error = errors.get(c["soil.friction"])
+            rows.append({"status": "failed", "error": error, "folder": f"runs/run_{i:03d}"} if error else
+                        {"status": "done", "wall_time": 0.1, **{measure_key(q): 1.0 for q in QUANTITIES}})
+        return SimpleNamespace(rows=rows)
+
+    monkeypatch.setattr(execute, "run_sweep", sweep)
+    runs = RunCache(blade_scene(), tmp_path)
+    with pytest.raises(RunFailed, match="overlap of 0.6 radii"):
+        runs.run([{"soil.friction": 9.0}, {"soil.friction": 0.4}], "first")
+    assert made == [9.0, 0.4] and runs.runs_made == 1
+    with pytest.raises(RunFailed, match="1 of 1 runs of stage 'again' failed.*overlap of 0.6 radii"):
+        runs.run([{"soil.friction": 9.0}], "again")
+    with pytest.raises(RunFailed, match="overlap"):  # the others of a stage are made, then it fails
+        runs.run([{"soil.friction": 9.0}, {"soil.friction": 0.3}], "mixed")
+    assert made == [9.0, 0.4, 0.3] and runs.runs_made == 2
+    for _ in range(2):
+        with pytest.raises(RunFailed, match="no space left"):
+            runs.run([{"soil.friction": 8.0}], "disk")
+    assert made == [9.0, 0.4, 0.3, 8.0, 8.0]
+    assert runs.run([{"soil.friction": 0.4}], "cached")[0]["draught"] == 1.0 and len(made) == 5
 
 
 def test_lab_measured_data_and_their_errors(tmp_path):

@@ -6,10 +6,12 @@ levels) are made once and reused by every data set calibrated against the same s
 A run's key is the SHA-256 of the scene's USD text, its settings and warpdem's source (:func:`code_digest`:
 another version of the code runs it again); its measures are kept as
 ``<cache>/runs/<key>.json`` (written whole, then renamed: a stopped calibration loses no finished
-run). The runs of one stage go out together (one sweep folder ``<cache>/stages/<stage>-<digest>``;
-a local process pool, a Dask cluster, or in this process), sharing the settled beds of the cache
-(``<cache>/beds``): every run of one replicate starts from that replicate's bed, whatever the
-contact-law settings (measured conditions start from one bed, as in a soil bin).
+run); a run the physics refused (an overlap or time-step guard) is kept as ``<key>.refused`` with its
+error, so that the same settings are not run again. The runs of one stage go out together (one sweep
+folder ``<cache>/stages/<stage>-<digest>``; a local process pool, a Dask cluster, or in this process),
+sharing the settled beds of the cache (``<cache>/beds``): every run of one replicate starts from that
+replicate's bed, whatever the contact-law settings (measured conditions start from one bed, as in a
+soil bin).
 
 Replicates are realisations of the same condition (:func:`replicate_settings`): beds settled from
 other seeds, or, for a bed read from a file, the tool shifted sideways by half a particle diameter.
@@ -53,6 +55,11 @@ def code_digest() -> str:
         if name not in _NOT_IN_RUNS:
             h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
+
+
+# the errors of a run the physics refuses (an overlap or time-step guard): the same settings and code fail
+# again, so they are kept beside the finished runs (``<key>.refused``) and not run a second time
+_REFUSALS = ("SimulationError:", "TimeStepError:")
 
 
 class RunFailed(RuntimeError):
@@ -178,6 +185,17 @@ class RunCache:
         os.replace(tmp, path)
         self._memory[key] = row
 
+    def _refusal(self, key: str) -> str | None:
+        """The error of a run the physics refused earlier (:data:`_REFUSALS`), or None."""
+        path = self.folder / "runs" / f"{key}.refused"
+        return path.read_text() if path.exists() else None
+
+    def _store_refusal(self, key: str, message: str) -> None:
+        path = self.folder / "runs" / f"{key}.refused"
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        tmp.write_text(message)
+        os.replace(tmp, path)
+
     def run(self, settings_list: list, stage: str) -> list[dict]:
         """The measures of every run in ``settings_list`` (each a dict path -> value), running those not
         in the cache as one stage. Returns one dict a run: quantity name -> value [SI] (see
@@ -190,14 +208,18 @@ class RunCache:
         from ..sweep.plan import Plan
 
         keys = [self.key(s) for s in settings_list]
+        refused = {k: m for k in dict.fromkeys(keys) if (m := self._refusal(k)) is not None}
         todo = {}
         for k, s in zip(keys, settings_list):
-            if self._load(k) is None and k not in todo:
+            if k not in refused and self._load(k) is None and k not in todo:
                 todo[k] = s
         lab = {k: s for k, s in todo.items() if any(is_lab_path(p) for p in s)}
         if lab:
             self._run_lab(lab, stage)
         todo = {k: s for k, s in todo.items() if k not in lab}
+        if refused and not todo:
+            raise RunFailed(f"{len(refused)} of {len(keys)} runs of stage '{stage}' failed (in an earlier stage: the "
+                            "same settings and code): " + "; ".join(list(refused.values())[:3]))
         if todo:
             factors = sorted({p for s in todo.values() for p in s})
             conditions = [{f: s[f] if f in s else get_parameter(self.scene, f) for f in factors} for s in todo.values()]
@@ -218,8 +240,11 @@ class RunCache:
             failed, died = [], []
             for k, row in zip(todo, result.rows):
                 if row.get("status") != "done":
+                    message = f"{row.get('folder')}: {row.get('error')}"
                     (died if str(row.get("error", "")).startswith("the worker running it died") else failed).append(
-                        f"{row.get('folder')}: {row.get('error')}")
+                        message)
+                    if str(row.get("error", "")).startswith(_REFUSALS):
+                        self._store_refusal(k, f"{folder}/{message}")
                     continue
                 out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
                 out["wall_time"] = float(row.get("wall_time", math.nan))
@@ -230,9 +255,9 @@ class RunCache:
             if died:
                 raise WorkerDied(f"{len(died)} of {len(todo)} runs of stage '{stage}' lost their worker (under "
                                  f"{folder}): " + "; ".join(died[:2]))
-            if failed:
-                raise RunFailed(f"{len(failed)} of {len(todo)} runs of stage '{stage}' failed (under {folder}): "
-                                + "; ".join(failed[:3]))
+            if failed or refused:
+                raise RunFailed(f"{len(failed) + len(refused)} of {len(todo) + len(refused)} runs of stage '{stage}' "
+                                f"failed (under {folder}): " + "; ".join((failed + list(refused.values()))[:3]))
         self.runs_used.update(keys)
         return [dict(self._load(k)) for k in keys]
 

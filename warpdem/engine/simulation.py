@@ -219,7 +219,9 @@ class Simulation(SimulationReaders):
             for _ in range(count):
                 self._launch_step()
             return
-        graph_steps = min(count, 50)
+        # steps a graph: on a GPU 50 (a graph launch costs a few microseconds); on the CPU a replayed step costs
+        # the same whatever the graph's length, but capturing costs ~5 ms a step (~0.25 s a run of 50): 10
+        graph_steps = min(count, 10 if self.device.is_cpu else 50)
         if self._graph is None or self._graph_steps != graph_steps:
             with wp.ScopedCapture(device=self.device, force_module_load=True) as capture:
                 for _ in range(graph_steps):

@@ -23,14 +23,17 @@ and the scene must be the ones of the stopped sweep).
 
 Workers: ``workers`` processes started with ``spawn`` (each imports Warp afresh), each on one
 device of ``devices`` (round robin: ``["cuda:0", "cuda:1"]`` puts one worker on each GPU);
-``workers=0`` runs everything in this process. With a Dask ``client`` (or ``scheduler``, the
-address of a running scheduler) the runs are submitted to that cluster instead; every worker
-must import this warpdem and see the sweep's folder (a shared file system), and each run uses
-``device`` (give a GPU worker its own card with ``CUDA_VISIBLE_DEVICES``, as dask-cuda does).
+``workers=0`` runs everything in this process. The pool is kept for the next sweep of this process
+with the same workers and devices (stopped at exit, or when a worker died or a sweep was interrupted).
+With a Dask ``client`` (or ``scheduler``, the address of a running scheduler) the runs are submitted
+to that cluster instead; every worker must import this warpdem and see the sweep's folder (a shared
+file system), and each run uses ``device`` (give a GPU worker its own card with
+``CUDA_VISIBLE_DEVICES``, as dask-cuda does).
 """
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures as cf
 import dataclasses
 import hashlib
@@ -295,19 +298,57 @@ def _result(future, task: dict) -> dict:
         return row
 
 
-def _run_pool(tasks, record, workers: int, devices: list) -> None:
+# the local pools of this process, by (workers, devices): kept from one sweep to the next, so that a caller
+# making many small sweeps (the calibration loop: a stage each) starts and initialises its workers once
+_POOLS: dict = {}
+
+
+def _pool(workers: int, devices: list) -> cf.ProcessPoolExecutor:
+    """The live local pool of ``workers`` processes on ``devices`` (started on first use; its workers start
+    as runs are submitted to it)."""
+    key = (int(workers), tuple(devices))
+    pool = _POOLS.get(key)
+    if pool is not None and not getattr(pool, "_broken", False):
+        return pool
+    if pool is not None:
+        _close_pool(key)
     context = multiprocessing.get_context("spawn")
     counter = context.Value("i", 0)
-    with cf.ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)), mp_context=context,
-                                initializer=_init_worker, initargs=(list(devices), counter)) as pool:
-        futures = {pool.submit(run_one, task): task for task in tasks}
-        try:
-            for future in cf.as_completed(futures):
-                record(_result(future, futures[future]))
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+    pool = cf.ProcessPoolExecutor(max_workers=int(workers), mp_context=context, initializer=_init_worker,
+                                  initargs=(list(devices), counter))
+    _POOLS[key] = pool
+    return pool
+
+
+def _close_pool(key) -> None:
+    pool = _POOLS.pop(key, None)
+    if pool is not None:
+        pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _close_pools() -> None:
+    """Stop every kept pool's workers (at exit)."""
+    for key in list(_POOLS):
+        _close_pool(key)
+
+
+atexit.register(_close_pools)
+
+
+def _run_pool(tasks, record, workers: int, devices: list) -> None:
+    key = (int(workers), tuple(devices))
+    pool = _pool(workers, devices)
+    futures = {pool.submit(run_one, task): task for task in tasks}
+    try:
+        for future in cf.as_completed(futures):
+            record(_result(future, futures[future]))
+    except BaseException:  # a stop (an interrupt, a failed record): the pool is not kept half-busy
+        for f in futures:
+            f.cancel()
+        _close_pool(key)
+        raise
+    if getattr(pool, "_broken", False):  # a worker died: the next sweep starts a fresh pool
+        _close_pool(key)
 
 
 def _run_dask(tasks, record, client, scheduler) -> None:
