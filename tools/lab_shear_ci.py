@@ -1,11 +1,14 @@
 """Acceptance 1 of issue 14 at the CI scale (CPU): Mohr-Coulomb c and phi of the shear box, with replicates.
 
     PYTHONPATH=. python tools/lab_shear_ci.py [--seeds 4] [--workers 2] [--out out/lab_shear_ci]
+    PYTHONPATH=. python tools/lab_shear_ci.py --device cuda:0 --workers 0 --side 0.08 --seeds 4   # on a GPU
 
 Each condition of CONDITIONS (cohesionless beds at inter-particle friction 0.2, 0.5 and 0.8, rolling
 friction 0.1 at friction 0.5, SJKR cohesion 2e5 and 5e5 J/m^3 at friction 0.5) runs the direct shear test
 of scenes/lab_shear_ci.usda (the default ShearBox) at normal stresses 30, 50 and 70 kPa for lattice seeds
-1..S (the replicates), through :func:`warpdem.lab.conditions.run_lab_many` (a local process pool).
+1..S (the replicates), through :func:`warpdem.lab.conditions.run_lab_many` (a local process pool; on a
+GPU the tests of a condition run as batched worlds of one simulation). ``--side``: the box's inner side [m]
+(``lab.side``; default the ShearBox's 40 mm).
 
 Per condition: c and phi from all its S x 3 peaks (the residual scatter is the replicates' spread plus the
 misfit of the line, so the standard errors carry it), and per seed. Between conditions, a trend is
@@ -58,12 +61,15 @@ def main():
     parser.add_argument("--seeds", type=int, default=4)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--out", default="out/lab_shear_ci")
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--side", type=float, default=None, help="box side [m] (lab.side)")
     args = parser.parse_args()
     scene = load_scene("scenes/lab_shear_ci.usda")
     tasks = [(name, seed, sigma) for name in CONDITIONS for seed in range(1, args.seeds + 1) for sigma in STRESSES]
-    settings = [{**CONDITIONS[name], "lab.seed": seed, "lab.normal_stress": sigma} for name, seed, sigma in tasks]
+    box = {} if args.side is None else {"lab.side": args.side}
+    settings = [{**CONDITIONS[name], **box, "lab.seed": seed, "lab.normal_stress": sigma} for name, seed, sigma in tasks]
     start = time.perf_counter()
-    rows = run_lab_many(scene, settings, workers=args.workers)
+    rows = run_lab_many(scene, settings, workers=args.workers, device=args.device)
     wall = time.perf_counter() - start
     tests = [{"condition": n, "seed": s, "normal_stress": sig, **row} for (n, s, sig), row in zip(tasks, rows)]
     failed = [t for t in tests if t["status"] != "done"]
@@ -89,7 +95,8 @@ def main():
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "lab_shear_ci.json").write_text(json.dumps({"tests": tests, "fits": fits, "trends": trends,
-                                                       "wall_s": wall, "workers": args.workers}, indent=1))
+                                                       "wall_s": wall, "workers": args.workers,
+                                                       "device": args.device, "side": args.side}, indent=1))
     print(f"{len(tests)} tests, {wall:.0f} s on {args.workers} workers "
           f"({np.mean([t['wall_time'] for t in tests]):.1f} s a test)\n")
     print("| condition | c [Pa] (pooled) | phi [deg] (pooled) | c per seed [Pa] | phi per seed [deg] | servo error (max) |")
