@@ -140,6 +140,15 @@ def particles_overlapping(vertices, triangles, positions, radii, *, device=None)
     return hit.numpy().astype(bool)
 
 
+def ring_slots(sim, record_every: int, flushed: int, ring_rows: int):
+    """(slots of a device history ring holding the rows completed since ``flushed``, rows done now), or
+    (None, flushed) when none is new: what an ``after_interval`` copies to the host."""
+    done = sim.state.step_count // record_every
+    if done <= flushed:
+        return None, flushed
+    return np.arange(flushed, done) % ring_rows, done
+
+
 class Tool:
     """A rigid triangle-mesh tool moved by prescription; implements :class:`warpdem.engine.simulation.Interaction`.
 
@@ -271,12 +280,10 @@ class Tool:
 
     def after_interval(self, sim) -> None:
         """Copy the history rows completed so far from the device ring to the host (outside any step)."""
-        done = sim.state.step_count // self.record_every
-        if done <= self._rows_flushed:
+        slots, done = ring_slots(sim, self.record_every, self._rows_flushed, self._ring_rows)
+        if slots is None:
             return
-        ring = self._ring.numpy()
-        slots = np.arange(self._rows_flushed, done) % self._ring_rows
-        self._rows.append(ring[slots].reshape(-1, 6).astype(np.float64))
+        self._rows.append(self._ring.numpy()[slots].reshape(-1, 6).astype(np.float64))
         self._rows_flushed = done
 
     def parts(self) -> dict[str, str]:

@@ -39,7 +39,7 @@ from ..kernels.tool_contacts import (
     tool_group_record,
     tool_mark_built,
 )
-from .tool import Tool, ToolError
+from .tool import Tool, ToolError, ring_slots
 
 __all__ = ["ToolGroup"]
 
@@ -160,11 +160,10 @@ class ToolGroup:
 
     def after_interval(self, sim) -> None:
         """Copy the completed history rows of every tool from the device ring to its Tool (outside any step)."""
-        done = sim.state.step_count // self.record_every
-        if done <= self._rows_flushed:
+        slots, done = ring_slots(sim, self.record_every, self._rows_flushed, self._ring_rows)
+        if slots is None:
             return
         ring = self._ring.numpy()
-        slots = np.arange(self._rows_flushed, done) % self._ring_rows
         for k, tool in enumerate(self.tools):
             tool._rows.append(ring[k, slots].reshape(-1, 6).astype(np.float64))
         self._rows_flushed = done

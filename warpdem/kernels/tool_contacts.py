@@ -416,6 +416,24 @@ def tool_group_check_travel(group: ToolGroupParams, counters: wp.array(dtype=wp.
         rebuild[0] = 1
 
 
+@wp.func
+def record_block(record_every: int, ring_rows: int, step: int, f_sum: wp.vec3, g_sum: wp.vec3):
+    """The history block rule: (ring row of the block that ends with this step, or -1; the block's means of
+    the force [N] and torque [N m] sums; the sums to carry on: zero after a block's end)."""
+    row = int(-1)
+    f_mean = wp.vec3(0.0)
+    g_mean = wp.vec3(0.0)
+    done = step + 1
+    if done % record_every == 0:
+        row = (done / record_every - 1) % ring_rows
+        scale = 1.0 / float(record_every)
+        f_mean = f_sum * scale
+        g_mean = g_sum * scale
+        f_sum = wp.vec3(0.0)
+        g_sum = wp.vec3(0.0)
+    return row, f_mean, g_mean, f_sum, g_sum
+
+
 @wp.kernel
 def tool_record(
     record_every: int,
@@ -432,16 +450,11 @@ def tool_record(
     ring: (rows, 2) block means, row q of the run in slot q % rows; block q ends after
     step (q + 1) record_every - 1.
     """
-    f_sum = block_sum[0] + total_force[0]
-    g_sum = block_sum[1] + total_torque[0]
-    done = counters[0] + 1
-    if done % record_every == 0:
-        row = (done / record_every - 1) % ring_rows
-        scale = 1.0 / float(record_every)
-        ring[row, 0] = f_sum * scale
-        ring[row, 1] = g_sum * scale
-        f_sum = wp.vec3(0.0)
-        g_sum = wp.vec3(0.0)
+    row, f_mean, g_mean, f_sum, g_sum = record_block(record_every, ring_rows, counters[0],
+                                                     block_sum[0] + total_force[0], block_sum[1] + total_torque[0])
+    if row >= 0:
+        ring[row, 0] = f_mean
+        ring[row, 1] = g_mean
     block_sum[0] = f_sum
     block_sum[1] = g_sum
 
@@ -459,15 +472,10 @@ def tool_group_record(
     """:func:`tool_record` for tool ``tid`` of a group: its total is ``total_*[tid]``, its block sum
     ``block_sum[tid]``, its ring ``ring[tid]``."""
     k = wp.tid()
-    f_sum = block_sum[k, 0] + total_force[k]
-    g_sum = block_sum[k, 1] + total_torque[k]
-    done = counters[0] + 1
-    if done % record_every == 0:
-        row = (done / record_every - 1) % ring_rows
-        scale = 1.0 / float(record_every)
-        ring[k, row, 0] = f_sum * scale
-        ring[k, row, 1] = g_sum * scale
-        f_sum = wp.vec3(0.0)
-        g_sum = wp.vec3(0.0)
+    row, f_mean, g_mean, f_sum, g_sum = record_block(record_every, ring_rows, counters[0],
+                                                     block_sum[k, 0] + total_force[k], block_sum[k, 1] + total_torque[k])
+    if row >= 0:
+        ring[k, row, 0] = f_mean
+        ring[k, row, 1] = g_mean
     block_sum[k, 0] = f_sum
     block_sum[k, 1] = g_sum

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ..interactions.tool import Tool, ToolError
+from ..interactions.tool import Tool, ToolError, ring_slots
 
 __all__ = ["DrivenTool", "DriveGroup", "ServoDrive", "StartDrive"]
 
@@ -224,11 +224,9 @@ class DrivenTool(Tool):
             self.record_every, self._ring_rows, sim.state.counters, self._drive(sim, "offset")], outputs=[self._offset_ring])
 
     def after_interval(self, sim) -> None:
-        done = sim.state.step_count // self.record_every
-        if done > self._offset_flushed:
-            ring = self._offset_ring.numpy()
-            slots = np.arange(self._offset_flushed, done) % self._ring_rows
-            self._offset_rows.append(ring[slots].astype(np.float64))
+        slots, done = ring_slots(sim, self.record_every, self._offset_flushed, self._ring_rows)
+        if slots is not None:
+            self._offset_rows.append(self._offset_ring.numpy()[slots].astype(np.float64))
             self._offset_flushed = done
         super().after_interval(sim)
 
@@ -325,11 +323,10 @@ class DriveGroup:
             self.group.record_every, self._ring_rows, sim.state.counters, offset], outputs=[self._ring])
 
     def after_interval(self, sim) -> None:
-        done = sim.state.step_count // self.group.record_every
-        if done <= self._flushed:
+        slots, done = ring_slots(sim, self.group.record_every, self._flushed, self._ring_rows)
+        if slots is None:
             return
         ring = self._ring.numpy()
-        slots = np.arange(self._flushed, done) % self._ring_rows
         for k, tool in enumerate(self.group.tools):
             if isinstance(tool, DrivenTool):
                 tool._offset_rows.append(ring[k, slots].astype(np.float64))

@@ -185,7 +185,7 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
     folder = Path(tasks[0]["folder"])
     try:
         device = str(wp.get_device(tasks[0].get("device") or _WORKER_DEVICE))
-        scenes, folders = [], []
+        scenes, bed_scenes, folders = [], [], []
         cache = BedCache(folder / "beds")
         for task in tasks:
             scene, bed_scene = _task_scenes(task)
@@ -193,12 +193,12 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             cache.prepare(bed_scene, device=device)
             cache.link_into(bed_scene, run_folder, as_scene=scene)
             scenes.append(scene)
+            bed_scenes.append(bed_scene)
             folders.append(run_folder)
         results = run_batch(scenes, folders, device=device, overwrite=True, previews=bool(tasks[0].get("previews", True)))
         wall = time.perf_counter() - start
         rows = []
-        for task, scene, run_folder, result in zip(tasks, scenes, folders, results):
-            _, bed_scene = _task_scenes(task)
+        for task, scene, bed_scene, run_folder, result in zip(tasks, scenes, bed_scenes, folders, results):
             row = {"run": int(task["index"]), **task["condition"], **{m: float("nan") for m in MEASURES},
                    "status": "done", "error": "", "device": device, "batch": len(tasks), "bed": bed_key(bed_scene),
                    "folder": str(run_folder.relative_to(folder))}
