@@ -210,3 +210,30 @@ def test_lab_effects_and_replicates():
     assert sigma == 5e4 and box.seed == 7 and box.displacement == 0.005
     with pytest.raises(LabConditionError, match="needs its normal stress"):
         box_of({"lab.side": 0.04})
+
+
+def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
+    """Beside the linear spring SJKR holds no tension (docs/effects/sjkr.md): the lab CI soil (linear) has no
+    cohesion candidate, and asking for it says why. Beside Hertz the levels are the energy densities whose
+    pull-off force, found here by maximising k A(delta) - F_Hertz(delta) numerically (equal spheres, the exact
+    area) and spread by Rumpf's estimate, gives the tensile strengths 0.25, 2 and 16 kPa (within 3 %: the
+    small-overlap form and the two-digit rounding); for the CI blade these are the 5e5, 1e6, 2e6 J/m^3 its
+    calibration tests were written with."""
+    from warpdem.calibration.effects import COHESION_LEVEL_STRENGTHS, cohesion_levels
+    from warpdem.scene.usd import load_scene
+    from warpdem.sweep.plan import scene_for
+
+    linear = load_scene("scenes/lab_shear_ci.usda")
+    assert "cohesion" not in [e.name for e in library(linear)]
+    with pytest.raises(EffectError, match="no tension beside the linear spring.*contact.normal = hertz"):
+        select(linear, "cohesion", lab=False)
+    assert cohesion_levels(blade_scene()) == (5.0e5, 1.0e6, 2.0e6)
+    hertz = scene_for(linear, {"contact.normal": "hertz"})
+    soil = hertz.soil
+    r = 0.5 * (hertz.bed.radius_min + hertz.bed.radius_max)
+    e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
+    delta = np.linspace(1e-12, 0.5 * r, 1_000_001)
+    for k, strength in zip(cohesion_levels(hertz), COHESION_LEVEL_STRENGTHS):
+        pull_off = np.max(k * math.pi / 4.0 * delta * (4.0 * r - delta)
+                          - 4.0 / 3.0 * e_star * math.sqrt(0.5 * r) * delta ** 1.5)
+        assert 0.6 * 6.0 * pull_off / (math.pi * (2.0 * r) ** 2) == pytest.approx(strength, rel=0.03)

@@ -307,3 +307,38 @@ def test_a_cohesive_column_hangs_from_a_plate_above_the_weight_bound_and_falls_b
     assert np.abs(z - z0).max() < 0.01 * R
     z0, z = hang(0.8 * k_min, overlaps, 5000)
     assert z0[-1] - z[-1] > R
+
+
+# ---------------------------------------------------------------------------------------------
+# beside a linear spring SJKR holds no tension (engine/guards.py: check_cohesion_spring)
+
+
+def linear_soil(k: float, k_n: float) -> Material:
+    return Material("soil", density=RHO, youngs_modulus=E, poisson_ratio=NU, friction=0.5, restitution=1.0,
+                    normal_stiffness=k_n, shear_stiffness=k_n, properties={"cohesion_energy_density": k})
+
+
+def test_beside_a_linear_spring_sjkr_only_softens_the_contact_and_is_said_to():
+    """Analytic: with the linear spring K_n and no dashpot (restitution 1) the force on a sphere pulled off a
+    plane is K_n delta - k pi delta (2 R - delta), repulsive for every delta > 0 while k 2 pi R < K_n: no
+    pull-off force, whatever k. The run says so (a RuntimeWarning naming the pair), and refuses a k whose
+    attraction k 2 pi R reaches K_n (the sphere would sink into the plane)."""
+    k_n, k = 2.0e5, 1.0e6  # k 2 pi R = 3.1e4 N/m: 16 % of K_n
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(linear_soil(k, k_n))
+    b.add_wall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "soil")
+    with pytest.warns(RuntimeWarning, match="'soil'-'soil'.*hold no tension"):
+        overlap, force, sim = fixed_sphere_pulled_off(b, law=ContactLaw(normal="linear", cohesion="sjkr"))
+    spring = float(sim.model.pair_table.arrays()["normal_stiffness"][0])
+    touching = overlap > 0.0
+    reference = spring * overlap[touching] - k * area("sjkr", overlap[touching], R, None)
+    assert np.all(reference > 0.0)
+    assert np.abs(force[touching] - reference).max() <= 1e-3 * reference.max()
+    assert force.min() >= 0.0  # never an attraction: no pull-off force
+
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(linear_soil(8.0e6, k_n))  # k 2 pi R = 2.5e5 N/m > K_n
+    b.add_wall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "soil")
+    b.add_particles(np.array([[0.01, -0.007, R - DELTA0]]), np.array([R]), "soil")
+    with pytest.raises(ValueError, match=r"'soil'-'soil'.*sink into each other.*contact.normal = hertz"):
+        Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="linear", cohesion="sjkr"))

@@ -193,3 +193,33 @@ def test_lab_runs_batch_what_can_share_a_simulation():
     for k in (0, 1):
         alone = run_lab(scene, settings[k], device=DEVICE)
         assert rows[k]["shear_strength"] == alone["shear_strength"] and rows[k]["dilation"] == alone["dilation"]
+
+
+def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesion(tmp_path):
+    """The preparation (fall and consolidation at friction 0, no rolling friction, no cohesion) is the same
+    for every tested friction and cohesion: one sample_key, so a calibration's evaluations prepare once. A
+    batch sheared from the cached samples gives, row for row, the shear rows of the batch that prepared them
+    (bitwise), and another friction from the same cache gives other peaks."""
+    import dataclasses
+
+    from warpdem.lab.shear_box import SampleCache, preparation_scene, sample_key, shear_tests
+    from warpdem.sweep.plan import scene_for
+    from warpdem.scene.usd import load_scene
+
+    scene = scene_for(load_scene("scenes/lab_shear_ci.usda"), {"contact.normal": "hertz"})
+    box = dataclasses.replace(ShearBox(), settle_time=0.05, displacement=0.0005)
+    cohesive = scene_for(scene, {"soil.friction": 0.8, "contact.cohesion": "sjkr", "soil.cohesion_energy_density": 2e6})
+    keys = {sample_key(preparation_scene(s, box), box, 30e3, DEVICE) for s in (scene, cohesive)}
+    assert len(keys) == 1
+    assert sample_key(preparation_scene(scene, box), box, 50e3, DEVICE) not in keys  # the stress is in the key
+    cache = SampleCache(tmp_path / "samples")
+    first = shear_tests(scene, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=cache)
+    assert len(list((tmp_path / "samples").glob("*.npz"))) == 2
+    again = shear_tests(scene, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=SampleCache(tmp_path / "samples"))
+    for a, b in zip(first, again):
+        assert b.shearing.all()  # the shear only: the preparation came from the files
+        for name in ("shear_stress", "lid_force", "lid_height", "displacement", "time"):
+            assert np.array_equal(getattr(a, name)[a.shearing], getattr(b, name)), name
+    other = shear_tests(cohesive, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=cache)
+    assert all(o.shearing.all() for o in other)
+    assert not np.array_equal(other[0].shear_stress, again[0].shear_stress)

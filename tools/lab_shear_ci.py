@@ -2,6 +2,7 @@
 
     PYTHONPATH=. python tools/lab_shear_ci.py [--seeds 4] [--workers 2] [--out out/lab_shear_ci]
     PYTHONPATH=. python tools/lab_shear_ci.py --device cuda:0 --workers 0 --side 0.08 --seeds 4   # on a GPU
+    PYTHONPATH=. python tools/lab_shear_ci.py --set hertz_cohesion ...   # SJKR beside the Hertz spring
 
 Each condition of CONDITIONS (cohesionless beds at inter-particle friction 0.2, 0.5 and 0.8, rolling
 friction 0.1 at friction 0.5, SJKR cohesion 2e5 and 5e5 J/m^3 at friction 0.5) runs the direct shear test
@@ -43,6 +44,19 @@ TRENDS = [
     ("friction 0.5", "friction 0.5, SJKR 2e5 J/m³", "cohesion", "c rises with the cohesion energy density"),
     ("friction 0.5, SJKR 2e5 J/m³", "friction 0.5, SJKR 5e5 J/m³", "cohesion", "c rises with the cohesion energy density"),
 ]
+# --set hertz_cohesion: SJKR beside the Hertz spring (beside the scene's linear spring it only softens the
+# contacts and holds no tension: docs/effects/sjkr.md); pull-off (2 pi/3) R* k delta*, delta* = (pi k sqrt(R*)/E*)^2:
+# 0.044 / 0.35 / 1.18 N at k = 1.5e6 / 3e6 / 4.5e6 J/m^3 for the scene's 2.75 mm spheres and E = 1e8 Pa
+HERTZ = {"contact.normal": "hertz", "soil.friction": 0.5}
+HERTZ_CONDITIONS = {
+    "Hertz, friction 0.5": dict(HERTZ),
+    **{f"Hertz, friction 0.5, SJKR {k:.2g} J/m³": {**HERTZ, "contact.cohesion": "sjkr", "soil.cohesion_energy_density": k}
+       for k in (1.5e6, 3e6, 4.5e6)},
+}
+_HERTZ_NAMES = list(HERTZ_CONDITIONS)
+HERTZ_TRENDS = [(a, b, "cohesion", "c rises with the cohesion energy density") for a, b in zip(_HERTZ_NAMES, _HERTZ_NAMES[1:])]
+SETS = {"acceptance1": (CONDITIONS, TRENDS, STRESSES),
+        "hertz_cohesion": (HERTZ_CONDITIONS, HERTZ_TRENDS, (10e3, 25e3, 40e3, 55e3, 70e3, 85e3))}
 
 
 def fit(sigma, tau) -> dict:
@@ -63,11 +77,14 @@ def main():
     parser.add_argument("--out", default="out/lab_shear_ci")
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--side", type=float, default=None, help="box side [m] (lab.side)")
+    parser.add_argument("--set", default="acceptance1", choices=sorted(SETS),
+                        help="the conditions: acceptance1 (the linear law's) or hertz_cohesion (SJKR beside Hertz)")
     args = parser.parse_args()
+    conditions, trends_asked, stresses = SETS[args.set]
     scene = load_scene("scenes/lab_shear_ci.usda")
-    tasks = [(name, seed, sigma) for name in CONDITIONS for seed in range(1, args.seeds + 1) for sigma in STRESSES]
+    tasks = [(name, seed, sigma) for name in conditions for seed in range(1, args.seeds + 1) for sigma in stresses]
     box = {} if args.side is None else {"lab.side": args.side}
-    settings = [{**CONDITIONS[name], **box, "lab.seed": seed, "lab.normal_stress": sigma} for name, seed, sigma in tasks]
+    settings = [{**conditions[name], **box, "lab.seed": seed, "lab.normal_stress": sigma} for name, seed, sigma in tasks]
     start = time.perf_counter()
     rows = run_lab_many(scene, settings, workers=args.workers, device=args.device)
     wall = time.perf_counter() - start
@@ -76,7 +93,7 @@ def main():
     if failed:
         raise SystemExit(f"{len(failed)} tests failed: {failed[:3]}")
     fits = {}
-    for name in CONDITIONS:
+    for name in conditions:
         mine = [t for t in tests if t["condition"] == name]
         sigma = np.array([t["normal_stress"] for t in mine])
         tau = np.array([t["shear_strength"] for t in mine])
@@ -86,7 +103,7 @@ def main():
                       "servo_error_max": max(t["servo_error"] for t in mine),
                       "peak_displacement_mean": float(np.mean([t["peak_displacement"] for t in mine]))}
     trends = []
-    for a, b, key, what in TRENDS:
+    for a, b, key, what in trends_asked:
         fa, fb = fits[a]["pooled"], fits[b]["pooled"]
         diff = fb[key] - fa[key]
         se = math.hypot(fa[key + "_se"], fb[key + "_se"])
@@ -94,9 +111,10 @@ def main():
                        "resolved": bool(diff > 2 * se)})
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "lab_shear_ci.json").write_text(json.dumps({"tests": tests, "fits": fits, "trends": trends,
+    (out / ("lab_shear_ci.json" if args.set == "acceptance1" else f"lab_shear_ci_{args.set}.json")).write_text(json.dumps({"tests": tests, "fits": fits, "trends": trends,
                                                        "wall_s": wall, "workers": args.workers,
-                                                       "device": args.device, "side": args.side}, indent=1))
+                                                       "device": args.device, "side": args.side,
+                                                       "set": args.set}, indent=1))
     print(f"{len(tests)} tests, {wall:.0f} s on {args.workers} workers "
           f"({np.mean([t['wall_time'] for t in tests]):.1f} s a test)\n")
     print("| condition | c [Pa] (pooled) | phi [deg] (pooled) | c per seed [Pa] | phi per seed [deg] | servo error (max) |")

@@ -26,6 +26,10 @@ wall_friction          pairs.<soil>_<wall>.friction                -            
 bond_strength          bonds.normal_strength (and shear_strength)  Pa               where the scene has bonds
 =====================  ==========================================  ===============  ==========================
 
+Cohesion and adhesion are candidates only beside a spring that lets SJKR hold a tension (Hertz, hysteretic):
+beside the linear spring k A only softens the contact (docs/effects/sjkr.md), so a linear-law scene's library
+lacks them. Beside Hertz the cohesion levels follow the scene's soil (:func:`cohesion_levels`).
+
 Plausible ranges are those of the calibrated tillage DEM literature (../shared/CASES.md and the
 seed papers: SJKR energy densities up to ~1e7 J/m³ for moist soil (more on steel), rolling friction ≤ 0.5,
 friction coefficients 0.1–1.2); a fit that runs to a bound is not accepted.
@@ -125,6 +129,30 @@ def _shift_levels(value: float, low: float, high: float, step_down: float, step_
     return tuple(sorted({round(v, 9) for v in levels if v != value}))
 
 
+# tensile strengths [Pa] (Rumpf's estimate) at which the cohesion effect's sensitivity is simulated beside Hertz
+COHESION_LEVEL_STRENGTHS = (250.0, 2.0e3, 16.0e3)
+COHESION_LEVELS = (5.0e5, 1.0e6, 2.0e6)  # [J/m^3], beside the hysteretic spring
+
+
+def cohesion_levels(scene: Scene) -> tuple:
+    """The cohesion effect's levels [J/m^3]. Beside Hertz: the energy densities that give the bed's spheres the
+    tensile strengths :data:`COHESION_LEVEL_STRENGTHS` (warpdem.contact.parts.cohesion_sjkr.
+    energy_density_for_tensile_strength; the pull-off force grows as k^3 / E*^2, so a stiffer or finer soil
+    needs a larger k for the same strength), two significant digits: 5.0e5, 1.0e6, 2.0e6 J/m^3 for the CI
+    blade's soil (E 5e7 Pa, r 4.5 mm), 8.0e5, 1.6e6, 3.2e6 for the lab CI soil (E 1e8 Pa, r 2.75 mm).
+    Beside the hysteretic spring: :data:`COHESION_LEVELS`."""
+    from ..contact.parts.cohesion_sjkr import energy_density_for_tensile_strength
+    from ..scene.file_bed import bed_radius_range
+
+    if scene.contact.normal != "hertz":
+        return COHESION_LEVELS
+    soil = scene.soil
+    r0, r1 = bed_radius_range(scene.bed)
+    e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
+    return tuple(float(f"{energy_density_for_tensile_strength(s, e_star, 0.5 * (r0 + r1)):.2g}")
+                 for s in COHESION_LEVEL_STRENGTHS)
+
+
 def library(scene: Scene) -> list[Effect]:
     """Every candidate effect this scene can take (see the module docstring), in a fixed order."""
     soil = scene.soil.name
@@ -137,14 +165,16 @@ def library(scene: Scene) -> list[Effect]:
                         float(get_parameter(scene, f"pairs.{soil}_{m}.cohesion_energy_density")))
                        for m in dict.fromkeys([tool, wall]) if m and m != soil and
                        _has(scene, f"pairs.{soil}_{m}.cohesion_energy_density"))
-    out.append(Effect(
-        "cohesion", "soil–soil cohesion: SJKR attraction k A between soil particles", "soil.cohesion_energy_density",
-        "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if "sjkr" in cohesion_parts else 0.0,
-        (5.0e5, 1.0e6, 2.0e6), (0.0, 1.0e7), switch=(("contact.cohesion", "sjkr"),) + keep_pairs,
-        separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept",
-        in_lab=True))
+    tension = scene.contact.normal != "linear"  # SJKR beside the linear spring holds no tension (no cohesion)
+    if tension:
+        out.append(Effect(
+            "cohesion", "soil–soil cohesion: SJKR attraction k A between soil particles", "soil.cohesion_energy_density",
+            "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if "sjkr" in cohesion_parts else 0.0,
+            cohesion_levels(scene), (0.0, 1.0e7), switch=(("contact.cohesion", "sjkr"),) + keep_pairs,
+            separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept",
+            in_lab=True))
     pair = f"pairs.{soil}_{tool}" if tool else None
-    if pair and _has(scene, pair + ".friction"):
+    if tension and pair and _has(scene, pair + ".friction"):
         out.append(Effect(
             "adhesion", "soil–tool adhesion: SJKR attraction between soil and the tool's surface",
             pair + ".cohesion_energy_density", "J/m^3",
@@ -220,7 +250,11 @@ def select(scene: Scene, names="all", *, free: tuple = (), lab: bool = False) ->
         wanted = [n.strip() for n in (names.split(",") if isinstance(names, str) else names) if n.strip()]
         unknown = [n for n in wanted if n not in by_name]
         if unknown:
+            why = ""
+            if scene.contact.normal == "linear" and {"cohesion", "adhesion"} & set(unknown):
+                why = ("; cohesion and adhesion (SJKR) hold no tension beside the linear spring and are no candidates "
+                       "there: set contact.normal = hertz (docs/effects/sjkr.md)")
             raise EffectError(f"--effects: {', '.join(unknown)} not in the library for scene '{scene.name}' "
-                              f"(it has: {', '.join(by_name)})")
+                              f"(it has: {', '.join(by_name)}){why}")
         chosen = [by_name[n] for n in wanted]
     return [e for e in chosen if e.parameter not in free and not any(math.isnan(v) for v in e.levels)]

@@ -270,8 +270,11 @@ class RunCache:
         start = time.perf_counter()
         if self.progress:
             self.progress(f"{stage}: {len(todo)} lab tests")
+        # prepared samples do not depend on friction or cohesion: shared by every stage (by this code only)
+        samples = None if self.client is not None or self.scheduler is not None else \
+            self.folder / "lab_samples" / code_digest()
         rows = run_lab_many(self.scene, list(todo.values()), device=self.device, workers=self.workers,
-                            client=self.client, scheduler=self.scheduler)
+                            client=self.client, scheduler=self.scheduler, samples=samples)
         failed, died = [], []
         for k, row in zip(todo, rows):
             if row.get("status") != "done":

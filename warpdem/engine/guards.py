@@ -17,7 +17,7 @@ from ..kernels.status import (INT_MAX, OVERLAP_KINDS, STATUS_BUCKET_OVERFLOW, ST
 from .model import Model
 
 __all__ = ["SimulationError", "TimeStepError", "ContactOverflow", "critical_time_step", "check_time_step",
-           "read_status"]
+           "check_cohesion_spring", "read_status"]
 
 
 
@@ -113,6 +113,69 @@ def check_time_step(model: Model, dt: float, normal: str, fraction: float, allow
             f"the limit is {fraction:.0%}. Use dt <= {fraction * t_crit:.3g} s, or pass allow_large_dt=True "
             "to run anyway")
     return t_crit, how
+
+
+def check_cohesion_spring(model: Model, contact) -> list[str]:
+    """What an SJKR cohesion does beside a *linear* normal spring, where it cannot do what it is for.
+
+    With the linear spring K_n [N/m] and the attraction k A(delta), A ~ s delta (s = 2 pi R* for sjkr
+    between spheres, 4 pi R* for sjkr2, 2 pi r against a wall or a triangle; docs/effects/sjkr.md), the
+    net normal force is (K_n - k s) delta: below k s = K_n it is a softer spring that never holds a
+    tension (no pull-off force, no cohesion of a bulk), above it there is no equilibrium overlap and
+    the spheres sink into each other. Hertz (or the hysteretic spring, whose force is zero at its
+    plastic overlap) is what SJKR is meant to sit beside (LIGGGHTS, EDEM).
+
+    Returns:
+        A warning for each material pair where the cohesion only softens the spring (empty when the
+        law is not linear + sjkr/sjkr2 or no pair has k > 0).
+
+    Raises:
+        ValueError: a pair whose k s reaches K_n (the spheres would sink into each other).
+    """
+    cohesion = [n for n in contact.names("cohesion") if n in ("sjkr", "sjkr2")]
+    if contact.normal != "linear" or not cohesion:
+        return []
+    from ..contact.parts.cohesion_sjkr import COHESION_COLUMN, COHESION_ENERGY_DENSITY
+
+    count = len(model.materials)
+    k_coh = model.pair_table.columns([COHESION_COLUMN], [COHESION_ENERGY_DENSITY])[:, 0]
+    k_n = model.pair_table.arrays()["normal_stiffness"]
+    host = model.host
+    r_max = [float(host["radius"][host["material"] == i].max()) if (host["material"] == i).any() else 0.0
+             for i in range(count)]
+    walls = set(int(w.material) for w in model.walls)
+    sphere_factor, surface_factor = (2.0, 2.0) if cohesion == ["sjkr"] else (4.0, 2.0)
+    warnings_out = []
+    for a in range(count):
+        for b in range(a, count):
+            k = float(k_coh[a * count + b])
+            if k <= 0.0 or (r_max[a] == 0.0 and r_max[b] == 0.0):
+                continue
+            slopes = []  # (k s [N/m], what meets what)
+            if r_max[a] > 0.0 and r_max[b] > 0.0:
+                r_star = r_max[a] * r_max[b] / (r_max[a] + r_max[b])
+                slopes.append((k * sphere_factor * math.pi * r_star, "two spheres"))
+            for sphere, surface in ((a, b), (b, a)):
+                if r_max[sphere] > 0.0 and (r_max[surface] == 0.0 or surface in walls):
+                    slopes.append((k * surface_factor * math.pi * r_max[sphere], "a sphere on a wall or tool"))
+            if not slopes:
+                continue
+            slope, what = max(slopes)
+            spring = float(k_n[a * count + b])
+            names = f"'{model.materials[a].name}'-'{model.materials[b].name}'"
+            if slope >= spring:
+                raise ValueError(
+                    f"cohesion {'+'.join(cohesion)} with the linear normal spring: for {names} ({what}) the attraction "
+                    f"k dA/d(delta) = {slope:.4g} N/m (k = {k:g} J/m^3) reaches the spring K_n = {spring:.4g} N/m, so the "
+                    "spheres would sink into each other. SJKR holds a tension only beside a spring that is softer than "
+                    "it at small overlap: set contact.normal = hertz (or hysteretic), or lower k below "
+                    f"{k * spring / slope:.3g} J/m^3")
+            warnings_out.append(
+                f"cohesion {'+'.join(cohesion)} with the linear normal spring: for {names} the net force "
+                f"(K_n - k dA/d(delta)) delta stays repulsive (K_n {spring:.4g} N/m, attraction {slope:.4g} N/m, "
+                f"{slope / spring:.0%} of it): the contacts are softer but hold no tension and the bulk gains no "
+                "cohesion; use contact.normal = hertz or hysteretic for a pull-off force (docs/effects/sjkr.md)")
+    return warnings_out
 
 
 def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:

@@ -21,6 +21,7 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+import warnings
 from typing import Callable, Protocol
 
 import numpy as np
@@ -33,7 +34,7 @@ from ..kernels.integrate import advance_counters, integrate_particles
 from .capacity import allocate_scratch, grow_buckets, grow_capacity, measure_capacity
 from .contact_paths import CONTACT_PATHS, DENSE_NEIGHBORS, SLOT_THREADS_BELOW, choose_contact_path
 from .contact_paths import contact_path as make_contact_path
-from .guards import ContactOverflow, check_time_step, read_status
+from .guards import ContactOverflow, check_cohesion_spring, check_time_step, read_status
 from .model import Model
 from .neighbor_lists import NeighborLists
 from .readers import SimulationReaders
@@ -119,6 +120,8 @@ class Simulation(SimulationReaders):
         self.allow_large_dt = bool(allow_large_dt)
         self.critical_time, self.critical_time_basis = check_time_step(
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
+        for message in check_cohesion_spring(model, self.contact):
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.skin = 0.2 * model.particle_radius_max if skin is None else float(skin)
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")

@@ -1,4 +1,5 @@
-"""``warpdem lab shear SCENE --normal-stress 48.7e3,54.1e3 -o DIR`` (docs/lab.md)."""
+"""``warpdem lab shear SCENE --normal-stress 48.7e3,54.1e3 -o DIR`` and ``warpdem lab calibrate SCENE --target
+c=12056,phi=39 --free soil.friction,soil.cohesion_energy_density -o DIR`` (docs/lab.md)."""
 
 from __future__ import annotations
 
@@ -25,6 +26,28 @@ def add_parser(sub) -> None:
     p.add_argument("--displacement", type=float, help="shear displacement [m] (default 0.003)")
     p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.02)")
     p.set_defaults(handler=_shear)
+    c = tests.add_parser("calibrate", help="search micro-parameters until the shear box gives target c and phi "
+                                           "(warpdem/lab/targets.py)")
+    c.add_argument("scene", help="scene file: its soil, wall material, contact law and dt")
+    c.add_argument("--target", required=True, help="targets NAME=VALUE, comma separated: c [Pa], phi [deg], "
+                                                   "e.g. c=12056,phi=39")
+    c.add_argument("--free", required=True, help="free micro-parameters, comma separated: soil.friction, "
+                                                 "soil.rolling_friction, soil.cohesion_energy_density")
+    c.add_argument("--normal-stress", default="20e3,40e3,60e3,80e3",
+                   help="normal stresses [Pa] of every evaluation's tests (default 20e3,40e3,60e3,80e3)")
+    c.add_argument("--seeds", default="1,2", help="lattice seeds of every evaluation (default 1,2)")
+    c.add_argument("--verify-seeds", default="101,102",
+                   help="seeds of the verification at the result, never used by the search ('' for none)")
+    c.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="a setting of every test (repeatable): a scene path or a lab.* path, e.g. "
+                        "--set contact.normal=hertz --set lab.side=0.08")
+    c.add_argument("--tolerance", type=float, default=0.05, help="relative error of every target at which the "
+                                                                 "search stops (default 0.05)")
+    c.add_argument("--max-evaluations", type=int, default=8, help="most evaluations of the search (default 8)")
+    c.add_argument("-o", "--output", help="output folder (default out/<scene file name>_targets)")
+    c.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
+    c.add_argument("--workers", type=int, default=1, help="local worker processes on the CPU (0: in this process)")
+    c.set_defaults(handler=_calibrate)
 
 
 def _stresses(text: str) -> list[float]:
@@ -130,3 +153,60 @@ def _shear(args) -> int:
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
     return 0
+
+
+def _seeds(text: str, option: str) -> list[int]:
+    from ..scene.tree import SceneError
+
+    try:
+        return [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise SceneError([f"{option} '{text}': give integer seeds, comma separated, e.g. 1,2"],
+                         source="warpdem lab calibrate") from None
+
+
+def _calibrate(args) -> int:
+    import sys
+
+    from ..calibration.cli import _value
+    from ..scene.tree import SceneError
+    from ..scene.usd import load_scene
+    from .targets import TargetError, calibrate_targets, parse_targets
+
+    try:
+        targets = parse_targets(args.target)
+    except TargetError as exc:
+        raise SceneError([str(exc)], source="warpdem lab calibrate") from None
+    stresses = _stresses(args.normal_stress)
+    seeds = _seeds(args.seeds, "--seeds")
+    verify = _seeds(args.verify_seeds, "--verify-seeds")
+    settings = {}
+    for text in args.set:
+        path, _, value = text.partition("=")
+        if not path.strip() or not value.strip():
+            raise SceneError([f"--set '{text}': give PATH=VALUE, e.g. contact.normal=hertz"], source="warpdem lab calibrate")
+        settings[path.strip()] = _value(path.strip(), value.strip(), args.scene)
+    scene = load_scene(args.scene)
+    folder = Path(args.output or Path("out") / f"{Path(args.scene).stem}_targets")
+
+    def progress(text: str) -> None:
+        print(f"[lab calibrate] {text}", file=sys.stderr, flush=True)
+
+    try:
+        result = calibrate_targets(scene, targets, args.free, normal_stresses=stresses, seeds=seeds,
+                                   verify_seeds=verify, settings=settings, tolerance=args.tolerance,
+                                   max_evaluations=args.max_evaluations, device=args.device, workers=args.workers,
+                                   folder=folder, progress=progress)
+    except TargetError as exc:
+        raise SceneError([str(exc)], source="warpdem lab calibrate") from None
+    final = result.final
+    state = "converged" if result.converged else "NOT converged"
+    print(f"{folder}: {state}; {result.runs} DEM tests in {len(result.evaluations)} evaluations, {result.wall_s:.0f} s")
+    for k, v in result.targets.items():
+        print(f"  {k}: target {v:g}, start {result.start.values[k]:.5g} ({100 * result.start.errors[k]:+.1f} %), "
+              f"final {final.values[k]:.5g} ({100 * final.errors[k]:+.1f} %)")
+    for path, value in final.parameters.items():
+        print(f"  {path} = {value:.5g}")
+    for note in result.notes:
+        print(f"  note: {note}")
+    return 0 if result.converged else 2

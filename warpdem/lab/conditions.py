@@ -126,9 +126,27 @@ def batch_key(settings: dict) -> str:
     return repr((scene_part, dataclasses.replace(box, seed=0)))
 
 
-def run_lab_batch(scene, settings_list: list, device: str = "cpu") -> list[dict]:
+_SAMPLE_CACHES: dict = {}
+
+
+def sample_cache(folder):
+    """The process's :class:`~warpdem.lab.shear_box.SampleCache` of ``folder`` (one object a folder, so that its
+    memory lasts between calls; None: no cache)."""
+    from .shear_box import SampleCache
+
+    if folder is None:
+        return None
+    key = str(folder)
+    if key not in _SAMPLE_CACHES:
+        _SAMPLE_CACHES[key] = SampleCache(folder)
+    return _SAMPLE_CACHES[key]
+
+
+def run_lab_batch(scene, settings_list: list, device: str = "cpu", samples=None) -> list[dict]:
     """:func:`run_lab` of settings that share a :func:`batch_key`, as batched worlds of one simulation (bitwise
-    each test alone); each row's ``wall_time`` is its share of the batch's."""
+    each test alone); each row's ``wall_time`` is its share of the batch's. ``samples``: a folder of prepared
+    samples shared by tests that differ only in friction, rolling friction or cohesion
+    (:func:`warpdem.lab.shear_box.shear_tests`)."""
     from ..sweep.plan import scene_for
     from .shear_box import shear_tests
 
@@ -139,18 +157,18 @@ def run_lab_batch(scene, settings_list: list, device: str = "cpu") -> list[dict]
     first = settings_list[0]
     changed = scene_for(scene, {k: v for k, v in first.items() if not is_lab_path(k)})
     results = shear_tests(changed, [sigma for sigma, _ in boxes], boxes[0][1], seeds=[b.seed for _, b in boxes],
-                          device=device)
+                          device=device, samples_cache=sample_cache(samples))
     share = (time.perf_counter() - start) / len(results)
     return [_measures(r, share) for r in results]
 
 
 def _run_task(task) -> list:
-    scene, group, device = task
+    scene, group, device, samples = task
     try:
-        return [{"status": "done", **row} for row in run_lab_batch(scene, group, device)]
+        return [{"status": "done", **row} for row in run_lab_batch(scene, group, device, samples)]
     except Exception as exc:  # noqa: BLE001 - a failed batch: each test alone, so each row says why it failed
         if len(group) > 1:
-            return [row for s in group for row in _run_task((scene, [s], device))]
+            return [row for s in group for row in _run_task((scene, [s], device, samples))]
         return [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"[:2000]}]
 
 
@@ -163,12 +181,13 @@ def _groups(settings_list: list, size: int) -> list[list[int]]:
 
 
 def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: int = 0, client=None,
-                 scheduler: str | None = None, batch="auto") -> list[dict]:
+                 scheduler: str | None = None, batch="auto", samples=None) -> list[dict]:
     """:func:`run_lab` of every settings dict: in this process (``workers`` 0), a local process pool, or a
     Dask cluster; tests that differ only in normal stress and seed run as batched worlds of one simulation
     (``batch``: at most this many a simulation; "auto": 16 on a GPU, on the CPU as many as spread the tests
     over the workers; 1: each alone). The numbers are those of each test alone. A run that fails is a row
-    ``{"status": "failed", "error": ...}``; the others go on."""
+    ``{"status": "failed", "error": ...}``; the others go on. ``samples``: a folder where prepared samples are
+    kept and shared (by tests that differ only in friction, rolling friction or cohesion; None: none kept)."""
     import warp as wp
 
     for s in settings_list:  # bad lab paths are refused before anything runs
@@ -183,7 +202,7 @@ def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: in
     else:
         size = max(1, int(batch))
     groups = _groups(settings_list, size)
-    tasks = [(scene, [settings_list[i] for i in g], device) for g in groups]
+    tasks = [(scene, [settings_list[i] for i in g], device, None if samples is None else str(samples)) for g in groups]
     if client is not None or scheduler is not None:
         from dask.distributed import Client
 

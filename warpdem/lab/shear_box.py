@@ -35,7 +35,7 @@ from ..scene.file_bed import bed_radius_range
 from .servo import DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
-           "BOX_MATERIAL"]
+           "BOX_MATERIAL", "preparation_scene", "sample_key", "SampleCache"]
 
 
 def box_faces(side: float, z0: float, z1: float, *, floor: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
@@ -321,9 +321,7 @@ def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, devic
         sim.step(int(math.ceil((plan["settle_steps"] + plan["shear_steps"]) / every)) * every)
         phases = [(sim, lower, upper, lid, 0, plan["top"])]
     else:
-        from ..sweep.plan import scene_for
-
-        prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0})
+        prep = preparation_scene(scene, box)
         first, lower1, upper1, lid1, plan = build(prep, normal_stress, box, device=device)
         every = plan["record_every"]
         settle = int(math.ceil(plan["settle_steps"] / every)) * every
@@ -415,10 +413,18 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
     return sim, worlds
 
 
-def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=None, device=None) -> list[ShearResult]:
+def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=None, device=None,
+                samples_cache: "SampleCache | None" = None) -> list[ShearResult]:
     """:func:`shear_test` at each normal stress [Pa] (with each lattice seed of ``seeds``, default the box's), all
     as batched worlds of one simulation (each phase); the results are bitwise those of the tests run alone.
-    On a GPU a test alone is launch-bound (tools/BENCHMARKS.md, "Virtual lab"): a batch costs about as much."""
+    On a GPU a test alone is launch-bound (tools/BENCHMARKS.md, "Virtual lab"): a batch costs about as much.
+
+    ``samples_cache``: a :class:`SampleCache` of prepared samples. The preparation does not depend on the
+    tested friction, rolling friction or cohesion (:func:`preparation_scene`), so tests that differ only in
+    those (a calibration's evaluations) share it: with every sample of the batch in the cache the batch
+    shears at once (its results then hold the shear rows only; the shear is bitwise the same).
+    """
+    import dataclasses
     import time as _time
 
     stresses = [float(v) for v in normal_stresses]
@@ -434,28 +440,111 @@ def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=Non
         sim.step(int(math.ceil((plan["settle_steps"] + plan["shear_steps"]) / every)) * every)
         phases = [[(sim, lo, up, li, 0, p["top"])] for lo, up, li, p in worlds]
     else:
-        from ..sweep.plan import scene_for
-
-        prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0})
-        first, worlds1 = build_worlds(prep, tests, box, device=device)
-        plan = worlds1[0][3]
-        every = plan["record_every"]
-        settle = int(math.ceil(plan["settle_steps"] / every)) * every
-        first.step(settle)
-        x, v, w = first.positions(), first.velocities(), first.angular_velocities()
-        samples = []
-        for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
-            sl = slice(a, a + n)
-            samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
-                                top=p["top"], lid=p["lid"] + float(lid1.offset()[2])))
+        prep = preparation_scene(scene, box)
+        keys = [sample_key(prep, dataclasses.replace(box, seed=seed), sigma, device) for sigma, seed in tests]
+        samples = [None if samples_cache is None else samples_cache.get(k) for k in keys]
+        prepared = None
+        if any(smp is None for smp in samples):
+            first, worlds1 = build_worlds(prep, tests, box, device=device)
+            plan = worlds1[0][3]
+            every = plan["record_every"]
+            settle = int(math.ceil(plan["settle_steps"] / every)) * every
+            first.step(settle)
+            x, v, w = first.positions(), first.velocities(), first.angular_velocities()
+            samples = []
+            for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
+                sl = slice(a, a + n)
+                samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
+                                    top=p["top"], lid=p["lid"] + float(lid1.offset()[2]),
+                                    lid_integral=lid1._drive(first, "integral").numpy().copy(), settle_steps=settle))
+            prepared = (first, worlds1)
+            if samples_cache is not None:
+                for k, smp in zip(keys, samples):
+                    samples_cache.put(k, smp)
         sim, worlds = build_worlds(scene, tests, box, device=device, samples=samples)
-        for (_, _, lid1, _), (_, _, lid2, _) in zip(worlds1, worlds):  # the lid servos' integrals carry over
-            lid2._drive(sim, "integral").assign(lid1._drive(first, "integral"))
+        plan = worlds[0][3]
+        every = plan["record_every"]
+        settle = int(samples[0]["settle_steps"])
+        for (_, _, lid2, _), smp in zip(worlds, samples):  # the lid servos' integrals carry over
+            lid2._drive(sim, "integral").assign(smp["lid_integral"])
         sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
-        phases = [[(first, lo1, up1, li1, 0, p1["top"]), (sim, lo, up, li, settle, smp["lid"])]
-                  for (lo1, up1, li1, p1), (lo, up, li, _), smp in zip(worlds1, worlds, samples)]
+        if prepared is not None:
+            first, worlds1 = prepared
+            phases = [[(first, lo1, up1, li1, 0, p1["top"]), (sim, lo, up, li, settle, smp["lid"])]
+                      for (lo1, up1, li1, p1), (lo, up, li, _), smp in zip(worlds1, worlds, samples)]
+        else:  # the preparation came from the cache: the shear alone (its rows are all shearing)
+            phases = [[(sim, lo, up, li, settle, smp["lid"])] for (lo, up, li, _), smp in zip(worlds, samples)]
     wall_seconds = _time.perf_counter() - start
     ranges = sim.model.world_ranges
     return [_result(sigma, world[3], ph, n, wall_seconds / len(tests))
             for (sigma, _), world, ph, (_, n) in zip(tests, worlds, phases, ranges)]
 
+
+
+def preparation_scene(scene, box: ShearBox):
+    """The scene of a sample's preparation (fall and consolidation under the lid): the inter-particle friction
+    ``box.prep_friction``, no rolling friction and no cohesion part, so that the prepared packing does not
+    depend on the micro-parameters a test or a calibration varies (as bonds are made after packing)."""
+    import dataclasses
+
+    from ..sweep.plan import scene_for
+
+    prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0,
+                             "contact.cohesion": "none"})
+    # the cohesion energy densities are unused without the part: left out, so that they do not enter sample_key
+    unused = "cohesion_energy_density"
+    prep.soil = dataclasses.replace(prep.soil, properties={k: v for k, v in dict(prep.soil.properties).items()
+                                                           if k != unused})
+    for pair in prep.pairs:
+        pair.properties.pop(unused, None)
+    return prep
+
+
+def sample_key(prep_scene, box: ShearBox, normal_stress: float, device) -> str:
+    """A digest of everything a prepared sample depends on: the preparation scene (its USD text), the box
+    (with its seed), the normal stress [Pa] and the device (a GPU and the CPU round differently)."""
+    import hashlib
+
+    from ..scene.usd import scene_text
+
+    import warp as wp
+
+    name = str(wp.get_device(device)) if device is not None else str(wp.get_device())
+    text = repr((scene_text(prep_scene), box, float(normal_stress), name))
+    return hashlib.sha256(text.encode()).hexdigest()[:32]
+
+
+class SampleCache:
+    """Prepared shear-box samples by :func:`sample_key`: in memory, and in ``folder`` (.npz, written whole)
+    when one is given, so that worker processes and later runs share them."""
+
+    FIELDS = ("positions", "velocities", "angular_velocities", "radii", "lid_integral")
+
+    def __init__(self, folder=None):
+        from pathlib import Path
+
+        self.folder = None if folder is None else Path(folder)
+        self._memory: dict = {}
+
+    def get(self, key: str):
+        if key in self._memory:
+            return self._memory[key]
+        if self.folder is not None:
+            path = self.folder / f"{key}.npz"
+            if path.exists():
+                with np.load(path) as f:
+                    sample = {k: f[k] for k in self.FIELDS}
+                    sample.update(top=float(f["top"]), lid=float(f["lid"]), settle_steps=int(f["settle_steps"]))
+                self._memory[key] = sample
+                return sample
+        return None
+
+    def put(self, key: str, sample: dict) -> None:
+        self._memory[key] = sample
+        if self.folder is not None:
+            from ..scene.files import atomic_save_npz
+
+            self.folder.mkdir(parents=True, exist_ok=True)
+            atomic_save_npz(self.folder / f"{key}.npz", {**{k: np.asarray(sample[k]) for k in self.FIELDS},
+                                                         "top": sample["top"], "lid": sample["lid"],
+                                                         "settle_steps": sample["settle_steps"]})

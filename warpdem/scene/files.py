@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["atomic_write_text", "atomic_export_layer", "atomic_save_npz"]
+__all__ = ["atomic_write_text", "atomic_write_bytes", "atomic_export_layer", "atomic_save_npz"]
 
 
 def _temporary(path: Path, suffix: str) -> Path:
@@ -29,6 +29,14 @@ def atomic_write_text(path, text: str) -> None:
     path = Path(path)
     tmp = _temporary(path, path.suffix)
     tmp.write_text(text)
+    _replace(tmp, path)
+
+
+def atomic_write_bytes(path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (a PNG rendered into memory, say)."""
+    path = Path(path)
+    tmp = _temporary(path, path.suffix)
+    tmp.write_bytes(data)
     _replace(tmp, path)
 
 

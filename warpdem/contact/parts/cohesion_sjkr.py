@@ -27,6 +27,8 @@ The sphere radii come from ContactGeometry (radius_a, radius_b); a wall or a too
 radius_b = 0 and R* = r.
 """
 
+import math
+
 import warp as wp
 
 from ...kernels.contact_laws import ContactAccum, ContactGeometry, PairTable
@@ -90,3 +92,26 @@ SJKR2 = register(ContactPart(
     kind="cohesion", name="sjkr2",
     doc="SJKR cohesion k A with A = 4 pi R* delta (sphere-sphere), 2 pi r delta (wall) (LIGGGHTS cohesion sjkr2)",
     define=define_sjkr2, pair_properties=(COHESION_ENERGY_DENSITY,), pair_columns=(COHESION_COLUMN,)))
+
+
+# Rumpf's estimate of the tensile strength of a random packing of spheres of diameter d whose contacts each
+# hold a pull-off force F: sigma_t = phi_s Z F / (pi d^2), with these solid fraction and coordination number
+RUMPF_SOLID_FRACTION = 0.6
+RUMPF_COORDINATION = 6.0
+
+
+def hertz_pull_off_force(k: float, e_star: float, r_star: float) -> float:
+    """The pull-off force [N] of SJKR (k [J/m^3]) beside the Hertz spring, small-overlap form (docs/effects/sjkr.md):
+    F = (2 pi / 3) R* k delta*, delta* = (pi k sqrt(R*) / E*)^2, i.e. (2 pi^3 / 3) R*^2 k^3 / E*^2
+    (E* [Pa] the effective modulus, R* [m] the effective radius)."""
+    return 2.0 * math.pi ** 3 / 3.0 * r_star ** 2 * k ** 3 / e_star ** 2
+
+
+def energy_density_for_tensile_strength(sigma_t: float, e_star: float, radius: float) -> float:
+    """The SJKR energy density k [J/m^3] that gives a packing of equal spheres of ``radius`` [m] (R* = r/2)
+    beside the Hertz spring (E* [Pa]) the tensile strength ``sigma_t`` [Pa] by Rumpf's estimate
+    (:data:`RUMPF_SOLID_FRACTION`, :data:`RUMPF_COORDINATION`): the inverse of :func:`hertz_pull_off_force`
+    at F = sigma_t pi d^2 / (phi_s Z). An order-of-magnitude rule (the search or the fit corrects it)."""
+    force = sigma_t * math.pi * (2.0 * radius) ** 2 / (RUMPF_SOLID_FRACTION * RUMPF_COORDINATION)
+    r_star = 0.5 * radius
+    return (3.0 * force * e_star ** 2 / (2.0 * math.pi ** 3 * r_star ** 2)) ** (1.0 / 3.0)

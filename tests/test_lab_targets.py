@@ -1,0 +1,132 @@
+"""Calibration of micro-parameters to macro targets (issue 14: ``warpdem lab calibrate --target``;
+warpdem/lab/targets.py).
+
+* The search on an analytic response (no DEM): phi and c of two free parameters through known,
+  coupled, nonlinear functions (c ~ k^3 as SJKR's pull-off beside Hertz); the exact inverse is found by
+  bisection here, independently; the search reaches every target within its tolerance in at most 8
+  evaluations (tolerance 2 %) and its parameters lie within 5 % of the exact inverse.
+* The first guess of the cohesion energy density against a numerical maximisation of k A(delta) -
+  F_Hertz(delta) with the exact area (docs/effects/sjkr.md), spread over the contacts as Rumpf's formula:
+  within 3 % (the guess's small-overlap area is 1.2 % off there).
+* Refusals before any test: unknown targets, unknown free parameters, a cohesion freed beside the
+  linear spring (SJKR holds no tension there).
+* The command end to end on the CI shear box, shortened (two stresses, one seed, 1 mm of shear, two
+  evaluations): the files, the DEM test count, and the calibrated material loading as a material.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from warpdem.lab.targets import (FREE_PARAMETERS, Evaluation, TargetError, calibrate_targets, first_cohesion_guess,
+                                 parse_targets, search_targets)
+from warpdem.scene.usd import load_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+LAB_SCENE = ROOT / "scenes" / "lab_shear_ci.usda"
+
+
+def _response(mu: float, k: float) -> dict:
+    """An analytic stand-in for the shear box: phi [deg] from friction and (a little) cohesion, c [Pa]
+    growing as k^3 and (a little) with friction."""
+    phi = math.degrees(math.atan(0.35 + 0.6 * mu + 0.01 * k / 1e6))
+    c = 450.0 * (k / 1e6) ** 3 * (1.0 + 0.3 * mu)
+    return {"phi": phi, "c": c}
+
+
+def _exact_inverse(targets):
+    """(mu, k) of the targets by nested bisection (phi is monotonic in mu, c in k)."""
+    def mu_of(k):
+        lo, hi = 0.0, 2.0
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if _response(mid, k)["phi"] < targets["phi"] else (lo, mid)
+        return 0.5 * (lo + hi)
+    lo, hi = 1e5, 1e8
+    for _ in range(200):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if _response(mu_of(mid), mid)["c"] < targets["c"] else (lo, mid)
+    k = math.sqrt(lo * hi)
+    return mu_of(k), k
+
+
+def test_the_search_reaches_analytic_targets_and_their_exact_inverse():
+    targets = {"c": 12056.0, "phi": 39.0}
+    free = [FREE_PARAMETERS["soil.friction"], FREE_PARAMETERS["soil.cohesion_energy_density"]]
+
+    def evaluate(params, purpose):
+        values = _response(params["soil.friction"], params["soil.cohesion_energy_density"])
+        errors = {k: (values[k] - t) / t for k, t in targets.items()}
+        return Evaluation(parameters=params, values=values, standard_errors={"c": 0.0, "phi": 0.0}, errors=errors,
+                          tests=[], wall_s=0.0, purpose=purpose)
+
+    evals, best, converged, notes = search_targets(evaluate, targets, free,
+                                                   {"soil.friction": 0.5, "soil.cohesion_energy_density": 1.0e6},
+                                                   tolerance=0.02, max_evaluations=8)
+    assert converged, (notes, [(e.parameters, e.values) for e in evals])
+    assert len(evals) <= 8
+    final = evals[best]
+    for k, t in targets.items():
+        assert abs(final.values[k] - t) <= 0.02 * t
+    mu, k = _exact_inverse(targets)
+    assert final.parameters["soil.friction"] == pytest.approx(mu, rel=0.05)
+    assert final.parameters["soil.cohesion_energy_density"] == pytest.approx(k, rel=0.05)
+    assert evals[0].purpose == "start" and [e.purpose for e in evals[1:3]] == [
+        "step along soil.friction", "step along soil.cohesion_energy_density"]
+
+
+def test_the_first_cohesion_guess_gives_the_tensile_strength_by_a_numerical_pull_off():
+    scene = load_scene(LAB_SCENE)
+    targets = {"c": 12056.0, "phi": 39.0}
+    k = first_cohesion_guess(scene, targets)
+    soil = scene.soil
+    r = 0.5 * (scene.bed.radius_min + scene.bed.radius_max)
+    e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
+    delta = np.linspace(1e-12, 0.5 * r, 2_000_001)
+    area = math.pi * delta * (4.0 * r - delta) * (2.0 * r - delta) ** 2 / (4.0 * (2.0 * r - delta) ** 2)  # equal spheres
+    hertz = 4.0 / 3.0 * e_star * math.sqrt(0.5 * r) * delta ** 1.5
+    pull_off = float(np.max(k * area - hertz))
+    sigma_t = 0.6 * 6.0 * pull_off / (math.pi * (2.0 * r) ** 2)
+    # the closed form takes the small-overlap area A = 2 pi R* delta; the exact area of two equal spheres is
+    # pi r delta (1 - delta / 4 r), smaller by delta*/4r ~ 0.4 % at delta* ~ 1.5 % of r, and the k^3 law
+    # triples that: 1.2 % here. Within 3 %.
+    assert sigma_t == pytest.approx(targets["c"] / math.tan(math.radians(targets["phi"])), rel=0.03)
+
+
+def test_bad_targets_and_free_parameters_are_refused_before_any_test():
+    assert parse_targets("c=12056, phi=39") == {"c": 12056.0, "phi": 39.0}
+    with pytest.raises(TargetError, match="unknown target 'E'"):
+        parse_targets("c=1,E=5e6")
+    with pytest.raises(TargetError, match="phi within"):
+        parse_targets("phi=95")
+    scene = load_scene(LAB_SCENE)
+    with pytest.raises(TargetError, match="choose among"):
+        calibrate_targets(scene, {"phi": 35.0}, "soil.density")
+    with pytest.raises(TargetError, match="linear spring holds no tension.*contact.normal=hertz"):
+        calibrate_targets(scene, {"c": 1e4, "phi": 35.0}, "soil.friction,soil.cohesion_energy_density")
+
+
+def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_path):
+    from warpdem.cli import main
+
+    out = tmp_path / "cal"
+    code = main(["lab", "calibrate", str(LAB_SCENE), "--target", "phi=45", "--free", "soil.friction",
+                 "--normal-stress", "20e3,60e3", "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "2",
+                 "--set", "lab.displacement=0.001", "--set", "lab.settle_time=0.1", "-o", str(out)])
+    report = json.loads((out / "targets.json").read_text())
+    assert code == (0 if report["converged"] else 2)  # 2: not converged, said so
+    assert report["runs"] == 4 and len(report["evaluations"]) == 2
+    assert [e["purpose"] for e in report["evaluations"]] == ["start", "step along soil.friction"]
+    first, second = report["evaluations"]
+    assert second["parameters"]["soil.friction"] == pytest.approx(first["parameters"]["soil.friction"] + 0.15)
+    for name in ("targets.md", "targets.png", "lab.csv", "calibrated_soil.usda"):
+        assert (out / name).stat().st_size > 0
+    from pxr import Usd
+
+    stage = Usd.Stage.Open(str(out / "calibrated_soil.usda"))
+    prim = stage.GetDefaultPrim()
+    best = report["evaluations"][report["best"]]["parameters"]["soil.friction"]
+    assert prim.GetAttribute("physics:dynamicFriction").Get() == pytest.approx(best, rel=1e-6)

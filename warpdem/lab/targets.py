@@ -1,0 +1,503 @@
+"""Calibration of DEM micro-parameters to macro soil properties (``warpdem lab calibrate``, docs/lab.md).
+
+A soil's cohesion c [Pa] and friction angle phi [deg] can be measured; the contact law's inter-particle
+friction, rolling friction and cohesion energy density cannot. This module searches the free
+micro-parameters until the Mohr-Coulomb fit of a series of virtual direct shear tests
+(:mod:`warpdem.lab.shear_box`, :mod:`warpdem.lab.mohr_coulomb`) gives the target c and phi::
+
+    from warpdem.lab.targets import calibrate_targets
+    result = calibrate_targets(scene, {"c": 12056.0, "phi": 39.0},
+                               ["soil.friction", "soil.cohesion_energy_density"], folder="out/cal")
+
+The search (deterministic: the same tests, seeds and devices give the same path):
+
+1. An *evaluation* at parameters p runs the shear test at every normal stress of the series with every
+   lattice seed (the same stresses and seeds at every evaluation, so that two evaluations differ by p
+   only: common random numbers) and fits tau = c + sigma tan(phi) to all peaks; its standard errors
+   are those of the fit.
+2. Each free parameter is searched in its own coordinate u (:data:`FREE_PARAMETERS`): the friction
+   coefficients as they are, the cohesion energy density in log k (it spans decades, and the pull-off
+   force of SJKR beside Hertz grows as k^3: docs/effects/sjkr.md).
+3. The errors e_i = (y_i - y*_i) / s_i of the targets (s_i = |y*_i|, or 1 kPa / 1 deg for a target 0)
+   at the start, then at one step h_j along each free coordinate, give the finite-difference Jacobian
+   J = de/du. Each next point is the Gauss-Newton step u - J^+ e from the best evaluation so far (the
+   pseudo-inverse: as many targets as free parameters, or a least-squares compromise), each coordinate's
+   step capped at its largest step and kept within its bounds; J is then corrected by Broyden's update
+   with the step just made. The search stops when every target is within ``tolerance`` (relative), when
+   a step would change nothing, or after ``max_evaluations``.
+4. The best evaluation (the smallest largest |e_i|) is the result; its parameters are run again with
+   the ``verify_seeds`` (beds never used in the search), so that the report also says how far the
+   fitted c and phi move on other samples.
+
+Starting point: the scene's values; a cohesion energy density of 0 (no cohesion part in the scene) starts
+from the k whose SJKR pull-off force beside the Hertz spring, spread over the contacts of a random packing
+(Rumpf: sigma_t = phi_s Z F / (pi d^2), phi_s 0.6, Z 6), would give the tensile strength c / tan(phi) of
+the targets (:func:`first_cohesion_guess`): a guess, which the search corrects.
+
+SJKR beside the linear spring holds no tension (warpdem.engine.guards.check_cohesion_spring): freeing the
+cohesion energy density of a linear-law scene is refused before any test runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["TARGETS", "FREE_PARAMETERS", "TargetError", "Evaluation", "TargetResult", "calibrate_targets",
+           "search_targets", "first_cohesion_guess", "parse_targets"]
+
+log = logging.getLogger("warpdem")
+
+# target name -> (SI unit, what it is, scale of its error when the target is 0)
+TARGETS = {
+    "c": ("Pa", "cohesion: the intercept of the Mohr-Coulomb line through the direct shear peaks", 1000.0),
+    "phi": ("deg", "friction angle: the angle of that line's slope", 1.0),
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class FreeParameter:
+    """How a free micro-parameter is searched (its value x in SI units, its search coordinate u)."""
+
+    path: str
+    unit: str
+    low: float             # bounds of x [unit]
+    high: float
+    log: bool              # u = ln x (else u = x)
+    step: float            # the finite-difference step in u
+    max_step: float        # the largest step in u of one Gauss-Newton move
+
+    def to_u(self, x: float) -> float:
+        return math.log(x) if self.log else float(x)
+
+    def to_x(self, u: float) -> float:
+        return float(math.exp(u) if self.log else u)
+
+    def clip(self, u: float) -> float:
+        return min(max(u, self.to_u(self.low)), self.to_u(self.high))
+
+
+FREE_PARAMETERS = {p.path: p for p in (
+    FreeParameter("soil.friction", "-", 0.05, 1.5, False, 0.15, 0.3),
+    FreeParameter("soil.rolling_friction", "-", 0.0, 0.6, False, 0.05, 0.15),
+    FreeParameter("soil.cohesion_energy_density", "J/m^3", 1.0e3, 1.0e9, True, math.log(1.5), math.log(3.0)),
+)}
+
+
+class TargetError(ValueError):
+    """A target calibration that cannot run (an unknown target or free parameter, a law that cannot give c)."""
+
+
+@dataclasses.dataclass
+class Evaluation:
+    """One evaluation: the parameters, the Mohr-Coulomb fit of its tests and the targets' errors."""
+
+    parameters: dict          # path -> value [SI]
+    values: dict              # target -> fitted value ("c" [Pa], "phi" [deg])
+    standard_errors: dict     # target -> standard error of the fit
+    errors: dict              # target -> (value - target) / scale [-]
+    tests: list               # the lab rows (lab.normal_stress, lab.seed, shear_strength, ...)
+    wall_s: float
+    purpose: str = ""         # "start", "step along <path>", "Gauss-Newton", "verification"
+
+    @property
+    def worst(self) -> float:
+        return max(abs(v) for v in self.errors.values())
+
+    def as_dict(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclasses.dataclass
+class TargetResult:
+    targets: dict
+    free: list
+    evaluations: list         # Evaluation, in the order run
+    best: int                 # index of the best evaluation
+    verification: Evaluation | None
+    converged: bool
+    tolerance: float
+    runs: int                 # DEM tests run
+    wall_s: float
+    notes: list
+
+    @property
+    def start(self) -> Evaluation:
+        return self.evaluations[0]
+
+    @property
+    def final(self) -> Evaluation:
+        return self.evaluations[self.best]
+
+
+def parse_targets(text: str) -> dict:
+    """``"c=12056,phi=39"`` -> {"c": 12056.0, "phi": 39.0} (c [Pa], phi [deg]); raises TargetError."""
+    out = {}
+    for item in (t.strip() for t in str(text).split(",") if t.strip()):
+        name, _, value = item.partition("=")
+        name = name.strip()
+        if name not in TARGETS:
+            raise TargetError(f"--target {item!r}: unknown target '{name}' (targets: "
+                              + ", ".join(f"{k} [{v[0]}]" for k, v in TARGETS.items()) + ")")
+        try:
+            out[name] = float(value)
+        except ValueError:
+            raise TargetError(f"--target {item!r}: give NAME=VALUE, e.g. c=12056,phi=39 (c in Pa, phi in degrees)") from None
+        if not math.isfinite(out[name]) or (name == "phi" and not 0.0 < out[name] < 90.0) or (name == "c" and out[name] < 0):
+            raise TargetError(f"--target {item!r}: c must be >= 0 Pa and phi within (0, 90) degrees")
+    if not out:
+        raise TargetError("no target given: e.g. --target c=12056,phi=39 (c in Pa, phi in degrees)")
+    return out
+
+
+def first_cohesion_guess(scene, targets: dict) -> float:
+    """A first cohesion energy density k [J/m^3] for a target c (module docstring): the k whose SJKR pull-off
+    force beside the Hertz spring, carried by the contacts of a random packing (Rumpf), gives the tensile
+    strength sigma_t = c / tan(phi) (warpdem.contact.parts.cohesion_sjkr.energy_density_for_tensile_strength,
+    spheres of the bed's mean radius)."""
+    from ..contact.parts.cohesion_sjkr import energy_density_for_tensile_strength
+    from ..scene.file_bed import bed_radius_range
+
+    soil = scene.soil
+    r0, r1 = bed_radius_range(scene.bed)
+    e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
+    c = max(float(targets.get("c", 0.0)), 1.0)
+    sigma_t = c / math.tan(math.radians(float(targets.get("phi", 35.0))))
+    return float(energy_density_for_tensile_strength(sigma_t, e_star, 0.5 * (r0 + r1)))
+
+
+def _errors(values: dict, targets: dict) -> dict:
+    return {k: (values[k] - t) / (abs(t) if t != 0 else TARGETS[k][2]) for k, t in targets.items()}
+
+
+def _model_errors(ev, targets: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The targets' errors in the coordinates of the search's linear model, and their standard errors.
+
+    phi: (phi - phi*) / phi*. c: asinh(c / s) - asinh(c* / s) with s = c* / 10 (1 kPa for c* = 0): like
+    ln(c / c*) near and above the target (c grows as k^3 beside Hertz, so ln c is about linear in ln k)
+    and linear through 0, where a cohesionless series scatters to either sign."""
+    e, se = [], []
+    for k, t in targets.items():
+        y, s_y = ev.values[k], ev.standard_errors.get(k, 0.0)
+        s_y = s_y if np.isfinite(s_y) else 0.0
+        if k == "c":
+            s0 = 0.1 * t if t > 0 else TARGETS["c"][2]
+            e.append(math.asinh(y / s0) - math.asinh(t / s0))
+            se.append(s_y / math.hypot(s0, y))
+        else:
+            scale = abs(t) if t != 0 else TARGETS[k][2]
+            e.append((y - t) / scale)
+            se.append(s_y / scale)
+    return np.array(e), np.array(se)
+
+
+def search_targets(evaluate, targets: dict, free: list, start: dict, *, tolerance: float = 0.05,
+                   max_evaluations: int = 8) -> tuple[list, int, bool, list]:
+    """The search of the module docstring over ``evaluate(parameters, purpose) -> Evaluation``.
+
+    After the start and one step along each free coordinate, each next point solves the local linear model
+    e ~ a + B u of the targets' errors (in the coordinates of :func:`_model_errors`) fitted by weighted least
+    squares to the evaluations nearest the
+    current centre (2 (n + 1) of them for n free parameters, weights 1 / se^2 of the errors with a floor of
+    the tolerance): a model over several noisy evaluations, not a secant through two, because a DEM
+    series' c and phi carry a sampling error that two neighbouring evaluations do not average out. The
+    step from the centre is capped (each coordinate's ``max_step``, the direction kept) and kept within
+    the bounds; the new point is the next centre.
+
+    Args:
+        evaluate: Runs one evaluation at ``parameters`` (path -> value [SI]).
+        targets: target -> value (c [Pa], phi [deg]).
+        free: FreeParameter of each free path.
+        start: path -> starting value [SI] of each free parameter.
+        tolerance: Largest relative error of every target at which the search stops [-].
+        max_evaluations: Most evaluations (the start and the finite-difference steps included).
+
+    Returns:
+        (evaluations, index of the best (the smallest largest error), converged, notes).
+    """
+    names = list(targets)
+    notes: list[str] = []
+    n = len(free)
+    steps = np.array([p.step for p in free])
+    caps = np.array([p.max_step for p in free])
+    u0 = np.array([p.clip(p.to_u(start[p.path])) for p in free])
+    evals: list = []
+    points: list = []  # (u, e, se of e)
+
+    def run(u, purpose):
+        params = {p.path: p.to_x(v) for p, v in zip(free, u)}
+        ev = evaluate(params, purpose)
+        evals.append(ev)
+        e, se = _model_errors(ev, targets)
+        points.append((np.asarray(u, dtype=float), e, np.maximum(se, tolerance)))
+        return bool(np.all(np.abs([ev.errors[k] for k in names]) <= tolerance))
+
+    if run(u0, "start"):
+        return evals, 0, True, notes
+    for j, p in enumerate(free):
+        if len(evals) >= max_evaluations:
+            break
+        u = u0.copy()
+        u[j] = u0[j] + p.step
+        if u[j] > p.clip(u[j]):  # at the upper bound: step down
+            u[j] = u0[j] - p.step
+        if run(u, f"step along {p.path}"):
+            return evals, len(evals) - 1, True, notes
+    centre = u0
+    converged = False
+    while len(evals) < max_evaluations:
+        near = sorted(range(len(points)), key=lambda i: float(np.sum(((points[i][0] - centre) / steps) ** 2)))
+        near = near[:max(2 * (n + 1), n + 1)]
+        X = np.hstack([np.ones((len(near), 1)), np.array([points[i][0] - centre for i in near])])
+        # one model per target, the same design: e_t = a_t + B_t (u - centre)
+        A = np.zeros(len(names))
+        B = np.zeros((len(names), n))
+        for t in range(len(names)):
+            w = np.array([1.0 / points[i][2][t] ** 2 for i in near])
+            y = np.array([points[i][1][t] for i in near])
+            coef, *_ = np.linalg.lstsq(X * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)
+            A[t], B[t] = coef[0], coef[1:]
+        if not np.any(B):
+            notes.append("no target responds to any free parameter over its step: the search cannot go on")
+            break
+        step = -np.linalg.pinv(B) @ A
+        scale = np.max(np.abs(step) / caps)
+        if scale > 1.0:
+            step = step / scale  # the whole step shortened: its direction kept
+        u_new = np.array([p.clip(v) for p, v in zip(free, centre + step)])
+        if any(np.all(np.abs((u_new - q[0]) / steps) < 1e-6) for q in points):
+            notes.append("the next point would repeat an evaluation (at a bound, or the targets out of reach): stopped")
+            break
+        centre = u_new
+        if run(u_new, "model step"):
+            converged = True
+            break
+    best = min(range(len(evals)), key=lambda i: evals[i].worst)
+    if not converged and evals[best].worst <= tolerance:
+        converged = True
+    return evals, best, converged, notes
+
+
+def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3, 60e3, 80e3), seeds=(1, 2),
+                      verify_seeds=(101, 102), settings: dict | None = None, start: dict | None = None,
+                      tolerance: float = 0.05, max_evaluations: int = 8, device: str = "cpu", workers: int = 0,
+                      folder=None, progress=None) -> TargetResult:
+    """Search ``free`` micro-parameters until the shear box gives ``targets`` (see the module docstring).
+
+    Args:
+        scene: The scene (its soil, wall material, contact law and dt), or a scene file.
+        targets: {"c": [Pa], "phi": [deg]} (either or both).
+        free: Free parameter paths (keys of :data:`FREE_PARAMETERS`), a list or comma-separated text.
+        normal_stresses: The series' normal stresses [Pa].
+        seeds: Lattice seeds of every evaluation's tests (replicates at each stress).
+        verify_seeds: Seeds of the verification of the result (not used by the search; empty: none).
+        settings: Settings of every test (scene paths and ``lab.*`` box paths, e.g. ``lab.side``).
+        start: Starting values of free parameters (default: the scene's; see the docstring for k).
+        tolerance: Relative error of every target at which the search stops [-].
+        max_evaluations: Most evaluations of the search.
+        device, workers: Where the tests run (:func:`warpdem.lab.conditions.run_lab_many`: batched worlds on a
+            GPU, a process pool of ``workers`` on the CPU).
+        folder: Where ``targets.json``, ``targets.md``, ``targets.png``, ``lab.csv`` and the calibrated
+            material ``calibrated_soil.usda`` go (None: nothing written).
+        progress: Called with a line of text after each evaluation (default: the log).
+
+    Raises:
+        TargetError: an unknown target or free parameter, or a law that cannot give the target (before any test).
+    """
+    from ..scene.paths import get_parameter
+    from ..scene.usd_read import load_scene
+    from ..sweep.plan import scene_for
+    from .conditions import box_of, run_lab_many
+    from .mohr_coulomb import fit_mohr_coulomb
+
+    began = time.perf_counter()
+    if isinstance(scene, (str, Path)):
+        scene = load_scene(scene)
+    say = progress or log.info
+    free_paths = [p.strip() for p in (free.split(",") if isinstance(free, str) else free) if p.strip()]
+    unknown = [p for p in free_paths if p not in FREE_PARAMETERS]
+    if unknown or not free_paths:
+        raise TargetError(f"free parameters {unknown or '(none)'}: choose among {', '.join(FREE_PARAMETERS)}")
+    for k in targets:
+        if k not in TARGETS:
+            raise TargetError(f"unknown target '{k}' (targets: {', '.join(TARGETS)})")
+    settings = dict(settings or {})
+    stresses = [float(s) for s in normal_stresses]
+    if len(set(stresses)) < 2 or any(not s > 0 for s in stresses):
+        raise TargetError(f"normal stresses {stresses}: give at least two different positive stresses [Pa]")
+    if not seeds:
+        raise TargetError("give at least one lattice seed")
+    box_of({**settings, "lab.normal_stress": stresses[0]})  # bad lab paths refused now
+    base = scene_for(scene, {k: v for k, v in settings.items() if not k.startswith("lab.")})
+    cohesion_free = "soil.cohesion_energy_density" in free_paths
+    switch = {}
+    if cohesion_free:
+        parts = [n for n in str(base.contact.cohesion).split(",") if n and n != "none"]
+        if base.contact.normal == "linear":
+            raise TargetError(
+                "soil.cohesion_energy_density is free but the scene's normal law is linear: SJKR beside a linear "
+                "spring holds no tension and gives no cohesion (docs/effects/sjkr.md); use --set contact.normal=hertz "
+                "(or hysteretic)")
+        if not any(p in ("sjkr", "sjkr2") for p in parts):
+            switch["contact.cohesion"] = ",".join(parts + ["sjkr"])
+    free_list = [FREE_PARAMETERS[p] for p in free_paths]
+    start = dict(start or {})
+    for p in free_list:
+        if p.path not in start:
+            value = float(get_parameter(base, p.path))
+            if p.path == "soil.cohesion_energy_density" and (value <= 0 or "contact.cohesion" in switch):
+                value = first_cohesion_guess(base, targets)
+            if p.path == "soil.rolling_friction" and base.contact.rolling == "none":
+                switch["contact.rolling"] = "epsd2"
+            start[p.path] = min(max(value, p.low), p.high)
+    runs = [0]
+    rows_all = []
+    # the preparations do not depend on the free parameters: made once, shared by every evaluation
+    scratch = None
+    if folder is not None:
+        samples = Path(folder) / "samples"
+    else:
+        import tempfile
+
+        scratch = tempfile.TemporaryDirectory(prefix="warpdem_samples_")
+        samples = Path(scratch.name)
+
+    def evaluate(params: dict, purpose: str, test_seeds=seeds) -> Evaluation:
+        t0 = time.perf_counter()
+        condition = {**settings, **switch, **params}
+        tests = [{**condition, "lab.normal_stress": s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
+        rows = run_lab_many(scene, tests, device=device, workers=workers, samples=samples)
+        failed = [r for r in rows if r.get("status") != "done"]
+        if failed:
+            raise TargetError(f"{len(failed)} of {len(rows)} shear tests failed at {params}: {failed[0].get('error')}")
+        runs[0] += len(rows)
+        sigma = [t["lab.normal_stress"] for t in tests]
+        tau = [r["shear_strength"] for r in rows]
+        fit = fit_mohr_coulomb(sigma, tau)
+        values = {"c": fit.cohesion, "phi": fit.friction_angle}
+        se = {"c": fit.cohesion_se, "phi": fit.friction_angle_se}
+        e = Evaluation(parameters=dict(params), values={k: values[k] for k in targets},
+                       standard_errors={k: se[k] for k in targets}, errors=_errors(values, targets),
+                       tests=[{"lab.normal_stress": t["lab.normal_stress"], "lab.seed": t["lab.seed"],
+                               **{k: r[k] for k in ("shear_strength", "servo_error", "wall_time")}}
+                              for t, r in zip(tests, rows)],
+                       wall_s=time.perf_counter() - t0, purpose=purpose)
+        rows_all.extend({"evaluation": purpose, **params, **row} for row in e.tests)
+        say(f"{purpose}: " + ", ".join(f"{k} = {v:.5g}" for k, v in params.items()) + " -> "
+            + ", ".join(f"{k} = {e.values[k]:.4g} +- {e.standard_errors[k]:.2g} ({100 * e.errors[k]:+.1f} %)"
+                        for k in targets) + f" [{len(rows)} tests, {e.wall_s:.0f} s]")
+        return e
+
+    evaluations, best, converged, notes = search_targets(evaluate, targets, free_list, start, tolerance=tolerance,
+                                                         max_evaluations=max_evaluations)
+    verification = None
+    if verify_seeds:
+        verification = evaluate(evaluations[best].parameters, "verification", test_seeds=verify_seeds)
+    if scratch is not None:
+        scratch.cleanup()
+    if not converged:
+        notes.append(f"not converged: the best evaluation is {100 * evaluations[best].worst:.1f} % off a target "
+                     f"(tolerance {100 * tolerance:.0f} %) after {len(evaluations)} evaluations")
+    result = TargetResult(targets=dict(targets), free=free_paths, evaluations=evaluations, best=best,
+                          verification=verification, converged=converged, tolerance=tolerance, runs=runs[0],
+                          wall_s=time.perf_counter() - began, notes=notes)
+    if folder is not None:
+        _write(Path(folder), result, scene_for(base, {**switch, **evaluations[best].parameters}), rows_all,
+               dict(stresses=stresses, seeds=list(seeds), verify_seeds=list(verify_seeds), settings=settings,
+                    device=device))
+    return result
+
+
+def _write(folder: Path, result: TargetResult, calibrated, rows: list, setup: dict) -> None:
+    """targets.json, targets.md, lab.csv, targets.png and calibrated_soil.usda (each written whole)."""
+    import csv
+    import io
+
+    from ..scene.files import atomic_write_text
+    from ..scene.usd import write_material
+
+    folder.mkdir(parents=True, exist_ok=True)
+    report = {"targets": result.targets, "free": result.free, "converged": result.converged,
+              "tolerance": result.tolerance, "runs": result.runs, "wall_s": result.wall_s, "notes": result.notes,
+              "best": result.best, "setup": setup,
+              "evaluations": [{k: v for k, v in e.as_dict().items() if k != "tests"} for e in result.evaluations],
+              "verification": None if result.verification is None else
+              {k: v for k, v in result.verification.as_dict().items() if k != "tests"}}
+    atomic_write_text(folder / "targets.json", json.dumps(report, indent=1))
+    buffer = io.StringIO()
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    w = csv.DictWriter(buffer, fieldnames=keys)
+    w.writeheader()
+    w.writerows(rows)
+    atomic_write_text(folder / "lab.csv", buffer.getvalue())
+    atomic_write_text(folder / "targets.md", _markdown(result, setup))
+    write_material(folder / "calibrated_soil.usda", calibrated.soil, calibrated.contact,
+                   source=f"warpdem lab calibrate to {result.targets}")
+    _plot(folder / "targets.png", result)
+
+
+def _markdown(result: TargetResult, setup: dict) -> str:
+    units = {k: TARGETS[k][0] for k in result.targets}
+    start, final = result.start, result.final
+    lines = [f"# Calibration of micro-parameters to {', '.join(f'{k} = {v:g} {units[k]}' for k, v in result.targets.items())}",
+             "", f"Free: {', '.join(result.free)}. Shear tests at {', '.join(f'{s / 1e3:g}' for s in setup['stresses'])} kPa, "
+             f"seeds {setup['seeds']} (every evaluation), {result.runs} DEM tests, {result.wall_s:.0f} s on {setup['device']}. "
+             f"{'Converged' if result.converged else 'Not converged'} (tolerance {100 * result.tolerance:.0f} %).", "",
+             "| target | value | start | error | final | error | se of final |", "|---|---|---|---|---|---|---|"]
+    for k, v in result.targets.items():
+        lines.append(f"| {k} [{units[k]}] | {v:g} | {start.values[k]:.4g} | {100 * start.errors[k]:+.1f} % | "
+                     f"{final.values[k]:.4g} | {100 * final.errors[k]:+.1f} % | {final.standard_errors[k]:.2g} |")
+    if result.verification is not None:
+        ver = result.verification
+        lines += ["", f"Verification at the final parameters on seeds {setup['verify_seeds']} (not used by the search): "
+                  + ", ".join(f"{k} = {ver.values[k]:.4g} +- {ver.standard_errors[k]:.2g} {units[k]} "
+                              f"({100 * ver.errors[k]:+.1f} %)" for k in result.targets)]
+    lines += ["", "| # | purpose | " + " | ".join(result.free) + " | " + " | ".join(result.targets) + " |",
+              "|---|---|" + "---|" * (len(result.free) + len(result.targets))]
+    for i, e in enumerate(result.evaluations):
+        lines.append(f"| {i}{' (best)' if i == result.best else ''} | {e.purpose} | "
+                     + " | ".join(f"{e.parameters[p]:.5g}" for p in result.free) + " | "
+                     + " | ".join(f"{e.values[k]:.4g}" for k in result.targets) + " |")
+    lines += [""] + [f"- {n}" for n in result.notes]
+    return "\n".join(lines) + "\n"
+
+
+def _plot(path: Path, result: TargetResult) -> None:
+    import io
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from ..scene.files import atomic_write_bytes
+
+    names = list(result.targets)
+    fig, axes = plt.subplots(1, len(names), figsize=(4.5 * len(names), 3.5), squeeze=False)
+    for ax, k in zip(axes[0], names):
+        x = np.arange(len(result.evaluations))
+        y = [e.values[k] for e in result.evaluations]
+        s = [e.standard_errors[k] for e in result.evaluations]
+        scale = 1e-3 if k == "c" else 1.0
+        ax.errorbar(x, np.array(y) * scale, yerr=np.array(s) * scale, fmt="o-", capsize=3, label="evaluations")
+        target = result.targets[k] * scale
+        ax.axhspan(target * (1 - result.tolerance), target * (1 + result.tolerance), color="g", alpha=0.2,
+                   label=f"target ± {100 * result.tolerance:.0f} %")
+        if result.verification is not None:
+            ax.errorbar([len(x)], [result.verification.values[k] * scale],
+                        yerr=[result.verification.standard_errors[k] * scale], fmt="s", color="k", capsize=3,
+                        label="verification (other seeds)")
+        ax.set_xlabel("evaluation")
+        ax.set_ylabel(f"{k} [{'kPa' if k == 'c' else 'deg'}]")
+        ax.legend(fontsize=7)
+    fig.tight_layout()
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    atomic_write_bytes(path, buffer.getvalue())
