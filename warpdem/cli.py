@@ -7,6 +7,7 @@
     warpdem import-tool part.stl --units mm -o scenes/tools/part.usda
     warpdem sweep SCENE --set tool.speed=0.5,1 --set tool.geometry.rake_deg=15,30 -o DIR   (warpdem/sweep/cli.py)
     warpdem lab shear SCENE --normal-stress 48.7e3,54.1e3 -o DIR   (warpdem/lab/cli.py, docs/lab.md)
+    warpdem lab triaxial SCENE --confining 18e3,54e3,91e3 -o DIR
     warpdem --version
 
 Exit codes: 0 done, 2 bad input (scene, file, arguments, device, output folder: found before

@@ -1,4 +1,5 @@
-"""``warpdem lab shear SCENE --normal-stress 48.7e3,54.1e3 -o DIR`` (docs/lab.md)."""
+"""``warpdem lab shear SCENE --normal-stress 48.7e3,54.1e3 -o DIR`` and
+``warpdem lab triaxial SCENE --confining 18e3,54e3,91e3 -o DIR`` (docs/lab.md)."""
 
 from __future__ import annotations
 
@@ -7,14 +8,14 @@ import logging
 from pathlib import Path
 
 
-__all__ = ["add_parser", "run_shear_series"]
+__all__ = ["add_parser", "run_shear_series", "run_triaxial_series"]
 
 log = logging.getLogger("warpdem")
 
 
 def add_parser(sub) -> None:
-    """Add the ``lab`` subcommand (with ``shear``) to an argparse subparsers object."""
-    lab = sub.add_parser("lab", help="virtual laboratory: direct shear box (docs/lab.md)")
+    """Add the ``lab`` subcommand (with ``shear`` and ``triaxial``) to an argparse subparsers object."""
+    lab = sub.add_parser("lab", help="virtual laboratory: direct shear box, triaxial test (docs/lab.md)")
     tests = lab.add_subparsers(dest="lab_test", required=True)
     p = tests.add_parser("shear", help="direct shear tests at constant normal stress; Mohr-Coulomb fit")
     p.add_argument("scene", help="scene file (.usda/.usdc/.usd): its soil, wall material, contact law and dt")
@@ -25,9 +26,22 @@ def add_parser(sub) -> None:
     p.add_argument("--displacement", type=float, help="shear displacement [m] (default 0.003)")
     p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.02)")
     p.set_defaults(handler=_shear)
+    t = tests.add_parser("triaxial", help="triaxial tests at constant confining pressure; Mohr-Coulomb fit")
+    t.add_argument("scene", help="scene file (.usda/.usdc/.usd): its soil, wall material, contact law and dt")
+    t.add_argument("--confining", required=True, help="confining pressures sigma_3 [Pa], comma separated")
+    t.add_argument("-o", "--output", help="output folder (default out/<scene file name>_triaxial)")
+    t.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
+    t.add_argument("--seeds", default="1", help="lattice seeds, comma separated: each is a replicate at every "
+                                                "confining pressure (default 1)")
+    t.add_argument("--width", type=float, help="side of the prism's square cross-section [m] (default 0.0317)")
+    t.add_argument("--height", type=float, help="height of the prism [m] (default 0.0634)")
+    t.add_argument("--axial-speed", type=float, help="speed of the top platen [m/s] (default 0.02; seed 000: 0.05)")
+    t.add_argument("--axial-strain", type=float, help="axial strain at the end of the test [-] (default 0.08)")
+    t.set_defaults(handler=_triaxial)
 
 
-def _stresses(text: str) -> list[float]:
+def _stresses(text: str, option: str = "--normal-stress", command: str = "warpdem lab shear",
+              example: str = "48.7e3,54.1e3") -> list[float]:
     try:
         values = [float(v) for v in text.split(",") if v.strip()]
     except ValueError:
@@ -35,8 +49,7 @@ def _stresses(text: str) -> list[float]:
     if not values or any(not (v > 0) for v in values):
         from ..scene.tree import SceneError
 
-        raise SceneError([f"--normal-stress '{text}': give positive normal stresses [Pa], e.g. 48.7e3,54.1e3"],
-                         source="warpdem lab shear")
+        raise SceneError([f"{option} '{text}': give positive stresses [Pa], e.g. {example}"], source=command)
     return values
 
 
@@ -81,13 +94,82 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None) -
     fit = None
     if len({r.normal_stress for r in results}) >= 2:
         fit = fit_mohr_coulomb([r.normal_stress for r in results], [r.peak_shear_stress for r in results])
-        with open(folder / "mohr_coulomb.csv", "w", newline="") as f:
-            w = csv.writer(f)
-            row = fit.as_dict()
-            w.writerow(list(row))
-            w.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in row.values()])
+        _write_fit(folder / "mohr_coulomb.csv", fit)
     _plot(folder / "curves.png", results)
     return {"results": results, "fit": fit}
+
+
+def _write_fit(path: Path, fit) -> None:
+    """The Mohr-Coulomb fit as a one-row CSV (c, phi and their standard errors)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        row = fit.as_dict()
+        w.writerow(list(row))
+        w.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in row.values()])
+
+
+def run_triaxial_series(scene, confining_pressures, folder, *, prism=None, seeds=(1,), device=None) -> dict:
+    """Run one triaxial test per confining pressure and seed (all as batched worlds of one simulation a phase) and
+    write the outputs into ``folder``.
+
+    Writes ``curves.csv`` (every test's deviator, volumetric strain and lateral stress against the axial strain),
+    ``curves.png`` (deviator-strain and volumetric-strain curves), ``lab.csv`` (one row per test: ``lab.confining
+    _pressure [Pa]``, ``lab.seed``, the measures of warpdem.lab.triaxial.TRIAXIAL_MEASURES, particles, steps, wall
+    time, the prism's size at the start of the loading) and, with two confining pressures or more, the
+    Mohr-Coulomb fit of the peak circles (warpdem.lab.mohr_coulomb.fit_mohr_coulomb_triaxial) as
+    ``mohr_coulomb.csv``, ``mohr_coulomb.json`` and ``mohr_coulomb.md``. Returns {"results": [TriaxialResult],
+    "measures": [dict], "fit": MohrCoulombFit or None}.
+    """
+    import json
+
+    from .mohr_coulomb import fit_mohr_coulomb_triaxial
+    from .triaxial import TRIAXIAL_MEASURES, TriaxialPrism, triaxial_measures, triaxial_tests
+
+    prism = prism or TriaxialPrism()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    tests = [(float(p), int(s)) for s in seeds for p in confining_pressures]
+    log.info("triaxial tests at %s Pa (seeds %s), as batched worlds of one simulation",
+             ", ".join(f"{p:.4g}" for p in confining_pressures), ", ".join(str(s) for s in seeds))
+    results = triaxial_tests(scene, [p for p, _ in tests], prism, seeds=[s for _, s in tests], device=device)
+    measures = [triaxial_measures(r) for r in results]
+    with open(folder / "curves.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["lab.confining_pressure [Pa]", "lab.seed", "time [s]", "axial_strain [-]", "deviator_stress [Pa]",
+                    "volumetric_strain [-]", "lateral_stress [Pa]"])
+        for r, (_, seed) in zip(results, tests):
+            c = r.curve()
+            t = r.time[r.shearing]
+            for k in range(len(t)):
+                w.writerow([f"{r.confining_pressure:.9g}", seed, f"{t[k]:.9g}"] +
+                           [f"{c[key][k]:.9g}" for key in ("axial_strain [-]", "deviator_stress [Pa]",
+                                                           "volumetric_strain [-]", "lateral_stress [Pa]")])
+    with open(folder / "lab.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["lab.confining_pressure [Pa]", "lab.seed"]
+                   + [f"{k} [{u}]" for k, (u, _) in TRIAXIAL_MEASURES.items()]
+                   + ["particles", "steps", "wall_time [s]", "width_x [m]", "width_y [m]", "height [m]"])
+        for r, m, (_, seed) in zip(results, measures, tests):
+            w.writerow([f"{r.confining_pressure:.9g}", seed] + [f"{m[k]:.9g}" for k in TRIAXIAL_MEASURES]
+                       + [r.particles, r.steps, f"{r.wall_seconds:.3f}"] + [f"{v:.9g}" for v in r.initial_size])
+    fit = None
+    if len({p for p, _ in tests}) >= 2:
+        fit = fit_mohr_coulomb_triaxial([r.confining_pressure for r in results],
+                                        [m["peak_axial_stress"] for m in measures])
+        _write_fit(folder / "mohr_coulomb.csv", fit)
+        (folder / "mohr_coulomb.json").write_text(json.dumps({
+            "fit": fit.as_dict(), "method": "sigma_1 = N sigma_3 + 2 c sqrt(N) at the peaks (docs/lab.md)",
+            "peaks": [{"confining_pressure [Pa]": r.confining_pressure, "seed": s,
+                       "peak_axial_stress [Pa]": m["peak_axial_stress"]} for r, m, (_, s) in
+                      zip(results, measures, tests)]}, indent=1))
+        lines = ["| sigma_3 [kPa] | seed | peak q [kPa] | sigma_1 [kPa] |", "|---|---|---|---|"]
+        lines += [f"| {r.confining_pressure / 1e3:.4g} | {s} | {m['peak_deviator_stress'] / 1e3:.4g} | "
+                  f"{m['peak_axial_stress'] / 1e3:.4g} |" for r, m, (_, s) in zip(results, measures, tests)]
+        lines += ["", f"c = {fit.cohesion:.4g} ± {fit.cohesion_se:.3g} Pa, φ = {fit.friction_angle:.4g} ± "
+                      f"{fit.friction_angle_se:.3g}° ({fit.points} peaks; σ1 = N σ3 + 2c√N)"]
+        (folder / "mohr_coulomb.md").write_text("\n".join(lines) + "\n")
+    _plot_triaxial(folder / "curves.png", results, tests)
+    return {"results": results, "measures": measures, "fit": fit}
 
 
 def _plot(path: Path, results) -> None:
@@ -106,6 +188,66 @@ def _plot(path: Path, results) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     plt.close(fig)
+
+
+def _plot_triaxial(path: Path, results, tests) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(6, 6), sharex=True)
+    for r, (_, seed) in zip(results, tests):
+        c = r.curve()
+        label = f"{r.confining_pressure / 1e3:.4g} kPa" + (f", seed {seed}" if len({s for _, s in tests}) > 1 else "")
+        line, = top.plot(100 * c["axial_strain [-]"], 1e-3 * c["deviator_stress [Pa]"], label=label)
+        bottom.plot(100 * c["axial_strain [-]"], 100 * c["volumetric_strain [-]"], color=line.get_color())
+    top.set_ylabel("deviator q [kPa]")
+    top.legend(title="confining pressure", fontsize=8)
+    bottom.set_xlabel("axial strain [%]")
+    bottom.set_ylabel("volumetric strain [%]\n(compression +)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _triaxial(args) -> int:
+    import dataclasses
+
+    from ..scene.usd import load_scene
+    from .triaxial import TriaxialError, TriaxialPrism
+
+    pressures = _stresses(args.confining, "--confining", "warpdem lab triaxial", "18e3,54e3,91e3")
+    try:
+        seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
+    except ValueError:
+        seeds = []
+    if not seeds:
+        from ..scene.tree import SceneError
+
+        raise SceneError([f"--seeds '{args.seeds}': give integer lattice seeds, e.g. 1,2"],
+                         source="warpdem lab triaxial")
+    scene = load_scene(args.scene)
+    changes = {k: v for k, v in (("width", args.width), ("height", args.height), ("axial_speed", args.axial_speed),
+                                 ("axial_strain", args.axial_strain)) if v is not None}
+    prism = dataclasses.replace(TriaxialPrism(), **changes)
+    folder = Path(args.output or Path("out") / f"{Path(args.scene).stem}_triaxial")
+    try:
+        out = run_triaxial_series(scene, pressures, folder, prism=prism, seeds=seeds, device=args.device)
+    except TriaxialError as exc:  # a prism too small for the spheres, a schedule value out of range
+        from ..scene.tree import SceneError
+
+        raise SceneError([str(exc)], source="warpdem lab triaxial") from None
+    for r, m in zip(out["results"], out["measures"]):
+        print(f"sigma_3 {r.confining_pressure:.6g} Pa: peak deviator {m['peak_deviator_stress']:.6g} Pa at axial "
+              f"strain {100 * m['axial_strain_at_peak']:.2f} %, E {m['youngs_modulus']:.4g} Pa, nu "
+              f"{m['poisson_ratio']:.3f} (servo error {100 * m['confining_error']:.2f} %, {r.wall_seconds:.1f} s)")
+    fit = out["fit"]
+    if fit is not None:
+        print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
+              f"{fit.friction_angle_se:.3g} deg")
+    print(f"results in {folder}")
+    return 0
 
 
 def _shear(args) -> int:

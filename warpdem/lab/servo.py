@@ -21,6 +21,8 @@ and nothing is read back to the host inside a step (the run stays one graph, CUD
   ``approach_speed`` when that is > 0. A lid pressing down has a = +z: the particles push it up
   (f > 0); too much force lifts it, too little lowers it. G [m/(s N)] is the gain: with a sample of axial stiffness K [N/m] the
   force error relaxes as exp(-G K t), stable while G K dt < 2 (see docs/lab.md).
+  A servo with ``start_step`` > 0 holds the tool at rest before that step (a triaxial prism's lateral walls
+  while the sample falls, warpdem.lab.triaxial).
 * :class:`StartDrive`: the velocity ``velocity`` [m/s] from step ``start_step`` on, at rest before.
 
 The Tool's force history and torque are those of the translated mesh; ``triangle_load`` is in the
@@ -50,6 +52,7 @@ class ServoDrive:
     max_speed: float = 0.05
     integral_time: float = 0.0   # T_i [s] of the integral term (0: proportional only)
     approach_speed: float = 0.0  # [m/s]: speed along -axis in a step where the tool feels no force (0: the servo law)
+    start_step: int = 0          # the tool is held (at rest, the integral kept) before this step
 
 
 @dataclass(frozen=True)
@@ -67,6 +70,8 @@ def drive_law(servo: int, axis: wp.vec3, target: float, gain: float, max_speed: 
     """This step's tool velocity [m/s] and the servo's new integral [N s] (the module docstring's law)."""
     v = wp.vec3(0.0)
     i_new = integral
+    if step < start_step:  # held: at rest, the integral kept
+        return v, i_new
     if servo == 1:
         f = wp.dot(total_force, axis)
         e = f - target
@@ -81,8 +86,7 @@ def drive_law(servo: int, axis: wp.vec3, target: float, gain: float, max_speed: 
             i_new = 0.0
         v = axis * s
     else:
-        if step >= start_step:
-            v = velocity
+        v = velocity
     return v, i_new
 
 
@@ -217,7 +221,7 @@ class DrivenTool(Tool):
             int(servo), wp.vec3(*self._axis), float(d.target_force) if servo else 0.0,
             float(d.gain) if servo else 0.0, float(d.max_speed) if servo else 0.0,
             float(d.approach_speed) if servo else 0.0, float(d.integral_time) if servo else 0.0,
-            wp.vec3(*(d.velocity if not servo else (0.0, 0.0, 0.0))), int(d.start_step) if not servo else 0,
+            wp.vec3(*(d.velocity if not servo else (0.0, 0.0, 0.0))), int(d.start_step),
             float(sim.dt), sim.state.counters, self._total.total_first, self.target_scale],
             outputs=[self._drive(sim, "velocity"), self._drive(sim, "offset"), self._drive(sim, "integral")])
         wp.launch(drive_record, dim=1, device=sim.device, inputs=[
@@ -285,7 +289,7 @@ class DriveGroup:
             rows["approach"].append(float(d.approach_speed) if servo else 0.0)
             rows["integral_time"].append(float(d.integral_time) if servo else 0.0)
             rows["velocity"].append(tuple(d.velocity) if isinstance(d, StartDrive) else (0.0, 0.0, 0.0))
-            rows["start_step"].append(int(d.start_step) if isinstance(d, StartDrive) else 0)
+            rows["start_step"].append(int(d.start_step) if d is not None else 0)
             if isinstance(tool, DrivenTool):
                 tool._group = (self, k)
                 tool._offset_rows = []

@@ -27,11 +27,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..engine.model import ModelBuilder
-from ..engine.packing import lattice_bed
 from ..engine.simulation import Simulation
 from ..interactions.tool import Tool
-from ..scene.file_bed import bed_radius_range
+from .sample import (BOX_MATERIAL, LabSample, face_stiffness, lattice_sample, prism_faces, rectangle_mesh,
+                     sample_builder, servo_error)
 from .servo import DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
@@ -40,23 +39,13 @@ __all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds
 
 def box_faces(side: float, z0: float, z1: float, *, floor: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The four side walls of a square box [0, side]^2 from z0 to z1 [m] (and the floor at z0 if ``floor``),
-    each its own two-triangle mesh: (name, vertices (4, 3) [m], triangles (2, 3)).
+    each its own two-triangle mesh: (name, vertices (4, 3) [m], triangles (2, 3)) (warpdem.lab.sample.prism_faces).
 
     One mesh per face, because a tool contact takes the closest point of its mesh only: a sphere in a
     corner of one box-shaped mesh would feel the nearest face and pass through the other two (it did:
     a corner sphere of the moving lower half gained 17 m/s and ended 1.5 radii deep in the walls).
     """
-    L = float(side)
-    quads = {
-        "y0": [(0, 0, z0), (L, 0, z0), (L, 0, z1), (0, 0, z1)],
-        "y1": [(0, L, z0), (0, L, z1), (L, L, z1), (L, L, z0)],
-        "x0": [(0, 0, z0), (0, 0, z1), (0, L, z1), (0, L, z0)],
-        "x1": [(L, 0, z0), (L, L, z0), (L, L, z1), (L, 0, z1)],
-    }
-    if floor:
-        quads["floor"] = [(0, 0, z0), (0, L, z0), (L, L, z0), (L, 0, z0)]
-    triangles = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
-    return [(name, np.array(q, dtype=np.float64), triangles) for name, q in quads.items()]
+    return prism_faces((0.0, side), (0.0, side), (z0, z1), floor=floor)
 
 
 class BoxHalf:
@@ -78,14 +67,13 @@ class BoxHalf:
 
 def lid_mesh(side: float, z: float) -> tuple[np.ndarray, np.ndarray]:
     """A square [0, side]^2 at height z [m], two triangles."""
-    L = float(side)
-    v = np.array([(0, 0, z), (L, 0, z), (L, L, z), (0, L, z)], dtype=np.float64)
-    return v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+    return rectangle_mesh((0.0, side), (0.0, side), z)
 
 
 @dataclass(frozen=True)
-class ShearBox:
-    """Geometry and schedule of the direct shear test (SI units).
+class ShearBox(LabSample):
+    """Geometry and schedule of the direct shear test (SI units); the sample's and servos' fields are
+    :class:`~warpdem.lab.sample.LabSample`'s, with these meanings here.
 
     Attributes:
         side: Inner side of the square box [m].
@@ -124,18 +112,8 @@ class ShearBox:
     half_height: float = 0.015
     shear_speed: float = 0.02
     displacement: float = 0.003
-    settle_time: float = 0.2
     gap: float | None = None
-    fill: float = 0.55
     servo_gain: float | None = None
-    servo_alpha: float = 0.4
-    servo_integral_time: float = 2e-3
-    servo_max_speed: float = 0.05
-    approach_speed: float = 0.5
-    samples: int = 40
-    seed: int = 1
-    wall_friction: float | None = 0.0
-    prep_friction: float | None = 0.0
 
 
 @dataclass
@@ -172,9 +150,7 @@ class ShearResult:
 
     def normal_stress_error(self, start_up: float = 0.1) -> float:
         """Largest |sigma_measured / sigma_target - 1| over the shear after the first ``start_up`` of its rows [-]."""
-        sel = np.flatnonzero(self.shearing)
-        sel = sel[int(math.ceil(start_up * len(sel))):]
-        return float(np.abs(self.measured_normal_stress[sel] / self.normal_stress - 1.0).max())
+        return servo_error(self.measured_normal_stress, self.normal_stress, self.shearing, start_up)
 
     def curve(self) -> dict:
         """The shear part of the run: displacement [m], shear stress [Pa], normal stress [Pa], lid height [m]."""
@@ -185,13 +161,7 @@ class ShearResult:
 
 def _sample(scene, box: ShearBox):
     """Lattice of the soil spheres over the box footprint, tall enough for ``fill`` of both halves."""
-    r0, r1 = bed_radius_range(scene.bed)
-    nx = int(box.side // (2.1 * r1))
-    spacing = box.side / nx
-    mean_volume = 4.0 / 3.0 * math.pi * (r0 + r1) ** 3 / 8.0 * (1.0 + (r1 - r0) ** 2 / (r0 + r1) ** 2)
-    count = box.fill * box.side ** 2 * 2.0 * box.half_height / mean_volume
-    nz = max(2, int(math.ceil(count / nx ** 2)))
-    return lattice_bed((nx, nx, nz), spacing, r0, r1, seed=box.seed)
+    return lattice_sample(scene, box.side, 2.0 * box.half_height, box.fill, box.seed)
 
 
 def _sample_state(scene, box: ShearBox, sample):
@@ -253,54 +223,9 @@ def _box_tools(box: ShearBox, gap: float, top: float, lid_z: float, target_force
     return lower, upper, lid
 
 
-BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
-
-
-def sample_builder(scene, positions, radii, wall_friction: float | None = None) -> ModelBuilder:
-    """The scene's soil, the box material (:data:`BOX_MATERIAL`: a copy of the scene's wall material), the
-    soil-box pair, gravity and the sample (no bin walls, no tools; no particles if ``positions`` is None).
-
-    The soil-box pair takes the scene's soil-wall values (its pair entry, or the soil's own where the walls
-    are of soil); with ``wall_friction`` [-] given, the box is that rough (0: frictionless), with no rolling
-    friction and no adhesion (cohesion energy density 0) against the soil.
-    """
-    import dataclasses
-
-    builder = ModelBuilder(gravity=scene.run.gravity)
-    soil, wall = scene.soil, scene.wall_material
-    builder.add_material(soil)
-    builder.add_material(dataclasses.replace(wall, name=BOX_MATERIAL))
-    pair = next((p for p in scene.pairs if {p.a, p.b} == {soil.name, wall.name} and soil.name != wall.name), None)
-    if pair is not None:
-        values = dict(friction=pair.friction, restitution=pair.restitution, rolling_friction=pair.rolling_friction,
-                      **pair.properties)
-    else:  # walls of soil, or of a material that agrees with it (the scene's validation checked that)
-        values = dict(friction=soil.friction, restitution=soil.restitution, rolling_friction=soil.rolling_friction,
-                      **dict(soil.properties))
-    if wall_friction is not None:
-        values.update(friction=float(wall_friction), rolling_friction=0.0)
-        if "cohesion_energy_density" in values or "cohesion_energy_density" in dict(soil.properties):
-            values["cohesion_energy_density"] = 0.0
-    builder.set_pair(soil.name, BOX_MATERIAL, **values)
-    if positions is not None:
-        builder.add_particles(positions, radii, soil.name)
-    return builder
-
-
 def _lid_stiffness(scene, box: ShearBox, radii) -> float:
-    """Stiffness [N/m] of the lid on the sample used by the default gain: k_n times the spheres under the lid.
-
-    k_n is the soil's ``normal_stiffness`` (linear law) or, for Hertz, 2 E* sqrt(R delta) at an
-    overlap of 1 % of the mean radius; the spheres under the lid are (side / mean diameter)^2.
-    """
-    soil = scene.soil
-    r = float(np.mean(radii))
-    if scene.contact.normal == "linear":
-        k = float(soil.normal_stiffness)
-    else:
-        e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
-        k = 2.0 * e_star * math.sqrt(r * 0.01 * r)
-    return k * (box.side / (2.0 * r)) ** 2
+    """Stiffness [N/m] of the lid on the sample used by the default gain (warpdem.lab.sample.face_stiffness)."""
+    return face_stiffness(scene, radii, box.side, box.side)
 
 
 def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, progress=None) -> ShearResult:
