@@ -177,3 +177,18 @@ def test_bad_triaxial_input_is_refused_with_its_name(tmp_path, capsys):
     assert "--confining" in capsys.readouterr().err
     assert main(["lab", "triaxial", SCENE, "--confining", "18e3", "--width", "0.01", "-o", str(tmp_path)]) == 2
     assert "TriaxialPrism.width" in capsys.readouterr().err
+
+
+def test_batched_triaxial_tests_are_bitwise_each_test_alone():
+    """Two tests (18 kPa on lattice seed 1, 54 kPa on seed 2) as batched worlds of one simulation a phase give, array
+    for array, the histories of each test run alone (the servos' targets are set per world from that world's faces;
+    a short preparation and 0.5 % of axial strain keep it quick)."""
+    scene = load_scene(SCENE)
+    prism = TriaxialPrism(settle_time=0.04, fall_time=0.02, axial_strain=0.005, samples=20)
+    batch = triaxial_tests(scene, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE)
+    for result, (sigma3, seed) in zip(batch, [(18e3, 1), (54e3, 2)]):
+        alone, = triaxial_tests(scene, [sigma3], prism, seeds=[seed], device=DEVICE)
+        assert result.particles == alone.particles and result.initial_size == alone.initial_size
+        for name in ("time", "axial_stress", "lateral_stress", "width_x", "width_y", "height", "shearing"):
+            assert np.array_equal(getattr(result, name), getattr(alone, name)), name
+    assert not np.array_equal(batch[0].axial_stress, batch[1].axial_stress)  # two different tests

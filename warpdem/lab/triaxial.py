@@ -15,8 +15,9 @@ plane, so that the corners stay closed while the walls move. The sample is the s
 of the scene's soil spheres over the footprint (as many as fill the prism to the solid fraction ``fill``), falling
 under gravity with inter-particle friction ``prep_friction``.
 
-* Preparation (``settle_time``): the top platen comes down at ``approach_speed`` onto the falling sample and
-  then holds sigma_3 (w_x w_y) under its servo; the lateral walls are held until ``fall_time``, then each holds
+* Preparation (``settle_time``, by default the fall and 0.1 s): the top platen comes down at ``approach_speed``
+  onto the falling sample and then holds sigma_3 (w_x w_y) under its servo; the lateral walls are held until
+  ``fall_time`` (by default the platen's descent to ``height``), then each holds
   sigma_3 h w (the face's current area: the platens' gap h times the current width of the prism across the
   face), an isotropic consolidation to sigma_3.
 * Axial loading: a new simulation takes the consolidated state (positions, velocities, spins, the faces'
@@ -57,6 +58,8 @@ _OUTWARD = {"x0": (-1.0, 0.0, 0.0), "x1": (1.0, 0.0, 0.0), "y0": (0.0, -1.0, 0.0
 MIN_DIAMETERS = 4.0  # the prism's smallest dimension, in largest sphere diameters (smaller: refused)
 PEAK_ROWS = 10  # the peak deviator is the largest mean of q over this many consecutive history rows
 MODULUS_STRAIN = 0.002  # E and nu are secants from the start of the axial loading to this axial strain [-]
+FALL_MARGIN = 0.02  # the default fall_time: the top platen's descent to the prism's height, plus this [s]
+CONSOLIDATION_TIME = 0.1  # the default settle_time: fall_time plus this [s]
 DILATANCY_WINDOW = 0.01  # the dilatancy at the peak: d eps_v / d eps_a over the rows within this of the peak [-]
 
 # lab.csv columns of a triaxial test, measure -> (SI unit, what it is) (triaxial_measures)
@@ -93,8 +96,13 @@ class TriaxialPrism(LabSample):
             strain rate v / h = 0.32 /s, d = 5.5 mm, rho = 3000 kg/m^3, sigma_3 = 18 kPa (the lowest confining
             pressure of seed 000; higher ones give a lower I). Seed 000's platen moved at 0.05 m/s (I = 1.8e-3).
         axial_strain: Nominal axial strain at the end of the test, axial_speed t / height [-].
-        settle_time: Time of the preparation (fall and isotropic consolidation) [s].
-        fall_time: Time the lateral walls are held at the start of the preparation while the sample falls [s].
+        settle_time: Time of the preparation (fall and isotropic consolidation) [s]; None: ``fall_time`` +
+            :data:`CONSOLIDATION_TIME` (0.2 s for the default prism; at the CI scale the faces' forces settle within
+            0.08 s of the lateral servos' start).
+        fall_time: Time the lateral walls are held at the start of the preparation while the sample falls [s];
+            None: the top platen's descent from the lattice's top to ``height`` at ``approach_speed``, plus 0.02 s
+            (0.097 s for the default prism; with a fixed 0.1 s a 1.5 x prism's walls started before the platen had
+            reached the sample and squeezed it 13 % narrower than its nominal width).
         fill: Solid volume of the sample over the prism's width^2 height [-] (sets the sphere count; 0.54 gives
             a consolidated height near ``height`` for the CI soil: 62.5-63.3 mm for 63.4 mm).
         overhang: How far each face reaches past the prism in its own plane [m] (None: width / 4).
@@ -116,7 +124,8 @@ class TriaxialPrism(LabSample):
     height: float = 0.0634
     axial_speed: float = 0.02
     axial_strain: float = 0.08
-    fall_time: float = 0.1
+    fall_time: float | None = None
+    settle_time: float | None = None
     overhang: float | None = None
     fill: float = 0.54
     samples: int = 400
@@ -259,15 +268,32 @@ def check(scene, prism: TriaxialPrism, confining_pressures) -> list[float]:
         if not (size >= MIN_DIAMETERS * d):
             problems.append(f"TriaxialPrism.{name} = {size:.4g} m is {size / d:.2g} sphere diameters (the largest, "
                             f"{d:.3g} m): a prism must be at least {MIN_DIAMETERS:g} diameters in each dimension")
-    for name in ("axial_speed", "axial_strain", "settle_time", "fill", "servo_alpha", "servo_max_speed"):
+    for name in ("axial_speed", "axial_strain", "fill", "servo_alpha", "servo_max_speed", "approach_speed"):
         if not (float(getattr(prism, name)) > 0):
             problems.append(f"TriaxialPrism.{name} = {getattr(prism, name)!r}: must be > 0")
-    if not (0 <= prism.fall_time < prism.settle_time):
-        problems.append(f"TriaxialPrism.fall_time = {prism.fall_time!r} s: must be in [0, settle_time "
-                        f"= {prism.settle_time} s)")
     if problems:
         raise TriaxialError("; ".join(problems))
+    fall, settle = schedule(scene, prism)
+    if not (0 <= fall < settle):
+        raise TriaxialError(f"TriaxialPrism.fall_time = {fall!r} s: must be in [0, settle_time = {settle!r} s)")
     return values
+
+
+def schedule(scene, prism: TriaxialPrism) -> tuple[float, float]:
+    """(fall_time, settle_time) [s] of the preparation: the prism's, or the defaults its docstring gives (from the
+    lattice of its own seed: the other seeds' lattices differ in jitter only)."""
+    fall = prism.fall_time
+    if fall is None:
+        positions, radii = lattice_sample(scene, prism.width, prism.height, prism.fill, prism.seed)
+        top = _platen_start(prism, positions, radii)
+        fall = max(0.0, top - prism.height) / prism.approach_speed + FALL_MARGIN
+    settle = fall + CONSOLIDATION_TIME if prism.settle_time is None else prism.settle_time
+    return float(fall), float(settle)
+
+
+def _platen_start(prism: TriaxialPrism, positions, radii) -> float:
+    """Height of the top platen at the start of the preparation [m]: above the lattice and ``height``."""
+    return max(prism.height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
 
 
 class ConfiningAreas:
@@ -310,8 +336,9 @@ def _plan(scene, prism: TriaxialPrism) -> dict:
     dt = float(scene.run.dt)
     shear_steps = int(round(prism.axial_strain * prism.height / prism.axial_speed / dt))
     every = max(1, shear_steps // prism.samples)
-    return dict(dt=dt, every=every, settle_steps=int(math.ceil(round(prism.settle_time / dt) / every)) * every,
-                fall_steps=int(round(prism.fall_time / dt)), shear_steps=int(math.ceil(shear_steps / every)) * every)
+    fall, settle = schedule(scene, prism)
+    return dict(dt=dt, every=every, settle_steps=int(math.ceil(round(settle / dt) / every)) * every,
+                fall_steps=int(round(fall / dt)), shear_steps=int(math.ceil(shear_steps / every)) * every)
 
 
 def _world_sample(scene, prism: TriaxialPrism, sample):
@@ -321,7 +348,7 @@ def _world_sample(scene, prism: TriaxialPrism, sample):
         return (sample["positions"], sample["radii"], sample["velocities"], sample["angular_velocities"],
                 dict(sample["faces"]))
     positions, radii = lattice_sample(scene, prism.width, prism.height, prism.fill, prism.seed)
-    top = max(prism.height, float((positions[:, 2] + radii).max())) + 0.2 * float(radii.max())
+    top = _platen_start(prism, positions, radii)
     return positions, radii, None, None, dict(x0=0.0, x1=prism.width, y0=0.0, y1=prism.width, bottom=0.0, top=top)
 
 
