@@ -147,10 +147,10 @@ def test_confining_servo_holds_sigma3_on_every_wall(ci_series):
 
 def test_peak_deviator_rises_with_confining_pressure(ci_series):
     """At the CI scale the peak deviator rises with sigma_3 (18 -> 54 -> 91 kPa), each step by more than 30 kPa:
-    the replicate spread of two lattice seeds, to 8 % axial strain, is 2.6, 16 and 33 kPa at 18, 54 and 91 kPa
-    and the steps 57-77 kPa (docs/lab.md, "Triaxial test"; here to 3 %, before the 91 kPa peak at 5 %, which
-    lowers that peak but keeps it above the 54 kPa one: 150 against 98 kPa for seed 1). lab.csv holds the same
-    peaks and the fit's files are written."""
+    to 8 % axial strain the peaks of four samples (two seeds, two preparations) at one sigma_3 spread by up to
+    33 kPa and the steps are 57-78 kPa (docs/lab.md, "Triaxial test"); here to 3 % only, before most 54 and 91 kPa
+    peaks (at 2-5 %), which lowers them but keeps each step above 30 kPa. lab.csv holds the same peaks and the
+    fit's files are written."""
     out, series = ci_series
     peaks = [m["peak_deviator_stress"] for m in series["measures"]]
     assert np.all(np.diff(peaks) > 30e3), peaks

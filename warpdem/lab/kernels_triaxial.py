@@ -5,7 +5,7 @@ The prism of a batched world k is the box between its six faces: the bottom plat
 at z_t, the lateral walls at x0, x1, y0, y1 (their positions at build plus their drive offsets). Its current
 dimensions are
 
-    w_x = (x1 + o_x1.x) - (x0 + o_x0.x),   w_y = (y1 + o_y1.x) - (y0 + o_y0.y),   h = (z_t + o_t.z) - z_b
+    w_x = (x1 + o_x1.x) - (x0 + o_x0.x),   w_y = (y1 + o_y1.y) - (y0 + o_y0.y),   h = (z_t + o_t.z) - z_b
 
 and the areas of its faces A_x = h w_y (the walls normal to x), A_y = h w_x, A_z = w_x w_y (the platens).
 The host-side twin of :func:`prism_size` is warpdem.lab.triaxial.prism_size (the histories' dimensions).

@@ -51,7 +51,7 @@ from .sample import (BOX_MATERIAL, LabSample, face_stiffness, lattice_sample, pr
 from .servo import DriveGroup, DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["TriaxialPrism", "TriaxialResult", "TriaxialError", "triaxial_tests", "triaxial_measures", "build_worlds",
-           "prism_size", "LATERAL_FACES", "MIN_DIAMETERS", "TRIAXIAL_MEASURES"]
+           "schedule", "prism_size", "LATERAL_FACES", "MIN_DIAMETERS", "TRIAXIAL_MEASURES"]
 
 LATERAL_FACES = ("x0", "x1", "y0", "y1")
 _OUTWARD = {"x0": (-1.0, 0.0, 0.0), "x1": (1.0, 0.0, 0.0), "y0": (0.0, -1.0, 0.0), "y1": (0.0, 1.0, 0.0)}
