@@ -202,7 +202,8 @@ def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesio
     (bitwise), and another friction from the same cache gives other peaks."""
     import dataclasses
 
-    from warpdem.lab.shear_box import SampleCache, preparation_scene, sample_key, shear_tests
+    from warpdem.lab.sample import SampleCache, preparation_scene, sample_key
+    from warpdem.lab.shear_box import shear_tests
     from warpdem.sweep.plan import scene_for
     from warpdem.scene.usd import load_scene
 

@@ -132,7 +132,7 @@ _SAMPLE_CACHES: dict = {}
 def sample_cache(folder):
     """The process's :class:`~warpdem.lab.shear_box.SampleCache` of ``folder`` (one object a folder, so that its
     memory lasts between calls; None: no cache)."""
-    from .shear_box import SampleCache
+    from .sample import SampleCache
 
     if folder is None:
         return None

@@ -27,36 +27,25 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..engine.model import ModelBuilder
-from ..engine.packing import lattice_bed
 from ..engine.simulation import Simulation
 from ..interactions.tool import Tool
-from ..scene.file_bed import bed_radius_range
+from .sample import (BOX_MATERIAL, LabSample, SampleCache, face_stiffness, lattice_sample, preparation_scene,
+                     prism_faces, rectangle_mesh, sample_builder, sample_key, servo_error)
 from .servo import DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
-           "BOX_MATERIAL", "preparation_scene", "sample_key", "SampleCache"]
+           "BOX_MATERIAL"]
 
 
 def box_faces(side: float, z0: float, z1: float, *, floor: bool) -> list[tuple[str, np.ndarray, np.ndarray]]:
     """The four side walls of a square box [0, side]^2 from z0 to z1 [m] (and the floor at z0 if ``floor``),
-    each its own two-triangle mesh: (name, vertices (4, 3) [m], triangles (2, 3)).
+    each its own two-triangle mesh: (name, vertices (4, 3) [m], triangles (2, 3)) (warpdem.lab.sample.prism_faces).
 
     One mesh per face, because a tool contact takes the closest point of its mesh only: a sphere in a
     corner of one box-shaped mesh would feel the nearest face and pass through the other two (it did:
     a corner sphere of the moving lower half gained 17 m/s and ended 1.5 radii deep in the walls).
     """
-    L = float(side)
-    quads = {
-        "y0": [(0, 0, z0), (L, 0, z0), (L, 0, z1), (0, 0, z1)],
-        "y1": [(0, L, z0), (0, L, z1), (L, L, z1), (L, L, z0)],
-        "x0": [(0, 0, z0), (0, 0, z1), (0, L, z1), (0, L, z0)],
-        "x1": [(L, 0, z0), (L, L, z0), (L, L, z1), (L, 0, z1)],
-    }
-    if floor:
-        quads["floor"] = [(0, 0, z0), (0, L, z0), (L, L, z0), (L, 0, z0)]
-    triangles = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
-    return [(name, np.array(q, dtype=np.float64), triangles) for name, q in quads.items()]
+    return prism_faces((0.0, side), (0.0, side), (z0, z1), floor=floor)
 
 
 class BoxHalf:
@@ -78,14 +67,13 @@ class BoxHalf:
 
 def lid_mesh(side: float, z: float) -> tuple[np.ndarray, np.ndarray]:
     """A square [0, side]^2 at height z [m], two triangles."""
-    L = float(side)
-    v = np.array([(0, 0, z), (L, 0, z), (L, L, z), (0, L, z)], dtype=np.float64)
-    return v, np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int32)
+    return rectangle_mesh((0.0, side), (0.0, side), z)
 
 
 @dataclass(frozen=True)
-class ShearBox:
-    """Geometry and schedule of the direct shear test (SI units).
+class ShearBox(LabSample):
+    """Geometry and schedule of the direct shear test (SI units); the sample's and servos' fields are
+    :class:`~warpdem.lab.sample.LabSample`'s, with these meanings here.
 
     Attributes:
         side: Inner side of the square box [m].
@@ -124,18 +112,8 @@ class ShearBox:
     half_height: float = 0.015
     shear_speed: float = 0.02
     displacement: float = 0.003
-    settle_time: float = 0.2
     gap: float | None = None
-    fill: float = 0.55
     servo_gain: float | None = None
-    servo_alpha: float = 0.4
-    servo_integral_time: float = 2e-3
-    servo_max_speed: float = 0.05
-    approach_speed: float = 0.5
-    samples: int = 40
-    seed: int = 1
-    wall_friction: float | None = 0.0
-    prep_friction: float | None = 0.0
 
 
 @dataclass
@@ -172,9 +150,7 @@ class ShearResult:
 
     def normal_stress_error(self, start_up: float = 0.1) -> float:
         """Largest |sigma_measured / sigma_target - 1| over the shear after the first ``start_up`` of its rows [-]."""
-        sel = np.flatnonzero(self.shearing)
-        sel = sel[int(math.ceil(start_up * len(sel))):]
-        return float(np.abs(self.measured_normal_stress[sel] / self.normal_stress - 1.0).max())
+        return servo_error(self.measured_normal_stress, self.normal_stress, self.shearing, start_up)
 
     def curve(self) -> dict:
         """The shear part of the run: displacement [m], shear stress [Pa], normal stress [Pa], lid height [m]."""
@@ -185,13 +161,7 @@ class ShearResult:
 
 def _sample(scene, box: ShearBox):
     """Lattice of the soil spheres over the box footprint, tall enough for ``fill`` of both halves."""
-    r0, r1 = bed_radius_range(scene.bed)
-    nx = int(box.side // (2.1 * r1))
-    spacing = box.side / nx
-    mean_volume = 4.0 / 3.0 * math.pi * (r0 + r1) ** 3 / 8.0 * (1.0 + (r1 - r0) ** 2 / (r0 + r1) ** 2)
-    count = box.fill * box.side ** 2 * 2.0 * box.half_height / mean_volume
-    nz = max(2, int(math.ceil(count / nx ** 2)))
-    return lattice_bed((nx, nx, nz), spacing, r0, r1, seed=box.seed)
+    return lattice_sample(scene, box.side, 2.0 * box.half_height, box.fill, box.seed)
 
 
 def _sample_state(scene, box: ShearBox, sample):
@@ -253,54 +223,9 @@ def _box_tools(box: ShearBox, gap: float, top: float, lid_z: float, target_force
     return lower, upper, lid
 
 
-BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
-
-
-def sample_builder(scene, positions, radii, wall_friction: float | None = None) -> ModelBuilder:
-    """The scene's soil, the box material (:data:`BOX_MATERIAL`: a copy of the scene's wall material), the
-    soil-box pair, gravity and the sample (no bin walls, no tools; no particles if ``positions`` is None).
-
-    The soil-box pair takes the scene's soil-wall values (its pair entry, or the soil's own where the walls
-    are of soil); with ``wall_friction`` [-] given, the box is that rough (0: frictionless), with no rolling
-    friction and no adhesion (cohesion energy density 0) against the soil.
-    """
-    import dataclasses
-
-    builder = ModelBuilder(gravity=scene.run.gravity)
-    soil, wall = scene.soil, scene.wall_material
-    builder.add_material(soil)
-    builder.add_material(dataclasses.replace(wall, name=BOX_MATERIAL))
-    pair = next((p for p in scene.pairs if {p.a, p.b} == {soil.name, wall.name} and soil.name != wall.name), None)
-    if pair is not None:
-        values = dict(friction=pair.friction, restitution=pair.restitution, rolling_friction=pair.rolling_friction,
-                      **pair.properties)
-    else:  # walls of soil, or of a material that agrees with it (the scene's validation checked that)
-        values = dict(friction=soil.friction, restitution=soil.restitution, rolling_friction=soil.rolling_friction,
-                      **dict(soil.properties))
-    if wall_friction is not None:
-        values.update(friction=float(wall_friction), rolling_friction=0.0)
-        if "cohesion_energy_density" in values or "cohesion_energy_density" in dict(soil.properties):
-            values["cohesion_energy_density"] = 0.0
-    builder.set_pair(soil.name, BOX_MATERIAL, **values)
-    if positions is not None:
-        builder.add_particles(positions, radii, soil.name)
-    return builder
-
-
 def _lid_stiffness(scene, box: ShearBox, radii) -> float:
-    """Stiffness [N/m] of the lid on the sample used by the default gain: k_n times the spheres under the lid.
-
-    k_n is the soil's ``normal_stiffness`` (linear law) or, for Hertz, 2 E* sqrt(R delta) at an
-    overlap of 1 % of the mean radius; the spheres under the lid are (side / mean diameter)^2.
-    """
-    soil = scene.soil
-    r = float(np.mean(radii))
-    if scene.contact.normal == "linear":
-        k = float(soil.normal_stiffness)
-    else:
-        e_star = soil.youngs_modulus / (2.0 * (1.0 - soil.poisson_ratio ** 2))
-        k = 2.0 * e_star * math.sqrt(r * 0.01 * r)
-    return k * (box.side / (2.0 * r)) ** 2
+    """Stiffness [N/m] of the lid on the sample used by the default gain (warpdem.lab.sample.face_stiffness)."""
+    return face_stiffness(scene, radii, box.side, box.side)
 
 
 def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, progress=None) -> ShearResult:
@@ -480,71 +405,3 @@ def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=Non
             for (sigma, _), world, ph, (_, n) in zip(tests, worlds, phases, ranges)]
 
 
-
-def preparation_scene(scene, box: ShearBox):
-    """The scene of a sample's preparation (fall and consolidation under the lid): the inter-particle friction
-    ``box.prep_friction``, no rolling friction and no cohesion part, so that the prepared packing does not
-    depend on the micro-parameters a test or a calibration varies (as bonds are made after packing)."""
-    import dataclasses
-
-    from ..sweep.plan import scene_for
-
-    prep = scene_for(scene, {"soil.friction": float(box.prep_friction), "soil.rolling_friction": 0.0,
-                             "contact.cohesion": "none"})
-    # the cohesion energy densities are unused without the part: left out, so that they do not enter sample_key
-    unused = "cohesion_energy_density"
-    prep.soil = dataclasses.replace(prep.soil, properties={k: v for k, v in dict(prep.soil.properties).items()
-                                                           if k != unused})
-    for pair in prep.pairs:
-        pair.properties.pop(unused, None)
-    return prep
-
-
-def sample_key(prep_scene, box: ShearBox, normal_stress: float, device) -> str:
-    """A digest of everything a prepared sample depends on: the preparation scene (its USD text), the box
-    (with its seed), the normal stress [Pa] and the device (a GPU and the CPU round differently)."""
-    import hashlib
-
-    from ..scene.usd import scene_text
-
-    import warp as wp
-
-    name = str(wp.get_device(device)) if device is not None else str(wp.get_device())
-    text = repr((scene_text(prep_scene), box, float(normal_stress), name))
-    return hashlib.sha256(text.encode()).hexdigest()[:32]
-
-
-class SampleCache:
-    """Prepared shear-box samples by :func:`sample_key`: in memory, and in ``folder`` (.npz, written whole)
-    when one is given, so that worker processes and later runs share them."""
-
-    FIELDS = ("positions", "velocities", "angular_velocities", "radii", "lid_integral")
-
-    def __init__(self, folder=None):
-        from pathlib import Path
-
-        self.folder = None if folder is None else Path(folder)
-        self._memory: dict = {}
-
-    def get(self, key: str):
-        if key in self._memory:
-            return self._memory[key]
-        if self.folder is not None:
-            path = self.folder / f"{key}.npz"
-            if path.exists():
-                with np.load(path) as f:
-                    sample = {k: f[k] for k in self.FIELDS}
-                    sample.update(top=float(f["top"]), lid=float(f["lid"]), settle_steps=int(f["settle_steps"]))
-                self._memory[key] = sample
-                return sample
-        return None
-
-    def put(self, key: str, sample: dict) -> None:
-        self._memory[key] = sample
-        if self.folder is not None:
-            from ..scene.files import atomic_save_npz
-
-            self.folder.mkdir(parents=True, exist_ok=True)
-            atomic_save_npz(self.folder / f"{key}.npz", {**{k: np.asarray(sample[k]) for k in self.FIELDS},
-                                                         "top": sample["top"], "lid": sample["lid"],
-                                                         "settle_steps": sample["settle_steps"]})
