@@ -26,6 +26,8 @@ def add_parser(sub) -> None:
     p.add_argument("--side", type=float, help="inner side of the square box [m] (default 0.04)")
     p.add_argument("--displacement", type=float, help="shear displacement [m] (default 0.003)")
     p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.02)")
+    p.add_argument("--seeds", default="1", help="lattice seeds, comma separated: each is a replicate at every "
+                                                "normal stress (default 1)")
     p.set_defaults(handler=_shear)
     t = tests.add_parser("triaxial", help="triaxial tests at constant confining pressure; Mohr-Coulomb fit")
     t.add_argument("scene", help="scene file (.usda/.usdc/.usd): its soil, wall material, contact law and dt")
@@ -76,9 +78,10 @@ def _stresses(text: str, option: str = "--normal-stress", command: str = "warpde
     return values
 
 
-def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None) -> dict:
-    """Run one shear test per normal stress (all as batched worlds of one simulation: the same numbers as one
-    after another, in a fraction of the time) and write the outputs into ``folder``.
+def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None, seeds=None) -> dict:
+    """Run one shear test per normal stress and lattice seed (``seeds``: replicates at every stress; default the
+    box's seed), all as batched worlds of one simulation (the same numbers as one after another, in a fraction
+    of the time), and write the outputs into ``folder``.
 
     Writes ``curves.csv`` (every test's shear stress-displacement curve, servo normal stress
     and lid height), ``curves.png``, ``lab.csv`` (one row per test: ``lab.normal_stress [Pa]``,
@@ -93,25 +96,28 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None) -
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     log.info("shear tests at %s Pa, as batched worlds of one simulation", ", ".join(f"{s:.4g}" for s in normal_stresses))
-    results = shear_tests(scene, normal_stresses, box, device=device)  # bitwise each test alone
+    seeds = [int(box.seed)] if not seeds else [int(v) for v in seeds]
+    tests = [(float(sigma), seed) for seed in seeds for sigma in normal_stresses]
+    results = shear_tests(scene, [sigma for sigma, _ in tests], box, seeds=[seed for _, seed in tests],
+                          device=device)  # bitwise each test alone
     with open(folder / "curves.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["lab.normal_stress [Pa]", "time [s]", "displacement [m]", "shear_stress [Pa]",
+        w.writerow(["lab.normal_stress [Pa]", "lab.seed", "time [s]", "displacement [m]", "shear_stress [Pa]",
                     "normal_stress [Pa]", "lid_height [m]"])
-        for r in results:
+        for r, (_, seed) in zip(results, tests):
             c = r.curve()
             t = r.time[r.shearing]
             for k in range(len(t)):
-                w.writerow([f"{r.normal_stress:.9g}", f"{t[k]:.9g}", f"{c['displacement [m]'][k]:.9g}",
+                w.writerow([f"{r.normal_stress:.9g}", seed, f"{t[k]:.9g}", f"{c['displacement [m]'][k]:.9g}",
                             f"{c['shear_stress [Pa]'][k]:.9g}", f"{c['normal_stress [Pa]'][k]:.9g}",
                             f"{c['lid_height [m]'][k]:.9g}"])
     with open(folder / "lab.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["lab.normal_stress [Pa]", "shear_strength [Pa]", "peak_displacement [m]",
+        w.writerow(["lab.normal_stress [Pa]", "lab.seed", "shear_strength [Pa]", "peak_displacement [m]",
                     "measured_normal_stress [Pa]", "servo_error [-]", "particles", "steps", "wall_time [s]"])
-        for r in results:
+        for r, (_, seed) in zip(results, tests):
             sel = r.shearing
-            w.writerow([f"{r.normal_stress:.9g}", f"{r.peak_shear_stress:.9g}", f"{r.peak_displacement:.9g}",
+            w.writerow([f"{r.normal_stress:.9g}", seed, f"{r.peak_shear_stress:.9g}", f"{r.peak_displacement:.9g}",
                         f"{r.measured_normal_stress[sel].mean():.9g}", f"{r.normal_stress_error():.6g}",
                         r.particles, r.steps, f"{r.wall_seconds:.3f}"])
     fit = None
@@ -285,7 +291,8 @@ def _shear(args) -> int:
                                  ("shear_speed", args.shear_speed)) if v is not None}
     box = dataclasses.replace(ShearBox(), **changes)
     folder = Path(args.output or Path("out") / f"{Path(args.scene).stem}_shear")
-    out = run_shear_series(scene, stresses, folder, box=box, device=args.device)
+    out = run_shear_series(scene, stresses, folder, box=box, device=args.device,
+                           seeds=_seeds(args.seeds, "--seeds", "warpdem lab shear"))
     fit = out["fit"]
     for r in out["results"]:
         print(f"sigma_n {r.normal_stress:.6g} Pa: shear strength {r.peak_shear_stress:.6g} Pa "
@@ -297,14 +304,14 @@ def _shear(args) -> int:
     return 0
 
 
-def _seeds(text: str, option: str) -> list[int]:
+def _seeds(text: str, option: str, command: str = "warpdem lab calibrate") -> list[int]:
     from ..scene.tree import SceneError
 
     try:
         return [int(v) for v in text.split(",") if v.strip()]
     except ValueError:
         raise SceneError([f"{option} '{text}': give integer seeds, comma separated, e.g. 1,2"],
-                         source="warpdem lab calibrate") from None
+                         source=command) from None
 
 
 def _calibrate(args) -> int:
