@@ -218,9 +218,10 @@ def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesio
     assert len(list((tmp_path / "samples").glob("*.npz"))) == 2
     again = shear_tests(scene, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=SampleCache(tmp_path / "samples"))
     for a, b in zip(first, again):
-        assert b.shearing.all()  # the shear only: the preparation came from the files
-        for name in ("shear_stress", "lid_force", "lid_height", "displacement", "time"):
-            assert np.array_equal(getattr(a, name)[a.shearing], getattr(b, name)), name
+        n = len(b.time)  # the hold and the shear only: the preparation came from the files
+        assert n < len(a.time) and b.shearing.any() and not b.shearing[0]
+        for name in ("shear_stress", "lid_force", "lid_height", "displacement", "time", "shearing"):
+            assert np.array_equal(getattr(a, name)[-n:], getattr(b, name)), name
     other = shear_tests(cohesive, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=cache)
-    assert all(o.shearing.all() for o in other)
+    assert all(len(o.time) == len(b.time) for o, b in zip(other, again))
     assert not np.array_equal(other[0].shear_stress, again[0].shear_stress)

@@ -106,6 +106,11 @@ class ShearBox(LabSample):
             default, gives a dense sample whatever the tested friction, as laboratory samples are prepared to
             a density; None: the test's own friction throughout (the higher it is, the looser the sample:
             at friction 1.05 the CI box gave phi 14 deg, no more than at 0.5).
+        hold_time: With ``prep_friction`` set: the time the tested contact law acts on the prepared sample under
+            the lid, the lower half at rest, before the shear [s] (rounded up to whole history blocks), so that
+            the sample re-settles with its own law first: switched on at the shear's start, SJKR cohesion of
+            4.7e6 J/m^3 contracted the CI sample by 1.25 mm and the lid's stress fell to 7 of 40 kPa for 10 ms
+            (servo errors of 35-50 %); 0 shears at once (the behaviour until 2026-12-22).
     """
 
     side: float = 0.04
@@ -114,6 +119,7 @@ class ShearBox(LabSample):
     displacement: float = 0.003
     gap: float | None = None
     servo_gain: float | None = None
+    hold_time: float = 0.05
 
 
 @dataclass
@@ -175,6 +181,11 @@ def _sample_state(scene, box: ShearBox, sample):
             sample["lid"])
 
 
+def _hold_steps(box: ShearBox, dt: float, record_every: int) -> int:
+    """Steps of ``box.hold_time`` [s], rounded up to whole history blocks of ``record_every`` steps."""
+    return int(math.ceil(int(round(box.hold_time / dt)) / record_every)) * record_every
+
+
 def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=None, sample=None):
     """(sim, lower, upper, lid, plan): the shear test of ``scene``'s materials at ``normal_stress`` [Pa];
     lower and upper are :class:`BoxHalf` (a tool per face), lid a DrivenTool under the servo.
@@ -196,12 +207,13 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     gain = box.servo_gain
     if gain is None:
         gain = box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
-    start = settle_steps if sample is None else 0
+    hold = _hold_steps(box, dt, record_every)
+    start = settle_steps if sample is None else hold
     lower, upper, lid = _box_tools(box, gap, top, lid_z, normal_stress * area, gain, record_every, start)
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
                      interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
     plan = dict(settle_steps=settle_steps, shear_steps=shear_steps, record_every=record_every, area=area,
-                gain=gain, top=top, lid=lid_z, gap=gap, radii=radii)
+                gain=gain, top=top, lid=lid_z, gap=gap, radii=radii, hold_steps=hold)
     return sim, lower, upper, lid, plan
 
 
@@ -257,7 +269,7 @@ def shear_test(scene, normal_stress: float, box: ShearBox = ShearBox(), *, devic
         sim, lower, upper, lid, _ = build(scene, normal_stress, box, device=device, sample=sample)
         key = f"tool/{lid.name}/drive_integral"
         sim.state.extra[key].assign(first.state.extra[key])
-        sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
+        sim.step(plan["hold_steps"] + int(math.ceil(plan["shear_steps"] / every)) * every)
         phases = [(first, lower1, upper1, lid1, 0, plan["top"]), (sim, lower, upper, lid, settle, sample["lid"])]
     wall_seconds = _time.perf_counter() - start
     return _result(normal_stress, plan, phases, sim.model.particle_count, wall_seconds)
@@ -276,10 +288,12 @@ def _result(normal_stress: float, plan: dict, phases: list, particles: int, wall
         parts["lid_height"].append(lid_z + li.offset_history()[:, 2])
         parts["displacement"].append(lo.offset_history()[:, 0])
         parts["lower_x"].append(lo.force_history()["force"][:, 0])
-        if len(phases) == 1:  # the lower half starts at settle_steps
+        if len(phases) == 1 and step0 == 0:  # one simulation throughout: the lower half starts at settle_steps
             parts["shearing"].append(t > plan["settle_steps"] * s.dt + 1e-12)
-        else:  # preparation, then the shear from its first step
-            parts["shearing"].append(np.full(len(t), step0 > 0))
+        elif step0 == 0:  # the preparation
+            parts["shearing"].append(np.zeros(len(t), dtype=bool))
+        else:  # the tested law on the prepared sample: the hold, then the shear
+            parts["shearing"].append(h_up["time"] > plan["hold_steps"] * s.dt + 1e-12)
     joined = {k: np.concatenate(v) for k, v in parts.items()}
     sim = phases[-1][0]
     return ShearResult(normal_stress=float(normal_stress), area=area, time=joined["time"],
@@ -318,11 +332,12 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
         builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
         gap = float(radii.max()) if box.gap is None else float(box.gap)
         gain = box.servo_gain if box.servo_gain is not None else box.servo_alpha / (_lid_stiffness(scene, box, radii) * dt)
+        hold = _hold_steps(box, dt, record_every)
         lower, upper, lid = _box_tools(box, gap, top, lid_z, normal_stress * area, gain, record_every,
-                                       settle_steps if sample is None else 0, world=k)
+                                       settle_steps if sample is None else hold, world=k)
         worlds.append((lower, upper, lid, dict(settle_steps=settle_steps, shear_steps=shear_steps,
                                                record_every=record_every, area=area, gain=gain, top=top, lid=lid_z,
-                                               gap=gap, radii=radii)))
+                                               gap=gap, radii=radii, hold_steps=hold)))
     model = builder.finalize(device)
     interactions = []
     slots = [[w[0].tools[j] for w in worlds] for j in range(len(worlds[0][0].tools))]
@@ -392,7 +407,7 @@ def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=Non
         settle = int(samples[0]["settle_steps"])
         for (_, _, lid2, _), smp in zip(worlds, samples):  # the lid servos' integrals carry over
             lid2._drive(sim, "integral").assign(smp["lid_integral"])
-        sim.step(int(math.ceil(plan["shear_steps"] / every)) * every)
+        sim.step(plan["hold_steps"] + int(math.ceil(plan["shear_steps"] / every)) * every)
         if prepared is not None:
             first, worlds1 = prepared
             phases = [[(first, lo1, up1, li1, 0, p1["top"]), (sim, lo, up, li, settle, smp["lid"])]
