@@ -115,13 +115,14 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     out = tmp_path / "cal"
     code = main(["lab", "calibrate", str(LAB_SCENE), "--target", "phi=45", "--free", "soil.friction",
                  "--normal-stress", "20e3,60e3", "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "2",
-                 "--set", "lab.displacement=0.001", "--set", "lab.settle_time=0.1", "-o", str(out)])
+                 "--set", "lab.displacement=0.0005", "--set", "lab.settle_time=0.05", "--set", "lab.hold_time=0.01",
+                 "-o", str(out)])
     report = json.loads((out / "targets.json").read_text())
     assert code == (0 if report["converged"] else 2)  # 2: not converged, said so
     assert report["runs"] == 4 and len(report["evaluations"]) == 2
     assert [e["purpose"] for e in report["evaluations"]] == ["start", "step along soil.friction"]
     first, second = report["evaluations"]
-    assert second["parameters"]["soil.friction"] == pytest.approx(first["parameters"]["soil.friction"] + 0.15)
+    assert second["parameters"]["soil.friction"] == pytest.approx(first["parameters"]["soil.friction"] + 0.3)
     for name in ("targets.md", "targets.png", "lab.csv", "calibrated_soil.usda"):
         assert (out / name).stat().st_size > 0
     from pxr import Usd

@@ -39,9 +39,10 @@ LAB_PARAMETERS = {
     "lab.servo_max_speed": ("m/s", "cap on the lid's speed under the servo"),
     "lab.wall_friction": ("-", "friction between the soil and the box (0: frictionless, the default)"),
     "lab.prep_friction": ("-", "inter-particle friction while the sample is prepared (0: dense, the default)"),
+    "lab.hold_time": ("s", "time the tested contact law acts on the prepared sample before the lower half moves"),
 }
 
-_ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.prep_friction")  # may be 0
+_ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.prep_friction", "lab.hold_time")  # may be 0
 
 # measure key of a lab run -> (SI unit, what it is)
 LAB_MEASURES = {

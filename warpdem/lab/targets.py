@@ -84,9 +84,11 @@ class FreeParameter:
 
 
 FREE_PARAMETERS = {p.path: p for p in (
-    FreeParameter("soil.friction", "-", 0.05, 1.5, False, 0.15, 0.3),
-    FreeParameter("soil.rolling_friction", "-", 0.0, 0.6, False, 0.05, 0.15),
-    FreeParameter("soil.cohesion_energy_density", "J/m^3", 1.0e3, 1.0e9, True, math.log(1.5), math.log(3.0)),
+    # first steps large enough to stand out of a CI-size series' noise (phi se 1-2 deg, c se 1.5-2.5 kPa):
+    # friction 0.15 moved phi by -0.3 deg there, against the +2-3 deg of a noise-free response
+    FreeParameter("soil.friction", "-", 0.05, 1.5, False, 0.3, 0.3),
+    FreeParameter("soil.rolling_friction", "-", 0.0, 0.6, False, 0.1, 0.15),
+    FreeParameter("soil.cohesion_energy_density", "J/m^3", 1.0e3, 1.0e9, True, math.log(2.0), math.log(3.0)),
 )}
 
 
