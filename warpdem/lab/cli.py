@@ -100,17 +100,8 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None, s
     tests = [(float(sigma), seed) for seed in seeds for sigma in normal_stresses]
     results = shear_tests(scene, [sigma for sigma, _ in tests], box, seeds=[seed for _, seed in tests],
                           device=device)  # bitwise each test alone
-    with open(folder / "curves.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["lab.normal_stress [Pa]", "lab.seed", "time [s]", "displacement [m]", "shear_stress [Pa]",
-                    "normal_stress [Pa]", "lid_height [m]"])
-        for r, (_, seed) in zip(results, tests):
-            c = r.curve()
-            t = r.time[r.shearing]
-            for k in range(len(t)):
-                w.writerow([f"{r.normal_stress:.9g}", seed, f"{t[k]:.9g}", f"{c['displacement [m]'][k]:.9g}",
-                            f"{c['shear_stress [Pa]'][k]:.9g}", f"{c['normal_stress [Pa]'][k]:.9g}",
-                            f"{c['lid_height [m]'][k]:.9g}"])
+    _write_curves(folder / "curves.csv", "lab.normal_stress [Pa]", [r.normal_stress for r in results], tests,
+                  results, ("displacement [m]", "shear_stress [Pa]", "normal_stress [Pa]", "lid_height [m]"))
     with open(folder / "lab.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["lab.normal_stress [Pa]", "lab.seed", "shear_strength [Pa]", "peak_displacement [m]",
@@ -126,6 +117,19 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None, s
         _write_fit(folder / "mohr_coulomb.csv", fit)
     _plot(folder / "curves.png", results)
     return {"results": results, "fit": fit}
+
+
+def _write_curves(path: Path, load_column: str, loads: list, tests: list, results: list, keys: tuple) -> None:
+    """curves.csv of a lab series: a row per test and history row of its test proper (``result.curve()``'s
+    ``keys``), each named by its load [Pa] and lattice seed (``tests``: (load, seed) pairs)."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([load_column, "lab.seed", "time [s]", *keys])
+        for r, load, (_, seed) in zip(results, loads, tests):
+            c = r.curve()
+            t = r.time[r.shearing]
+            for k in range(len(t)):
+                w.writerow([f"{load:.9g}", seed, f"{t[k]:.9g}"] + [f"{c[key][k]:.9g}" for key in keys])
 
 
 def _write_fit(path: Path, fit) -> None:
@@ -162,17 +166,9 @@ def run_triaxial_series(scene, confining_pressures, folder, *, prism=None, seeds
              ", ".join(f"{p:.4g}" for p in confining_pressures), ", ".join(str(s) for s in seeds))
     results = triaxial_tests(scene, [p for p, _ in tests], prism, seeds=[s for _, s in tests], device=device)
     measures = [triaxial_measures(r) for r in results]
-    with open(folder / "curves.csv", "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(["lab.confining_pressure [Pa]", "lab.seed", "time [s]", "axial_strain [-]", "deviator_stress [Pa]",
-                    "volumetric_strain [-]", "lateral_stress [Pa]"])
-        for r, (_, seed) in zip(results, tests):
-            c = r.curve()
-            t = r.time[r.shearing]
-            for k in range(len(t)):
-                w.writerow([f"{r.confining_pressure:.9g}", seed, f"{t[k]:.9g}"] +
-                           [f"{c[key][k]:.9g}" for key in ("axial_strain [-]", "deviator_stress [Pa]",
-                                                           "volumetric_strain [-]", "lateral_stress [Pa]")])
+    _write_curves(folder / "curves.csv", "lab.confining_pressure [Pa]", [r.confining_pressure for r in results],
+                  tests, results, ("axial_strain [-]", "deviator_stress [Pa]", "volumetric_strain [-]",
+                                   "lateral_stress [Pa]"))
     with open(folder / "lab.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["lab.confining_pressure [Pa]", "lab.seed"]
@@ -247,10 +243,7 @@ def _triaxial(args) -> int:
     from .triaxial import TriaxialError, TriaxialPrism
 
     pressures = _stresses(args.confining, "--confining", "warpdem lab triaxial", "18e3,54e3,91e3")
-    try:
-        seeds = [int(v) for v in args.seeds.split(",") if v.strip()]
-    except ValueError:
-        seeds = []
+    seeds = _seeds(args.seeds, "--seeds", "warpdem lab triaxial")
     if not seeds:
         from ..scene.tree import SceneError
 
