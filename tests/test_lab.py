@@ -183,7 +183,8 @@ def test_lab_runs_batch_what_can_share_a_simulation():
     from warpdem.scene.usd import load_scene
 
     scene = load_scene("scenes/lab_shear_ci.usda")
-    short = {"lab.settle_time": 0.05, "lab.displacement": 0.0005}
+    # a short schedule (plumbing, not physics): the servo has no time to hold, so its limit is lifted
+    short = {"lab.settle_time": 0.05, "lab.displacement": 0.0005, "lab.servo_error_limit": 10.0}
     settings = [{**short, "lab.normal_stress": 30e3, "lab.seed": 1}, {**short, "soil.friction": 0.3, "lab.normal_stress": 30e3},
                 {**short, "lab.normal_stress": 50e3, "lab.seed": 2}]
     assert _groups(settings, 16) == [[0, 2], [1]]
@@ -225,3 +226,20 @@ def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesio
     other = shear_tests(cohesive, [30e3, 50e3], box, seeds=[1, 2], device=DEVICE, samples_cache=cache)
     assert all(len(o.time) == len(b.time) for o, b in zip(other, again))
     assert not np.array_equal(other[0].shear_stress, again[0].shear_stress)
+
+
+def test_a_test_whose_servo_did_not_hold_is_refused_with_the_reason():
+    """No silent wrong answers: sheared after 0.02 s, while the lid is still coming down onto the sample, the
+    normal stress is far from its target during the shear; the row is refused (status failed, the error names
+    the servo error and lab.settle_time) instead of entering a Mohr-Coulomb fit as a test at that stress. The
+    same test with its limit lifted is done and reports the same servo error (the measures are kept)."""
+    from warpdem.lab.conditions import run_lab
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    rushed = {"lab.settle_time": 0.02, "lab.hold_time": 0.0, "lab.displacement": 0.0005, "lab.normal_stress": 30e3}
+    row = run_lab(scene, rushed, device=DEVICE)
+    assert row["status"] == "failed" and row["servo_error"] > 0.05
+    assert "servo" in row["error"] and "lab.settle_time" in row["error"]
+    lifted = run_lab(scene, {**rushed, "lab.servo_error_limit": 10.0}, device=DEVICE)
+    assert lifted["status"] == "done" and lifted["servo_error"] == row["servo_error"]

@@ -116,6 +116,7 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     code = main(["lab", "calibrate", str(LAB_SCENE), "--target", "phi=45", "--free", "soil.friction",
                  "--normal-stress", "20e3,60e3", "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "2",
                  "--set", "lab.displacement=0.0005", "--set", "lab.settle_time=0.05", "--set", "lab.hold_time=0.01",
+                 "--set", "lab.servo_error_limit=10",
                  "-o", str(out)])
     report = json.loads((out / "targets.json").read_text())
     assert code == (0 if report["converged"] else 2)  # 2: not converged, said so

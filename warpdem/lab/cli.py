@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import logging
+import sys
 from pathlib import Path
 
 
@@ -269,7 +270,22 @@ def _triaxial(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
-    return 0
+    return _servo_verdict([(f"sigma_3 {r.confining_pressure:.6g} Pa", m["confining_error"])
+                           for r, m in zip(out["results"], out["measures"])], prism.servo_error_limit,
+                          "confining pressure")
+
+
+def _servo_verdict(tests: list, limit: float, what: str) -> int:
+    """0, or 2 after saying which tests' servos did not hold (``tests``: (label, servo error [-]) each)."""
+    from .sample import servo_problem
+
+    bad = [(label, problem) for label, error in tests if (problem := servo_problem(error, limit, what)) is not None]
+    for label, problem in bad:
+        print(f"error: {label}: {problem}", file=sys.stderr)
+    if bad:
+        print(f"error: {len(bad)} of {len(tests)} tests are not valid tests at their {what}: the fit above includes "
+              "them; do not use it", file=sys.stderr)
+    return 2 if bad else 0
 
 
 def _shear(args) -> int:
@@ -294,7 +310,8 @@ def _shear(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
-    return 0
+    return _servo_verdict([(f"sigma_n {r.normal_stress:.6g} Pa", r.normal_stress_error()) for r in out["results"]],
+                          box.servo_error_limit, "normal stress")
 
 
 def _seeds(text: str, option: str, command: str = "warpdem lab calibrate") -> list[int]:

@@ -40,6 +40,7 @@ LAB_PARAMETERS = {
     "lab.wall_friction": ("-", "friction between the soil and the box (0: frictionless, the default)"),
     "lab.prep_friction": ("-", "inter-particle friction while the sample is prepared (0: dense, the default)"),
     "lab.hold_time": ("s", "time the tested contact law acts on the prepared sample before the lower half moves"),
+    "lab.servo_error_limit": ("-", "largest servo error of a test that counts (a test beyond it is refused)"),
 }
 
 _ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.prep_friction", "lab.hold_time")  # may be 0
@@ -106,16 +107,22 @@ def run_lab(scene, settings: dict, device: str = "cpu") -> dict:
     return run_lab_batch(scene, [settings], device)[0]
 
 
-def _measures(result, wall_time: float) -> dict:
-    """The lab measures of a ShearResult (see :func:`run_lab`)."""
+def _measures(result, wall_time: float, servo_error_limit: float) -> dict:
+    """The lab measures of a ShearResult (see :func:`run_lab`); status "failed" with the reason where the servo did
+    not hold the normal stress within ``servo_error_limit`` [-] (the measures are kept for the record)."""
+    from .sample import servo_problem
+
     sel = result.shearing
     tau = result.shear_stress[sel]
     tail = max(1, len(tau) // 10)
     i_peak = int(tau.argmax())
     lid = result.lid_height[sel]
-    return {"shear_strength": float(tau[i_peak]), "residual_shear_stress": float(tau[-tail:].mean()),
+    error = result.normal_stress_error()
+    problem = servo_problem(error, servo_error_limit)
+    return {"status": "done" if problem is None else "failed", **({} if problem is None else {"error": problem}),
+            "shear_strength": float(tau[i_peak]), "residual_shear_stress": float(tau[-tail:].mean()),
             "peak_displacement": float(result.displacement[sel][i_peak]),
-            "dilation": float(lid[i_peak] - lid[0]), "servo_error": result.normal_stress_error(),
+            "dilation": float(lid[i_peak] - lid[0]), "servo_error": error,
             "particles": int(result.particles), "steps": int(result.steps), "wall_time": wall_time}
 
 
@@ -160,13 +167,13 @@ def run_lab_batch(scene, settings_list: list, device: str = "cpu", samples=None)
     results = shear_tests(changed, [sigma for sigma, _ in boxes], boxes[0][1], seeds=[b.seed for _, b in boxes],
                           device=device, samples_cache=sample_cache(samples))
     share = (time.perf_counter() - start) / len(results)
-    return [_measures(r, share) for r in results]
+    return [_measures(r, share, boxes[0][1].servo_error_limit) for r in results]
 
 
 def _run_task(task) -> list:
     scene, group, device, samples = task
     try:
-        return [{"status": "done", **row} for row in run_lab_batch(scene, group, device, samples)]
+        return run_lab_batch(scene, group, device, samples)
     except Exception as exc:  # noqa: BLE001 - a failed batch: each test alone, so each row says why it failed
         if len(group) > 1:
             return [row for s in group for row in _run_task((scene, [s], device, samples))]

@@ -19,7 +19,7 @@ from ..engine.model import ModelBuilder
 from ..engine.packing import lattice_bed
 from ..scene.file_bed import bed_radius_range
 
-__all__ = ["LabSample", "BOX_MATERIAL", "servo_error", "sample_builder", "lattice_sample", "face_stiffness",
+__all__ = ["LabSample", "BOX_MATERIAL", "servo_error", "servo_problem", "sample_builder", "lattice_sample", "face_stiffness",
            "rectangle_mesh", "prism_faces", "preparation_scene", "sample_key", "SampleCache"]
 
 BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
@@ -45,6 +45,10 @@ class LabSample:
             values).
         prep_friction: Inter-particle friction during the preparation [-] (no rolling friction then; None: the
             tested friction throughout).
+        servo_error_limit: Largest servo error [-] (:func:`servo_error`) of a test that counts: a test whose servo
+            did not hold its stress is not a test at that stress, and its row is refused
+            (:func:`servo_problem`). 0.05 by default (the servo holds 2 % in the CI tests); a test that runs a
+            deliberately short schedule to check plumbing, not physics, sets it higher.
     """
 
     settle_time: float = 0.2
@@ -57,6 +61,16 @@ class LabSample:
     seed: int = 1
     wall_friction: float | None = 0.0
     prep_friction: float | None = 0.0
+    servo_error_limit: float = 0.05
+
+
+def servo_problem(error: float, limit: float, what: str = "normal stress") -> str | None:
+    """Why a test whose servo error [-] exceeds ``limit`` [-] cannot be used (None when it can)."""
+    if error <= limit:
+        return None
+    return (f"servo: the {what} was off its target by {100 * error:.1f} % during the test (limit "
+            f"{100 * limit:g} %, lab.servo_error_limit): the sample was not consolidated when the test began or the "
+            f"servo could not follow it; lengthen lab.settle_time or lower the speed")
 
 
 def servo_error(measured: np.ndarray, target: float, testing: np.ndarray, start_up: float = 0.1) -> float:

@@ -84,7 +84,11 @@ class ShearBox(LabSample):
             the default until 2026-12-21) the peak stresses were 25-45 % higher and the lid force jumped
             above 2 % of its target when force chains collapsed.
         displacement: Shear displacement at the end of the run [m].
-        settle_time: Time of the fall and consolidation under the lid before shearing [s].
+        settle_time: Time of the fall and consolidation under the lid before shearing [s]; None: the box's
+            height 2 half_height times :data:`SETTLE_TIME_PER_HEIGHT` (0.2 s for the default 30 mm). Both parts grow
+            with the height: the lid's descent at ``approach_speed`` and the compaction it then drives at
+            ``servo_max_speed``. With a fixed 0.2 s a box of twice the height was still being compacted when the
+            shear began (the lid at 18 of 80 kPa; servo error 37 %).
         fill: Solid volume of the sample over the volume of both halves [-] (sets the sphere count).
         servo_gain: Lid gain G [m/(s N)]; None: G = servo_alpha / (k_n n_lid dt) (docs/lab.md).
         servo_alpha: The default gain's G K_est dt [-]: 0.4 (at 1.5, the default until 2026-12-21, the lid
@@ -120,6 +124,15 @@ class ShearBox(LabSample):
     gap: float | None = None
     servo_gain: float | None = None
     hold_time: float = 0.05
+    settle_time: float | None = None
+
+
+SETTLE_TIME_PER_HEIGHT = 0.2 / 0.03  # the default settle time over the box's height [s/m]
+
+
+def settle_time(box: ShearBox) -> float:
+    """The preparation's time [s]: ``box.settle_time``, or the default from the box's height (ShearBox)."""
+    return float(box.settle_time) if box.settle_time is not None else SETTLE_TIME_PER_HEIGHT * 2.0 * box.half_height
 
 
 @dataclass
@@ -201,7 +214,7 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     model = builder.finalize(device)
     dt = float(scene.run.dt)
     area = box.side ** 2
-    settle_steps = int(round(box.settle_time / dt))
+    settle_steps = int(round(settle_time(box) / dt))
     shear_steps = int(round(box.displacement / box.shear_speed / dt))
     record_every = max(1, shear_steps // box.samples)
     gain = box.servo_gain
@@ -316,7 +329,7 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
 
     dt = float(scene.run.dt)
     area = box.side ** 2
-    settle_steps = int(round(box.settle_time / dt))
+    settle_steps = int(round(settle_time(box) / dt))
     shear_steps = int(round(box.displacement / box.shear_speed / dt))
     record_every = max(1, shear_steps // box.samples)
     builder = None

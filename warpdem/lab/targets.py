@@ -376,18 +376,24 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
         tests = [{**condition, "lab.normal_stress": s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
         rows = run_lab_many(scene, tests, device=device, workers=workers, samples=samples)
         failed = [r for r in rows if r.get("status") != "done"]
-        if failed:
+        kept = [(t, r) for t, r in zip(tests, rows) if r.get("status") == "done"]
+        if failed and (len(kept) < 3 or len({t["lab.normal_stress"] for t, _ in kept}) < 2):
             raise TargetError(f"{len(failed)} of {len(rows)} shear tests failed at {params}: {failed[0].get('error')}")
+        for t, r in zip(tests, rows):  # a refused test (e.g. its servo did not hold) is left out of the fit, said
+            if r.get("status") != "done":
+                say(f"{purpose}: the test at {t['lab.normal_stress']:.6g} Pa, seed {t['lab.seed']} is left out: "
+                    f"{r.get('error')}")
         runs[0] += len(rows)
-        sigma = [t["lab.normal_stress"] for t in tests]
-        tau = [r["shear_strength"] for r in rows]
+        sigma = [t["lab.normal_stress"] for t, _ in kept]
+        tau = [r["shear_strength"] for _, r in kept]
         fit = fit_mohr_coulomb(sigma, tau)
         values = {"c": fit.cohesion, "phi": fit.friction_angle}
         se = {"c": fit.cohesion_se, "phi": fit.friction_angle_se}
         e = Evaluation(parameters=dict(params), values={k: values[k] for k in targets},
                        standard_errors={k: se[k] for k in targets}, errors=_errors(values, targets),
                        tests=[{"lab.normal_stress": t["lab.normal_stress"], "lab.seed": t["lab.seed"],
-                               **{k: r[k] for k in ("shear_strength", "servo_error", "wall_time")}}
+                               "status": r.get("status"),
+                               **{k: r.get(k, math.nan) for k in ("shear_strength", "servo_error", "wall_time")}}
                               for t, r in zip(tests, rows)],
                        wall_s=time.perf_counter() - t0, purpose=purpose)
         rows_all.extend({"evaluation": purpose, **params, **row} for row in e.tests)
