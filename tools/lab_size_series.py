@@ -48,6 +48,7 @@ def main():
     parser.add_argument("--stresses", default="20e3,40e3,60e3,80e3", help="normal stresses [Pa]")
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--workers", type=int, default=0, help="local worker processes on the CPU (0: this one)")
     parser.add_argument("--budget", type=float, default=float("inf"), help="no batch starts after this many s")
     parser.add_argument("--out", default="out/lab_size_series.json")
     args = parser.parse_args()
@@ -72,7 +73,7 @@ def main():
             settings = [{**CONDITIONS[args.condition], **box, "lab.side": side, "lab.seed": seed,
                          "lab.normal_stress": sigma} for seed, sigma in tasks]
             t0 = time.perf_counter()
-            rows = run_lab_many(scene, settings, device=args.device, workers=0)
+            rows = run_lab_many(scene, settings, device=args.device, workers=args.workers)
             wall = time.perf_counter() - t0
             tests = [{"seed": s, "normal_stress": sig, **row} for (s, sig), row in zip(tasks, rows)]
             done = [t for t in tests if t["status"] == "done"]
