@@ -1,4 +1,4 @@
-"""Cohesion parts ``sjkr`` and ``sjkr2`` (issue 11, item 1; acceptance 1 and the SJKR part of 4).
+"""Cohesion parts ``sjkr`` and ``sjkr2`` and their ``_reduce_off`` variants (issue 11, item 1; acceptance 1 and the SJKR part of 4).
 
 Independent reference: the float64 formulas of LIGGGHTS' src/cohesion_model_sjkr.h and
 cohesion_model_sjkr2.h (docs/effects/sjkr.md), with the Hertz spring and dashpot of the EDEM form,
@@ -19,6 +19,8 @@ written out here in numpy, and a LIGGGHTS run recorded by tools/run_sjkr_pulloff
   weight-based bound (the k at which the weakest contact's analytic pull-off force equals the weight
   below it) and falls at 0.8 times that bound.
 * The pair property round-trips through a USD scene (material and pair attributes).
+* The friction cap of each variant (LIGGGHTS' tangential_reduce): a cohesive sphere sliding on a plane is
+  held back by mu |F_Hertz - k A| (sjkr, sjkr2) or mu F_Hertz (sjkr_reduce_off, sjkr2_reduce_off).
 """
 
 import math
@@ -342,3 +344,33 @@ def test_beside_a_linear_spring_sjkr_only_softens_the_contact_and_is_said_to():
     b.add_particles(np.array([[0.01, -0.007, R - DELTA0]]), np.array([R]), "soil")
     with pytest.raises(ValueError, match=r"'soil'-'soil'.*sink into each other.*contact.normal = hertz"):
         Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="linear", cohesion="sjkr"))
+
+
+# ---------------------------------------------------------------------------------------------
+# which normal force caps friction: LIGGGHTS' tangential_reduce on (sjkr) and off (sjkr_reduce_off)
+
+
+@pytest.mark.parametrize("model", ["sjkr", "sjkr_reduce_off", "sjkr2", "sjkr2_reduce_off"])
+def test_a_cohesive_sphere_sliding_on_a_plane_is_held_back_by_the_cap_its_variant_names(model):
+    """A fixed sphere pressed 1e-4 m into a plane (no normal motion: the normal force is the Hertz spring
+    F_H = 4/3 E* sqrt(R) delta^1.5 less k A exactly) slides along +x at 0.05 m/s. Once it slides (after
+    at most 4e-5 m of stick) the friction force is mu times the cap: |F_H - k A| for sjkr and sjkr2 (LIGGGHTS'
+    tangential_reduce on), F_H for the _reduce_off parts (its default, off). k A is half of F_H here, so the
+    two differ by a factor of two; asserted within 1e-4 of the analytic value (float32 round-off)."""
+    delta0, v, steps = 1.0e-4, 0.05, 2000  # 2e-4 m of travel: five times the stick displacement mu F / S_t
+    e_eff = effective_youngs_modulus(E, NU, E, NU)
+    f_hertz = float(hertz(delta0, e_eff, R))
+    area_model = model.replace("_reduce_off", "")
+    k = 0.5 * f_hertz / float(area(area_model, delta0, R, None))
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(soil(k))
+    b.add_wall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "soil")
+    b.add_particles(np.array([[0.01, -0.007, R - delta0]]), np.array([R]), "soil",
+                    velocities=np.array([[v, 0.0, 0.0]]), fixed=[True])
+    sim = Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(cohesion=model), check_interval=1000)
+    sim.step(steps)
+    force = sim.state.particle_force.numpy()[0]
+    assert force[2] == pytest.approx(0.5 * f_hertz, rel=1e-4)  # the normal force: F_H - k A either way
+    cap = 0.5 * f_hertz if model in ("sjkr", "sjkr2") else f_hertz
+    assert -force[0] == pytest.approx(0.5 * cap, rel=1e-4)  # mu = 0.5, against the motion
+    assert registry.part("cohesion", model).pair_properties[0].name == "cohesion_energy_density"

@@ -31,14 +31,15 @@ def digest(*arrays) -> str:
     return h.hexdigest()[:16]
 
 
-def block(device, contact, path, *, tool=False, bonds=False, linear=False):
+def block(device, contact, path, *, tool=False, bonds=False, linear=False, cohesion=0.0):
     counts, spacing = (6, 6, 6), 0.0085
     positions, radii = lattice_bed(counts, 0.0105, 0.004, 0.005, seed=7)
     positions = positions * (spacing / 0.0105)
     b = ModelBuilder(gravity=(0.0, 0.0, -9.81))
     extra = dict(normal_stiffness=2e5, shear_stiffness=1e5) if linear else {}
     m = b.add_material(Material("soil", density=2600.0, youngs_modulus=5e7, poisson_ratio=0.3, friction=0.5,
-                                restitution=0.3, rolling_friction=0.1, **extra))
+                                restitution=0.3, rolling_friction=0.1, **extra,
+                                properties={"cohesion_energy_density": cohesion} if cohesion else {}))
     b.add_particles(positions, radii, m)
     size = np.array(counts) * spacing + 0.001
     b.add_box_walls((0.0, 0.0, 0.0), size, m)
@@ -76,6 +77,11 @@ def main():
     cases.append((ContactLaw(rolling="epsd"), {"tool": True}))
     cases.append((ContactLaw(), {"tool": True}))
     cases.append((ContactLaw(rolling="constant_torque"), {"bonds": True}))
+    # the cohesion parts (k = 3e5 J/m^3 between everything: spheres, walls, the blade)
+    cases.append((ContactLaw(cohesion="sjkr"), {"tool": True, "cohesion": 3e5}))
+    cases.append((ContactLaw(cohesion="sjkr2", rolling="epsd2"), {"cohesion": 3e5}))
+    cases.append((ContactLaw(cohesion="liquid_bridge"), {"tool": True}))
+    cases.append((ContactLaw(cohesion="sjkr,liquid_bridge", tangential="history_stick"), {"cohesion": 3e5}))
     for contact, kw in cases:
         for path in ("particle", "once", "slot"):
             sim, blade, bond = block(args.device, contact, path, linear=contact.normal == "linear", **kw)

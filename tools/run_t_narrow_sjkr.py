@@ -2,6 +2,7 @@
 acceptance 4, the SJKR part).
 
     python tools/run_t_narrow_sjkr.py [--steps 15000] [--k 7e5] [--device cpu] [--liggghts liggghts]
+    python tools/run_t_narrow_sjkr.py --cohesion sjkr_reduce_off     # against LIGGGHTS' default, tangential_reduce off
     python tools/run_t_narrow_sjkr.py --evaluate WARPDEM.csv
 
 The peers' T_narrow start state and blade (tools/run_t_narrow.py, ../shared/BENCHMARKS.md) with
@@ -9,9 +10,9 @@ The peers' T_narrow start state and blade (tools/run_t_narrow.py, ../shared/BENC
 and the blade are a material of their own, equal to the soil in everything but k (0), with a
 soil-wall pair entry of k = 0. LIGGGHTS does the same with tools/peers/t_narrow_sjkr/in.tool_sjkr:
 ``cohesion sjkr`` on the pair style, none on the fix wall/gran of the walls and the blade.
-warpdem's friction cap sees the normal force after cohesion, which is LIGGGHTS'
-``tangential_reduce on`` (its default, ``off``, caps friction with the Hertz force alone; the
-script's ``--treduce off`` runs that too, for the record).
+With ``--cohesion sjkr`` (the default) warpdem's friction cap sees the normal force after cohesion,
+LIGGGHTS' ``tangential_reduce on``; with ``--cohesion sjkr_reduce_off`` the Hertz force alone, its
+default ``off`` (the script's ``--treduce off`` reruns LIGGGHTS that way).
 
 By default LIGGGHTS is not rerun: its force CSVs (one core, 15,000 steps, about 3 minutes each) are
 read from tools/peers/t_narrow_sjkr/; ``--liggghts PATH`` reruns it on the same start state first
@@ -43,8 +44,9 @@ LIGGGHTS_CSV = {tr: os.path.join(PEER_DIR, f"force_T_narrow_sjkr_treduce_{tr}_li
 DEFAULT_CSV = os.path.join(tempfile.gettempdir(), "warpdem", "T_narrow_sjkr_force.csv")  # outside the project tree
 
 
-def build(k: float, device="cpu", record_every: int = 50):
-    """The T_narrow simulation with SJKR k [J/m^3] between particles, none against walls and blade."""
+def build(k: float, device="cpu", record_every: int = 50, cohesion: str = "sjkr"):
+    """The T_narrow simulation with SJKR k [J/m^3] between particles, none against walls and blade; ``cohesion``:
+    the part (sjkr: LIGGGHTS' tangential_reduce on; sjkr_reduce_off: its default, off)."""
     from warpdem import ContactLaw, ModelBuilder, Simulation
     from warpdem.interactions.tool import Tool, ToolMotion
 
@@ -60,7 +62,7 @@ def build(k: float, device="cpu", record_every: int = 50):
     edge = (meta["xedge"], meta["ly"] / 2.0, float(vertices[:, 2].min()))
     tool = Tool("blade", vertices, triangles, wall.name, motion=ToolMotion(velocity=(CASE_T_SPEED, 0.0, 0.0)),
                 reference_point=edge, record_every=record_every)
-    sim = Simulation(b.finalize(device=device), dt=CASE_T_DT, contact=ContactLaw(cohesion="sjkr"),
+    sim = Simulation(b.finalize(device=device), dt=CASE_T_DT, contact=ContactLaw(cohesion=cohesion),
                      check_interval=500, interactions=[tool])
     return sim, tool
 
@@ -116,6 +118,8 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=15000)
     p.add_argument("--k", type=float, default=7e5, help="cohesion energy density between particles [J/m^3]")
     p.add_argument("--device", default="cpu")
+    p.add_argument("--cohesion", default="sjkr", choices=("sjkr", "sjkr_reduce_off"),
+                   help="warpdem's part: sjkr (LIGGGHTS tangential_reduce on) or sjkr_reduce_off (its default, off)")
     p.add_argument("--csv", default=DEFAULT_CSV, help="warpdem's force CSV (default: the system's temporary folder)")
     p.add_argument("--liggghts", default=None, help="rerun LIGGGHTS (this executable) first")
     p.add_argument("--treduce", default="on", choices=("on", "off", "both"), help="LIGGGHTS' tangential_reduce to rerun")
@@ -132,7 +136,7 @@ def main(argv=None) -> int:
     import warp as wp
     wp.config.quiet = True
     wp.init()
-    sim, tool = build(args.k, args.device)
+    sim, tool = build(args.k, args.device, cohesion=args.cohesion)
     sim.step(1)
     start = time.perf_counter()
     sim.step(args.steps - 1)
@@ -140,7 +144,7 @@ def main(argv=None) -> int:
     write_csv(args.csv, tool)
     h = tool.force_history()
     n = sim.model.particle_count
-    result = {"case": "T_narrow_sjkr", "k": args.k, "n": n, "steps": args.steps, "device": str(sim.device),
+    result = {"case": "T_narrow_sjkr", "cohesion": args.cohesion, "k": args.k, "n": n, "steps": args.steps, "device": str(sim.device),
               "wall_s": round(wall, 2), "ns_per_particle_step": round(1e9 * wall / (n * (args.steps - 1)), 1),
               "csv": args.csv}
     result.update(compare(h["time"], h["force"]))

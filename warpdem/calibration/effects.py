@@ -166,11 +166,15 @@ def library(scene: Scene) -> list[Effect]:
                        for m in dict.fromkeys([tool, wall]) if m and m != soil and
                        _has(scene, f"pairs.{soil}_{m}.cohesion_energy_density"))
     tension = scene.contact.normal != "linear"  # SJKR beside the linear spring holds no tension (no cohesion)
+    from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF
+
+    # the scene's SJKR part where it has one (its friction-cap variant kept), else sjkr
+    sjkr = next((p for p in cohesion_parts if p in SJKR_AREA_OF), "sjkr")
     if tension:
         out.append(Effect(
             "cohesion", "soil–soil cohesion: SJKR attraction k A between soil particles", "soil.cohesion_energy_density",
-            "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if "sjkr" in cohesion_parts else 0.0,
-            cohesion_levels(scene), (0.0, 1.0e7), switch=(("contact.cohesion", "sjkr"),) + keep_pairs,
+            "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if sjkr in cohesion_parts else 0.0,
+            cohesion_levels(scene), (0.0, 1.0e7), switch=(("contact.cohesion", sjkr),) + keep_pairs,
             separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept",
             in_lab=True))
     pair = f"pairs.{soil}_{tool}" if tool else None
@@ -178,8 +182,8 @@ def library(scene: Scene) -> list[Effect]:
         out.append(Effect(
             "adhesion", "soil–tool adhesion: SJKR attraction between soil and the tool's surface",
             pair + ".cohesion_energy_density", "J/m^3",
-            float(get_parameter(scene, pair + ".cohesion_energy_density")) if "sjkr" in cohesion_parts else 0.0,
-            (1.0e6, 4.0e6, 1.2e7), (0.0, 3.0e7), switch=(("contact.cohesion", "sjkr"),),
+            float(get_parameter(scene, pair + ".cohesion_energy_density")) if sjkr in cohesion_parts else 0.0,
+            (1.0e6, 4.0e6, 1.2e7), (0.0, 3.0e7), switch=(("contact.cohesion", sjkr),),
             separates_by="a direct shear box test, or soil left on the tool: adhesion acts only on the tool"))
     rolling = str(scene.contact.rolling)
     mu_r = float(scene.soil.rolling_friction)

@@ -229,10 +229,12 @@ def define_contact_pair(part_set: PartSet, module) -> wp.Function:
         a and b about their centres [N m] and the contact's new history record."""
         acc = ContactAccum()
         acc, h = normal(settings, table, pair, g, acc, history)
+        # the normal force that caps friction and rolling resistance: the normal part's; a cohesion part that
+        # reduces it (LIGGGHTS' tangential_reduce on: sjkr, sjkr2, liquid_bridge) sets |F_n| after its own term
+        acc.friction_normal = wp.abs(acc.normal_force)
         if wp.static(has_cohesion):
             acc, h = cohesion(settings, table, pair, g, acc, h)
         acc.force = acc.normal_force * g.n
-        acc.friction_normal = wp.abs(acc.normal_force)
         if wp.static(has_tangential):
             acc, h = tangential(settings, table, pair, g, acc, h)
             acc.force = acc.force + acc.tangential_force

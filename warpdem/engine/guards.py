@@ -132,7 +132,9 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
     Raises:
         ValueError: a pair whose k s reaches K_n (the spheres would sink into each other).
     """
-    cohesion = [n for n in contact.names("cohesion") if n in ("sjkr", "sjkr2")]
+    from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF
+
+    cohesion = [SJKR_AREA_OF[n] for n in contact.names("cohesion") if n in SJKR_AREA_OF]
     if contact.normal != "linear" or not cohesion:
         return []
     from ..contact.parts.cohesion_sjkr import COHESION_COLUMN, COHESION_ENERGY_DENSITY

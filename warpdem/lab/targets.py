@@ -346,7 +346,9 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
                 "soil.cohesion_energy_density is free but the scene's normal law is linear: SJKR beside a linear "
                 "spring holds no tension and gives no cohesion (docs/effects/sjkr.md); use --set contact.normal=hertz "
                 "(or hysteretic)")
-        if not any(p in ("sjkr", "sjkr2") for p in parts):
+        from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF
+
+        if not any(p in SJKR_AREA_OF for p in parts):
             switch["contact.cohesion"] = ",".join(parts + ["sjkr"])
     free_list = [FREE_PARAMETERS[p] for p in free_paths]
     start = dict(start or {})

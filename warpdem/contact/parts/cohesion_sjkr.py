@@ -1,4 +1,4 @@
-"""Cohesion parts ``sjkr`` and ``sjkr2``: the simplified JKR cohesion of LIGGGHTS (``cohesion sjkr``,
+"""Cohesion parts ``sjkr`` and ``sjkr2`` (and their ``_reduce_off`` variants): the simplified JKR cohesion of LIGGGHTS (``cohesion sjkr``,
 ``cohesion sjkr2``; EDEM's "linear cohesion"), an attraction F = k A along the normal while the
 bodies overlap (docs/effects/sjkr.md, docs/effects/sjkr2.md).
 
@@ -18,9 +18,15 @@ adhesion is this part on the soil-tool pair), A [m^2] a contact area:
   for two spheres, A = 2 pi r delta against a wall or a triangle (as LIGGGHTS: this wall value is
   half the r2 -> infinity limit of its sphere-sphere value).
 
-The part runs after the normal part and before the tangential one, so the friction cap sees the
-normal force after cohesion (LIGGGHTS with ``tangential_reduce on``; LIGGGHTS' default, ``off``,
-caps friction with the normal part's force alone). It adds no stiffness: dF/d delta = -k dA/d delta
+The part runs after the normal part and before the tangential one. Which normal force caps friction
+(and rolling resistance), LIGGGHTS' ``tangential_reduce`` keyword of its cohesion models:
+
+* ``sjkr``, ``sjkr2``: the normal force after cohesion, |F_n - k A| (LIGGGHTS ``tangential_reduce on``):
+  a cohesive contact pressed by its attraction alone has no friction;
+* ``sjkr_reduce_off``, ``sjkr2_reduce_off``: the normal part's force alone, |F_n| before cohesion
+  (LIGGGHTS' default, ``tangential_reduce off``, src/cohesion_model_sjkr.h: the cohesive force is added to
+  the total only). With it cohesion leaves a bulk's friction as it was (docs/effects/sjkr.md). Chained
+  with another cohesion part after it that reduces (liquid_bridge), the cap is set there, sjkr's term in. It adds no stiffness: dF/d delta = -k dA/d delta
 < 0 softens the contact, so the time-step guard is unchanged. It keeps no history.
 
 The sphere radii come from ContactGeometry (radius_a, radius_b); a wall or a tool contact has
@@ -41,7 +47,7 @@ COHESION_ENERGY_DENSITY = PairProperty(
 COHESION_COLUMN = PairColumn("cohesion_energy_density", "J/m^3", lambda a, b, p: p["cohesion_energy_density"])
 
 
-def define_sjkr(layout):
+def define_sjkr(layout, reduce: bool = True):
     column = layout.columns[COHESION_COLUMN.name]
 
     @wp.func(module=layout.module)
@@ -60,12 +66,14 @@ def define_sjkr(layout):
             # wall or triangle: R* = r
             area = wp.pi * delta * (2.0 * g.radius_eff - delta)
         a.normal_force = a.normal_force - table.values[pair, column] * wp.max(area, 0.0)
+        if wp.static(reduce):
+            a.friction_normal = wp.abs(a.normal_force)
         return a, history
 
     return cohesion_sjkr
 
 
-def define_sjkr2(layout):
+def define_sjkr2(layout, reduce: bool = True):
     column = layout.columns[COHESION_COLUMN.name]
 
     @wp.func(module=layout.module)
@@ -78,10 +86,15 @@ def define_sjkr2(layout):
         else:
             area = 2.0 * wp.pi * g.radius_eff * g.overlap  # 2 pi r delta
         a.normal_force = a.normal_force - table.values[pair, column] * area
+        if wp.static(reduce):
+            a.friction_normal = wp.abs(a.normal_force)
         return a, history
 
     return cohesion_sjkr2
 
+
+# part name -> its contact-area model ("sjkr" or "sjkr2"): the variants differ only in the friction cap
+SJKR_AREA_OF = {"sjkr": "sjkr", "sjkr_reduce_off": "sjkr", "sjkr2": "sjkr2", "sjkr2_reduce_off": "sjkr2"}
 
 SJKR = register(ContactPart(
     kind="cohesion", name="sjkr",
@@ -92,6 +105,18 @@ SJKR2 = register(ContactPart(
     kind="cohesion", name="sjkr2",
     doc="SJKR cohesion k A with A = 4 pi R* delta (sphere-sphere), 2 pi r delta (wall) (LIGGGHTS cohesion sjkr2)",
     define=define_sjkr2, pair_properties=(COHESION_ENERGY_DENSITY,), pair_columns=(COHESION_COLUMN,)))
+
+SJKR_REDUCE_OFF = register(ContactPart(
+    kind="cohesion", name="sjkr_reduce_off",
+    doc="SJKR cohesion k A as sjkr, friction capped by the normal part's force alone (LIGGGHTS tangential_reduce off)",
+    define=lambda layout: define_sjkr(layout, reduce=False), pair_properties=(COHESION_ENERGY_DENSITY,),
+    pair_columns=(COHESION_COLUMN,)))
+
+SJKR2_REDUCE_OFF = register(ContactPart(
+    kind="cohesion", name="sjkr2_reduce_off",
+    doc="SJKR cohesion k A as sjkr2, friction capped by the normal part's force alone (LIGGGHTS tangential_reduce off)",
+    define=lambda layout: define_sjkr2(layout, reduce=False), pair_properties=(COHESION_ENERGY_DENSITY,),
+    pair_columns=(COHESION_COLUMN,)))
 
 
 # Rumpf's estimate of the tensile strength of a random packing of spheres of diameter d whose contacts each

@@ -149,6 +149,7 @@ def _define_functions(layout):
             if volume >= SMALLEST_VOLUME:
                 a.normal_force = a.normal_force + bridge_force(settings, table, pair, g, ra, rb, volume,
                                                                table.values[pair, theta_col])
+        a.friction_normal = wp.abs(a.normal_force)  # the cap sees the bridge (LIGGGHTS: tangential_reduce)
         return a, h
 
     @wp.func(module=layout.module)
