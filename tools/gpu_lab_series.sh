@@ -15,8 +15,9 @@ timeout $LIMIT python3 -m warpdem lab calibrate scenes/lab_shear_ci.usda --targe
     --free soil.friction,soil.cohesion_energy_density --set contact.normal=hertz --set lab.side=0.08 \
     --seeds 1,2 --verify-seeds 101,102 --max-evaluations 7 --device $DEV -o "$OUT/calibrate_80mm" \
     > "$OUT/calibrate_80mm.log" 2>&1 &
+# 6 mm of shear: at 3 mm six of the 120 mm box's eight tests were still rising at the end (CPU, 2026-12-22)
 timeout $LIMIT python3 tools/lab_size_series.py --condition linear --sides 0.04,0.08,0.16,0.12 --seeds 2 --device $DEV \
-    --budget $BUDGET --out "$OUT/size_linear.json" > "$OUT/size_linear.log" 2>&1 &
+    --displacement 0.006 --budget $BUDGET --out "$OUT/size_linear.json" > "$OUT/size_linear.log" 2>&1 &
 timeout $LIMIT python3 tools/lab_triaxial_ci.py --scale 2 --seeds 2 --device $DEV --out "$OUT/triaxial_x2" \
     > "$OUT/triaxial_x2.log" 2>&1 &
 timeout $LIMIT python3 tools/lab_size_series.py --condition hertz_sjkr --sides 0.12 --half-height 0.03 \

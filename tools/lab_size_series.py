@@ -9,7 +9,8 @@ Conditions (the soil of scenes/lab_shear_ci.usda, d = 5.5 mm mean, friction 0.5)
 springs, no cohesion: the soil of tools/lab_triaxial_ci.py, so its phi is the one acceptance 4 compares) and
 ``hertz_sjkr`` (the Hertz spring with SJKR cohesion 3e6 J/m^3: c about 8 kPa in the 40 mm box). Each (coarse factor,
 side) is one batch of every seed x normal stress (batched worlds of one simulation on a GPU); c and phi from all
-its peaks (the standard errors carry the replicates' spread), per seed too. The JSON (``--out``) is rewritten
+its peaks (the standard errors carry the replicates' spread), per seed too, and how many of its "peaks" lie in the
+last 5 % of the shear (still rising at the end: the fit then underestimates the strength; lengthen --displacement). The JSON (``--out``) is rewritten
 after every batch, so a run stopped by ``--budget`` [s] keeps what it finished; a batch is not started once the
 budget is spent.
 """
@@ -86,12 +87,16 @@ def main():
                 entry["seeds"] = {s: fit(sigma[[t["seed"] == s for t in done]], tau[[t["seed"] == s for t in done]])
                                   for s in range(1, args.seeds + 1) if sum(t["seed"] == s for t in done) >= 2}
                 entry["servo_error_max"] = max(t["servo_error"] for t in done)
+                # a "peak" in the last 5 % of the shear is the end of the test: the stress was still rising
+                end = args.displacement if args.displacement is not None else 0.003
+                entry["peaks_at_end"] = sum(t["peak_displacement"] >= 0.95 * end for t in done)
                 entry["particles"] = done[0]["particles"]
                 p = entry["pooled"]
                 print(f"| {args.condition} | {factor:g} | {1000 * side:.0f} mm ({entry['diameters']:.1f} d) | "
                       f"{entry['particles']} | {p['cohesion']:.0f} ± {p['cohesion_se']:.0f} | "
                       f"{p['friction_angle']:.1f} ± {p['friction_angle_se']:.1f} | "
-                      f"{100 * entry['servo_error_max']:.2f} % | {wall:.0f} s |", flush=True)
+                      f"{100 * entry['servo_error_max']:.2f} % | {entry['peaks_at_end']} of {len(done)} | {wall:.0f} s |",
+                      flush=True)
             else:
                 print(f"f {factor}, side {side}: {entry['failed']} of {len(tests)} tests failed: "
                       f"{[t.get('error') for t in tests if t['status'] != 'done'][:2]}", flush=True)
