@@ -243,3 +243,22 @@ def test_a_test_whose_servo_did_not_hold_is_refused_with_the_reason():
     assert "servo" in row["error"] and "lab.settle_time" in row["error"]
     lifted = run_lab(scene, {**rushed, "lab.servo_error_limit": 10.0}, device=DEVICE)
     assert lifted["status"] == "done" and lifted["servo_error"] == row["servo_error"]
+
+
+def test_a_peak_at_the_end_of_the_shear_is_called_so():
+    """ShearResult.peak_at_end: a shear stress still rising when the test ends (largest at its last row) is no
+    peak; one that peaks at half the displacement and softens is (analytic curves, no simulation)."""
+    from warpdem.lab.shear_box import ShearResult
+
+    d = np.linspace(0.0, 0.003, 61)
+    shearing = np.ones_like(d, dtype=bool)
+
+    def result(tau):
+        return ShearResult(normal_stress=30e3, area=0.0016, time=d / 0.02, displacement=d, shear_stress=tau,
+                           lid_force=np.full_like(d, 48.0), lid_height=np.full_like(d, 0.03), shearing=shearing,
+                           particles=1, steps=1, wall_seconds=0.0)
+
+    rising = result(20e3 * (1.0 - np.exp(-d / 0.002)))
+    softening = result(20e3 * (d / 0.0015) * np.exp(1.0 - d / 0.0015))
+    assert rising.peak_at_end and rising.peak_displacement == pytest.approx(0.003)
+    assert not softening.peak_at_end and softening.peak_displacement == pytest.approx(0.0015)

@@ -106,12 +106,13 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None, s
     with open(folder / "lab.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["lab.normal_stress [Pa]", "lab.seed", "shear_strength [Pa]", "peak_displacement [m]",
-                    "measured_normal_stress [Pa]", "servo_error [-]", "particles", "steps", "wall_time [s]"])
+                    "measured_normal_stress [Pa]", "servo_error [-]", "peak_at_end", "particles", "steps",
+                    "wall_time [s]"])
         for r, (_, seed) in zip(results, tests):
             sel = r.shearing
             w.writerow([f"{r.normal_stress:.9g}", seed, f"{r.peak_shear_stress:.9g}", f"{r.peak_displacement:.9g}",
                         f"{r.measured_normal_stress[sel].mean():.9g}", f"{r.normal_stress_error():.6g}",
-                        r.particles, r.steps, f"{r.wall_seconds:.3f}"])
+                        int(r.peak_at_end), r.particles, r.steps, f"{r.wall_seconds:.3f}"])
     fit = None
     if len({r.normal_stress for r in results}) >= 2:
         fit = fit_mohr_coulomb([r.normal_stress for r in results], [r.peak_shear_stress for r in results])
@@ -310,6 +311,14 @@ def _shear(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
+    at_end = [r for r in out["results"] if r.peak_at_end]
+    for r in at_end:
+        print(f"warning: sigma_n {r.normal_stress:.6g} Pa: the shear stress is largest at the end of the shear "
+              f"({1e3 * r.peak_displacement:.3g} mm): no peak within the test, its strength is a lower bound; "
+              f"lengthen --displacement", file=sys.stderr)
+    if at_end:
+        print(f"warning: {len(at_end)} of {len(out['results'])} tests end before their peak: the fit above "
+              "underestimates the peak strength", file=sys.stderr)
     return _servo_verdict([(f"sigma_n {r.normal_stress:.6g} Pa", r.normal_stress_error()) for r in out["results"]],
                           box.servo_error_limit, "normal stress")
 

@@ -122,7 +122,7 @@ def _measures(result, wall_time: float, servo_error_limit: float) -> dict:
     return {"status": "done" if problem is None else "failed", **({} if problem is None else {"error": problem}),
             "shear_strength": float(tau[i_peak]), "residual_shear_stress": float(tau[-tail:].mean()),
             "peak_displacement": float(result.displacement[sel][i_peak]),
-            "dilation": float(lid[i_peak] - lid[0]), "servo_error": error,
+            "dilation": float(lid[i_peak] - lid[0]), "servo_error": error, "peak_at_end": result.peak_at_end,
             "particles": int(result.particles), "steps": int(result.steps), "wall_time": wall_time}
 
 

@@ -128,6 +128,7 @@ class ShearBox(LabSample):
 
 
 SETTLE_TIME_PER_HEIGHT = 0.2 / 0.03  # the default settle time over the box's height [s/m]
+PEAK_END_FRACTION = 0.05  # a peak within this last fraction of the shear displacement is at the end (peak_at_end)
 
 
 def settle_time(box: ShearBox) -> float:
@@ -166,6 +167,14 @@ class ShearResult:
     def peak_displacement(self) -> float:
         sel = np.flatnonzero(self.shearing)
         return float(self.displacement[sel[np.argmax(self.shear_stress[sel])]])
+
+    @property
+    def peak_at_end(self) -> bool:
+        """True when the largest shear stress lies in the last :data:`PEAK_END_FRACTION` of the shear: the stress
+        was still rising (or had just levelled off) when the test ended, so the "peak" is a lower bound of the
+        strength, not a peak; a longer ``displacement`` tells which."""
+        d = self.displacement[self.shearing]
+        return bool(self.peak_displacement >= (1.0 - PEAK_END_FRACTION) * float(d[-1]))
 
     def normal_stress_error(self, start_up: float = 0.1) -> float:
         """Largest |sigma_measured / sigma_target - 1| over the shear after the first ``start_up`` of its rows [-]."""

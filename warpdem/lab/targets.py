@@ -395,7 +395,8 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
                        standard_errors={k: se[k] for k in targets}, errors=_errors(values, targets),
                        tests=[{"lab.normal_stress": t["lab.normal_stress"], "lab.seed": t["lab.seed"],
                                "status": r.get("status"),
-                               **{k: r.get(k, math.nan) for k in ("shear_strength", "servo_error", "wall_time")}}
+                               **{k: r.get(k, math.nan) for k in ("shear_strength", "servo_error", "peak_at_end",
+                                                                  "wall_time")}}
                               for t, r in zip(tests, rows)],
                        wall_s=time.perf_counter() - t0, purpose=purpose)
         rows_all.extend({"evaluation": purpose, **params, **row} for row in e.tests)
