@@ -87,9 +87,7 @@ def main():
                 entry["seeds"] = {s: fit(sigma[[t["seed"] == s for t in done]], tau[[t["seed"] == s for t in done]])
                                   for s in range(1, args.seeds + 1) if sum(t["seed"] == s for t in done) >= 2}
                 entry["servo_error_max"] = max(t["servo_error"] for t in done)
-                # a "peak" in the last 5 % of the shear is the end of the test: the stress was still rising
-                end = args.displacement if args.displacement is not None else 0.003
-                entry["peaks_at_end"] = sum(t["peak_displacement"] >= 0.95 * end for t in done)
+                entry["peaks_at_end"] = sum(bool(t["peak_at_end"]) for t in done)  # (ShearResult.peak_at_end)
                 entry["particles"] = done[0]["particles"]
                 p = entry["pooled"]
                 print(f"| {args.condition} | {factor:g} | {1000 * side:.0f} mm ({entry['diameters']:.1f} d) | "
