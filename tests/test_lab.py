@@ -262,3 +262,63 @@ def test_a_peak_at_the_end_of_the_shear_is_called_so():
     softening = result(20e3 * (d / 0.0015) * np.exp(1.0 - d / 0.0015))
     assert rising.peak_at_end and rising.peak_displacement == pytest.approx(0.003)
     assert not softening.peak_at_end and softening.peak_displacement == pytest.approx(0.0015)
+
+
+def test_rough_platens_drag_the_soil_and_the_walls_stay_frictionless():
+    """lab.platen_friction: the shear box's lid and floor get a material of their own (PLATEN_MATERIAL) that is
+    that rough against the soil while the walls keep ``wall_friction``. Reference: a sphere of the CI soil resting
+    on a plate that starts moving at V slides with the plate's friction, a = mu g (half-way through the slip, as in
+    the driven-plate test above; 2 %), on a platen of friction 0.7; on a wall-material plate (frictionless) it
+    stays at rest."""
+    from warpdem import Simulation
+    from warpdem.lab.sample import BOX_MATERIAL, PLATEN_MATERIAL, sample_builder
+    from warpdem.lab.servo import StartDrive
+    from warpdem.lab.shear_box import lid_mesh
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    r, speed, mu = 0.5 * (scene.bed.radius_min + scene.bed.radius_max), 0.1, 0.7
+    g = abs(scene.run.gravity[2])
+    weight = scene.soil.density * 4.0 / 3.0 * math.pi * r ** 3 * g
+    z = r - weight / scene.soil.normal_stiffness  # at rest on the plate (the linear spring's static overlap)
+    for material, expected in ((PLATEN_MATERIAL, mu * g), (BOX_MATERIAL, 0.0)):
+        b = sample_builder(scene, np.array([[0.5, 0.5, z]]), np.array([r]), wall_friction=0.0, platen_friction=mu)
+        plate = DrivenTool("plate", *lid_mesh(1.0, 0.0), material, record_every=100,
+                           drive=StartDrive(velocity=(speed, 0.0, 0.0), start_step=2000))
+        sim = Simulation(b.finalize(DEVICE), dt=scene.run.dt, contact=scene.contact, interactions=[plate])
+        sim.step(2000)
+        assert abs(sim.velocities()[0, 2]) < 1e-4  # resting
+        slip_time = speed / (3.5 * mu * g)
+        steps = int(round(0.5 * slip_time / sim.dt))
+        sim.step(steps)
+        v = sim.velocities()[0, 0]
+        if expected:
+            assert v == pytest.approx(expected * steps * sim.dt, rel=0.02), material
+        else:
+            assert abs(v) < 1e-6, material  # (float32 rounding: 6e-8 m/s against 0.014 on the platen)
+
+
+def test_a_box_too_flat_for_its_platens_is_refused_before_it_runs():
+    """A frictionless lid carries no shear: in a box wider than twice its height the upper half's wall alone holds
+    the upper soil and phi comes out low (GPU series, docs/lab.md "The box's shape": 19.9 deg at 160 x 30 mm against
+    32.3 with rough platens). Such a box is refused, naming the setting and the height that would do; rough
+    platens allow 4 x."""
+    import dataclasses
+
+    from warpdem.lab.conditions import LabConditionError, box_of
+    from warpdem.lab.shear_box import shape_problem
+
+    assert shape_problem(ShearBox()) is None  # 40 x 30 mm
+    flat = dataclasses.replace(ShearBox(), side=0.08)
+    problem = shape_problem(flat)
+    assert "lab.half_height >= 0.02" in problem and "lab.platen_friction" in problem, problem
+    assert shape_problem(dataclasses.replace(flat, half_height=0.02)) is None
+    assert shape_problem(dataclasses.replace(flat, platen_friction=1.0)) is None  # 2.67 x with rough platens
+    assert "even with rough platens" in shape_problem(dataclasses.replace(flat, side=0.16, platen_friction=1.0))
+    with pytest.raises(LabConditionError, match="lab.side 0.08 m is 2.67 x"):
+        box_of({"lab.normal_stress": 4e4, "lab.side": 0.08})
+    with pytest.raises(ValueError, match="lab.half_height"):
+        from warpdem.lab import shear_tests
+        from warpdem.scene.usd import load_scene
+
+        shear_tests(load_scene("scenes/lab_shear_ci.usda"), [4e4], flat, device=DEVICE)

@@ -45,6 +45,8 @@ def main():
     parser.add_argument("--sides", default="0.04,0.08", help="box sides [m], comma separated")
     parser.add_argument("--half-height", type=float, default=None, help="lab.half_height [m] (default the box's)")
     parser.add_argument("--displacement", type=float, default=None, help="lab.displacement [m] (default the box's)")
+    parser.add_argument("--platen-friction", type=float, default=None,
+                        help="lab.platen_friction: the lid's and floor's friction [-] (default: frictionless, the walls')")
     parser.add_argument("--coarse", default="1", help="coarse-graining factors, comma separated")
     parser.add_argument("--stresses", default="20e3,40e3,60e3,80e3", help="normal stresses [Pa]")
     parser.add_argument("--seeds", type=int, default=2)
@@ -56,8 +58,8 @@ def main():
 
     base = load_scene("scenes/lab_shear_ci.usda")
     stresses = _floats(args.stresses)
-    box = {k: v for k, v in (("lab.half_height", args.half_height), ("lab.displacement", args.displacement))
-           if v is not None}
+    box = {k: v for k, v in (("lab.half_height", args.half_height), ("lab.displacement", args.displacement),
+                             ("lab.platen_friction", args.platen_friction)) if v is not None}
     radius_mean = 0.5 * (base.bed.radius_min + base.bed.radius_max)
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)

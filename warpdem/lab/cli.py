@@ -25,6 +25,10 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", help="output folder (default out/<scene file name>_shear)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
     p.add_argument("--side", type=float, help="inner side of the square box [m] (default 0.04)")
+    p.add_argument("--half-height", type=float, help="height of each half of the box [m] (default 0.015); the box "
+                                                     "is at most 2 x as wide as high (4 x with --platen-friction)")
+    p.add_argument("--platen-friction", type=float, help="friction of the lid and floor against the soil [-] "
+                                                         "(default 0, frictionless; 1.0: grooved platens)")
     p.add_argument("--displacement", type=float, help="shear displacement [m] (default 0.003)")
     p.add_argument("--shear-speed", type=float, help="speed of the lower half [m/s] (default 0.02)")
     p.add_argument("--seeds", default="1", help="lattice seeds, comma separated: each is a replicate at every "
@@ -56,7 +60,7 @@ def add_parser(sub) -> None:
                    help="seeds of the verification at the result, never used by the search ('' for none)")
     c.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
                    help="a setting of every test (repeatable): a scene path or a lab.* path, e.g. "
-                        "--set contact.normal=hertz --set lab.side=0.08")
+                        "--set contact.normal=hertz --set lab.side=0.08 --set lab.half_height=0.02")
     c.add_argument("--tolerance", type=float, default=0.05, help="relative error of every target at which the "
                                                                  "search stops (default 0.05)")
     c.add_argument("--max-evaluations", type=int, default=8, help="most evaluations of the search (default 8)")
@@ -293,13 +297,20 @@ def _shear(args) -> int:
     import dataclasses
 
     from ..scene.usd import load_scene
-    from .shear_box import ShearBox
+    from .shear_box import ShearBox, shape_problem
 
     stresses = _stresses(args.normal_stress)
     scene = load_scene(args.scene)
     changes = {k: v for k, v in (("side", args.side), ("displacement", args.displacement),
-                                 ("shear_speed", args.shear_speed)) if v is not None}
+                                 ("shear_speed", args.shear_speed), ("half_height", args.half_height),
+                                 ("platen_friction", args.platen_friction)) if v is not None}
     box = dataclasses.replace(ShearBox(), **changes)
+    problem = shape_problem(box)
+    if problem:  # before any sample is built
+        from ..scene.tree import SceneError
+
+        raise SceneError([problem.replace("lab.side", "--side").replace("lab.half_height", "--half-height")
+                          .replace("lab.platen_friction", "--platen-friction")], source="warpdem lab shear")
     folder = Path(args.output or Path("out") / f"{Path(args.scene).stem}_shear")
     out = run_shear_series(scene, stresses, folder, box=box, device=args.device,
                            seeds=_seeds(args.seeds, "--seeds", "warpdem lab shear"))

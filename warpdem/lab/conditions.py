@@ -20,7 +20,7 @@ import dataclasses
 import math
 import time
 
-from .shear_box import ShearBox
+from .shear_box import ShearBox, shape_problem
 
 __all__ = ["LAB_PARAMETERS", "LAB_MEASURES", "is_lab_path", "lab_unit", "box_of", "run_lab", "run_lab_many",
            "LabConditionError"]
@@ -38,12 +38,13 @@ LAB_PARAMETERS = {
     "lab.approach_speed": ("m/s", "speed of the lid while it touches nothing (its descent onto the sample)"),
     "lab.servo_max_speed": ("m/s", "cap on the lid's speed under the servo"),
     "lab.wall_friction": ("-", "friction between the soil and the box (0: frictionless, the default)"),
+    "lab.platen_friction": ("-", "friction between the soil and the lid and floor (default: lab.wall_friction's)"),
     "lab.prep_friction": ("-", "inter-particle friction while the sample is prepared (0: dense, the default)"),
     "lab.hold_time": ("s", "time the tested contact law acts on the prepared sample before the lower half moves"),
     "lab.servo_error_limit": ("-", "largest servo error of a test that counts (a test beyond it is refused)"),
 }
 
-_ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.prep_friction", "lab.hold_time")  # may be 0
+_ZERO_ALLOWED = ("lab.seed", "lab.wall_friction", "lab.platen_friction", "lab.prep_friction", "lab.hold_time")  # may be 0
 
 # measure key of a lab run -> (SI unit, what it is)
 LAB_MEASURES = {
@@ -93,9 +94,14 @@ def box_of(settings: dict, box: ShearBox = ShearBox()) -> tuple[float, ShearBox]
             changes[field] = int(v) if field == "seed" else v
     if sigma is None and not problems:
         problems.append("lab.normal_stress: a lab run needs its normal stress [Pa]")
+    if not problems:
+        shaped = dataclasses.replace(box, **changes)
+        problem = shape_problem(shaped)
+        if problem:
+            problems.append(problem)
     if problems:
         raise LabConditionError("; ".join(problems))
-    return sigma, dataclasses.replace(box, **changes)
+    return sigma, shaped
 
 
 def run_lab(scene, settings: dict, device: str = "cpu") -> dict:

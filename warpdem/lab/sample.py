@@ -19,10 +19,11 @@ from ..engine.model import ModelBuilder
 from ..engine.packing import lattice_bed
 from ..scene.file_bed import bed_radius_range
 
-__all__ = ["LabSample", "BOX_MATERIAL", "servo_error", "servo_problem", "sample_builder", "lattice_sample", "face_stiffness",
+__all__ = ["LabSample", "BOX_MATERIAL", "PLATEN_MATERIAL", "servo_error", "servo_problem", "sample_builder", "lattice_sample", "face_stiffness",
            "rectangle_mesh", "prism_faces", "preparation_scene", "sample_key", "SampleCache"]
 
 BOX_MATERIAL = "shear_box"  # the box's material in a lab test: the scene's wall material under this name
+PLATEN_MATERIAL = "shear_box_platen"  # the shear box's lid and floor when their friction is their own (ShearBox)
 
 _TWO_TRIANGLES = ((0, 1, 2), (0, 2, 3))
 
@@ -94,13 +95,15 @@ def lattice_sample(scene, side: float, height: float, fill: float, seed: int) ->
     return lattice_bed((nx, nx, nz), spacing, r0, r1, seed=seed)
 
 
-def sample_builder(scene, positions, radii, wall_friction: float | None = None) -> ModelBuilder:
+def sample_builder(scene, positions, radii, wall_friction: float | None = None,
+                   platen_friction: float | None = None) -> ModelBuilder:
     """The scene's soil, the box material (:data:`BOX_MATERIAL`: a copy of the scene's wall material), the
     soil-box pair, gravity and the sample (no bin walls, no tools; no particles if ``positions`` is None).
 
     The soil-box pair takes the scene's soil-wall values (its pair entry, or the soil's own where the walls
     are of soil); with ``wall_friction`` [-] given, the box is that rough (0: frictionless), with no rolling
-    friction and no adhesion (cohesion energy density 0) against the soil.
+    friction and no adhesion (cohesion energy density 0) against the soil. With ``platen_friction`` [-] given, a
+    second material, :data:`PLATEN_MATERIAL` (the shear box's lid and floor), is that rough on the same terms.
     """
     builder = ModelBuilder(gravity=scene.run.gravity)
     soil, wall = scene.soil, scene.wall_material
@@ -118,6 +121,12 @@ def sample_builder(scene, positions, radii, wall_friction: float | None = None) 
         if "cohesion_energy_density" in values or "cohesion_energy_density" in dict(soil.properties):
             values["cohesion_energy_density"] = 0.0
     builder.set_pair(soil.name, BOX_MATERIAL, **values)
+    if platen_friction is not None:
+        builder.add_material(dataclasses.replace(wall, name=PLATEN_MATERIAL))
+        platen = dict(values, friction=float(platen_friction), rolling_friction=0.0)
+        if "cohesion_energy_density" in platen:
+            platen["cohesion_energy_density"] = 0.0
+        builder.set_pair(soil.name, PLATEN_MATERIAL, **platen)
     if positions is not None:
         builder.add_particles(positions, radii, soil.name)
     return builder

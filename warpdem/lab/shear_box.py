@@ -29,11 +29,11 @@ import numpy as np
 
 from ..engine.simulation import Simulation
 from ..interactions.tool import Tool
-from .sample import (BOX_MATERIAL, LabSample, SampleCache, face_stiffness, lattice_sample, preparation_scene,
+from .sample import (BOX_MATERIAL, PLATEN_MATERIAL, LabSample, SampleCache, face_stiffness, lattice_sample, preparation_scene,
                      prism_faces, rectangle_mesh, sample_builder, sample_key, servo_error)
 from .servo import DrivenTool, ServoDrive, StartDrive
 
-__all__ = ["ShearBox", "ShearResult", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
+__all__ = ["ShearBox", "ShearResult", "shape_problem", "shear_test", "shear_tests", "build_worlds", "box_faces", "BoxHalf", "lid_mesh", "sample_builder",
            "BOX_MATERIAL"]
 
 
@@ -105,6 +105,11 @@ class ShearBox(LabSample):
             is a frictionless box, as DEM shear boxes usually are: the lid's force then reaches the shear
             plane without the part the walls carry by friction (Janssen), the normal stress that the
             Mohr-Coulomb fit takes. None: the scene's soil-wall values.
+        platen_friction: Friction between the soil and the lid and the lower half's floor [-]; None, the default:
+            theirs is ``wall_friction``. A laboratory box's platens are grooved or porous stones that carry shear
+            into the sample; with a frictionless lid the upper half's trailing wall alone holds the upper soil, and
+            the box's phi then follows its shape: linear soil of friction 0.5 (GPU, 2026-12-22, docs/lab.md) gave
+            37.3 deg in a 120 x 120 x 45 mm box, 29.0 in 120 x 120 x 30 mm and 19.9 in 160 x 160 x 30 mm.
         prep_friction: Inter-particle friction [-] while the sample falls and consolidates under the lid
             (no rolling friction then); the test's own values take over at the start of the shear. 0, the
             default, gives a dense sample whatever the tested friction, as laboratory samples are prepared to
@@ -125,6 +130,38 @@ class ShearBox(LabSample):
     servo_gain: float | None = None
     hold_time: float = 0.05
     settle_time: float | None = None
+    platen_friction: float | None = None
+
+
+# The box's side over its height 2 half_height [-] beyond which its phi follows its shape, not the soil's
+# (linear soil of friction 0.5, 2 seeds x 4 stresses each, GPU, 2026-12-22, docs/lab.md "The box's shape"): with a
+# frictionless lid and floor, 4.9 deg below rough platens at 2.67 (80 mm), 7.6 at 4 and 12.4 at 5.3 (120, 160 mm);
+# with platens of friction 1.0, 36.6 deg at 4 against 37.8 at 2.67 (120 mm), and 32.3 at 5.3 (160 mm).
+SMOOTH_PLATEN_SHAPE_LIMIT = 2.0
+ROUGH_PLATEN_SHAPE_LIMIT = 4.0
+
+
+def shape_problem(box: ShearBox) -> str | None:
+    """Why ``box`` is too flat to measure its soil's strength (None when it is not): a box wider than
+    :data:`SMOOTH_PLATEN_SHAPE_LIMIT` times its height with a frictionless lid and floor, or than
+    :data:`ROUGH_PLATEN_SHAPE_LIMIT` times with rough ones. A frictionless lid carries no shear, so the upper half's
+    trailing wall alone holds the upper soil; in a flat box that wall gives way before the shear plane does."""
+    height = 2.0 * box.half_height
+    ratio = box.side / height
+    platen = box.wall_friction if box.platen_friction is None else box.platen_friction
+    smooth = platen is not None and float(platen) == 0.0
+    limit = SMOOTH_PLATEN_SHAPE_LIMIT if smooth else ROUGH_PLATEN_SHAPE_LIMIT
+    if ratio <= limit + 1e-9:
+        return None
+    if smooth:
+        return (f"lab.side {box.side:g} m is {ratio:.2f} x the box's height 2 lab.half_height = {height:g} m, beyond "
+                f"{limit:g} for a frictionless lid and floor: the upper half's wall alone holds the upper soil and phi "
+                f"comes out low (7.6 deg at 4, 12.4 deg at 5.3, docs/lab.md); set lab.half_height >= "
+                f"{box.side / (2 * limit):g} m, or lab.platen_friction (e.g. 1.0, grooved platens) with lab.half_height "
+                f">= {box.side / (2 * ROUGH_PLATEN_SHAPE_LIMIT):g} m")
+    return (f"lab.side {box.side:g} m is {ratio:.2f} x the box's height 2 lab.half_height = {height:g} m, beyond {limit:g} "
+            f"even with rough platens (phi 5 deg low at 5.3, docs/lab.md); set lab.half_height >= "
+            f"{box.side / (2 * limit):g} m")
 
 
 SETTLE_TIME_PER_HEIGHT = 0.2 / 0.03  # the default settle time over the box's height [s/m]
@@ -216,9 +253,12 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     to shear at once: a dict of ``positions``, ``velocities``, ``angular_velocities`` (N, 3) [m, m/s,
     rad/s], ``radii`` (N,) [m], ``top`` (the upper half's top) and ``lid`` (the lid's height) [m].
     """
+    problem = shape_problem(box)
+    if problem:
+        raise ValueError(problem)
     positions, radii, velocities, spins, top, lid_z = _sample_state(scene, box, sample)
     gap = float(radii.max()) if box.gap is None else float(box.gap)
-    builder = sample_builder(scene, None, radii, box.wall_friction)
+    builder = sample_builder(scene, None, radii, box.wall_friction, box.platen_friction)
     builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
     model = builder.finalize(device)
     dt = float(scene.run.dt)
@@ -245,12 +285,14 @@ def _box_tools(box: ShearBox, gap: float, top: float, lid_z: float, target_force
     ``start_step``, the upper half's at rest up to ``top`` [m], the lid at ``lid_z`` [m] under the servo at
     ``target_force`` [N] with ``gain`` [m/(s N)]; ``world``: the batched world they act on (None: alone)."""
     wall = BOX_MATERIAL
-    lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, wall, record_every=record_every, world=world,
+    platen = BOX_MATERIAL if box.platen_friction is None else PLATEN_MATERIAL
+    lower = BoxHalf([DrivenTool(f"lower_{face}", v, t, platen if face == "floor" else wall,
+                                record_every=record_every, world=world,
                                 drive=StartDrive(velocity=(box.shear_speed, 0.0, 0.0), start_step=start_step))
                      for face, v, t in box_faces(box.side, 0.0, box.half_height - 0.5 * gap, floor=True)])
     upper = BoxHalf([Tool(f"upper_{face}", v, t, wall, record_every=record_every, world=world)
                      for face, v, t in box_faces(box.side, box.half_height + 0.5 * gap, top, floor=False)])
-    lid = DrivenTool("lid", *lid_mesh(box.side, lid_z), wall, record_every=record_every, world=world,
+    lid = DrivenTool("lid", *lid_mesh(box.side, lid_z), platen, record_every=record_every, world=world,
                      drive=ServoDrive(axis=(0, 0, 1), target_force=target_force, gain=gain,
                                       max_speed=box.servo_max_speed,
                                       integral_time=box.servo_integral_time, approach_speed=box.approach_speed))
@@ -337,6 +379,9 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
     from .servo import DriveGroup
 
     dt = float(scene.run.dt)
+    problem = shape_problem(box)
+    if problem:
+        raise ValueError(problem)
     area = box.side ** 2
     settle_steps = int(round(settle_time(box) / dt))
     shear_steps = int(round(box.displacement / box.shear_speed / dt))
@@ -348,7 +393,7 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
         sample = None if samples is None else samples[k]
         positions, radii, velocities, spins, top, lid_z = _sample_state(scene, own, sample)
         if builder is None:
-            builder = sample_builder(scene, None, radii, box.wall_friction)
+            builder = sample_builder(scene, None, radii, box.wall_friction, box.platen_friction)
         else:
             builder.begin_world()
         builder.add_particles(positions, radii, scene.soil.name, velocities=velocities, angular_velocities=spins)
