@@ -192,3 +192,28 @@ def test_batched_triaxial_tests_are_bitwise_each_test_alone():
         for name in ("time", "axial_stress", "lateral_stress", "width_x", "width_y", "height", "shearing"):
             assert np.array_equal(getattr(result, name), getattr(alone, name)), name
     assert not np.array_equal(batch[0].axial_stress, batch[1].axial_stress)  # two different tests
+
+
+def test_a_deviator_still_rising_at_the_end_is_called_so():
+    """TriaxialResult.peak_at_end: a deviator still rising when the loading ends (hyperbolic hardening, Kondner's
+    q = eps / (a + b eps)) is no peak; one that peaks at 3 % of an 8 % loading and softens is (analytic curves, no
+    simulation: the histories a test would record)."""
+    from warpdem.lab.triaxial import TriaxialResult
+
+    rows = 81
+    eps = np.linspace(0.0, 0.08, rows)
+    h0, w0 = 0.0634, 0.0317
+    shearing = np.ones(rows, dtype=bool)
+    shearing[0] = False  # the last row of the preparation
+
+    def result(q):
+        return TriaxialResult(confining_pressure=50e3, time=np.arange(rows) * 0.01, axial_stress=50e3 + q,
+                              lateral_stress=np.full((rows, 4), 50e3), width_x=np.full(rows, w0),
+                              width_y=np.full(rows, w0), height=h0 * (1.0 - eps), shearing=shearing,
+                              initial_size=(w0, w0, h0), particles=1, steps=1, wall_seconds=0.0)
+
+    rising = result(eps / (2e-7 + 5e-6 * eps))
+    softening = result(150e3 * (eps / 0.03) * np.exp(1.0 - eps / 0.03))
+    assert rising.peak_at_end and rising.peak_deviator_stress < 200e3
+    assert not softening.peak_at_end
+    assert softening.axial_strain[softening.peak_index] == pytest.approx(0.03, abs=0.002)

@@ -50,7 +50,7 @@ def main():
     out = run_triaxial_series(scene, PRESSURES, args.out, prism=prism, seeds=seeds, device=args.device)
     wall = time.perf_counter() - start
     tests = [{"confining_pressure": r.confining_pressure, "seed": s, "particles": r.particles,
-              "size": list(r.initial_size), **m}
+              "size": list(r.initial_size), "peak_at_end": r.peak_at_end, **m}
              for r, m, s in zip(out["results"], out["measures"], [s for s in seeds for _ in PRESSURES])]
 
     def fit(rows):

@@ -24,9 +24,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    out (refitted for every value), its best value explains part of the residual: ranked by ΔBIC =
    χ²_k − χ²_null + ln N over all measured quantities at once, with the explained fraction
    (χ²_null − χ²_k)/(χ²_null − dof) and the leave-one-condition-out error.
-4. **Fit and select.** The leading candidates are fitted with real runs: the interpolated optimum is
-   simulated, added to the interpolation, and the optimum found again, until it lands on a simulated
-   value (``max_evaluations``). An effect is accepted when its real ΔBIC against the null model is below
+4. **Fit and select.** The leading candidates (``fit_top``, and any within ``bic_margin`` of the best) are
+   fitted with real runs: the interpolated optimum is simulated, added to the interpolation, and the optimum
+   found again, until it lands on a simulated value (``max_evaluations``); an optimum pinned on the outermost
+   simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
    null model's, and its value is inside its plausible range and not at a bound. A second effect may
    follow on the same terms, against the model with the first.
@@ -303,7 +304,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             (root sum of squares over the design), or whose BIC is within ``bic_margin`` of the chosen
             one's, are indistinguishable.
         max_evaluations: Real run sets per fitted candidate beyond its levels.
-        fit_top: Candidates fitted with real runs.
+        fit_top: Candidates fitted with real runs (and any other whose interpolated ΔBIC is within ``bic_margin``
+            of the best).
         second_effect: Try a second effect when one was added and the residual is still above noise.
         progress: Called with a line of text per stage (default: nothing).
     """
@@ -489,6 +491,20 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return _Response(e, {v: (model_pred + (m - y_base), np.maximum(model_var + (var - v_base), 0.0))
                              for v, (m, var) in base.points.items()}, {}, levels_real=False, bounds=base.bounds)
 
+    def beyond(response: _Response, effect: Effect, theta: float, tol: float) -> float | None:
+        """Where to simulate next when the optimum ``theta`` sits on the outermost simulated value and the
+        plausible range goes on (the interpolation cannot judge past its last value: a response that saturates
+        there, as soil friction's does, is pinned on it); None when it is not pinned. The step is the outer
+        spacing of the values or half their distance from the scene's own value, whichever is larger."""
+        xs, (lo, hi) = response.values(), response.bounds
+        if len(xs) < 2:
+            return None
+        if abs(theta - xs[-1]) <= tol and hi - xs[-1] > tol:
+            return float(min(hi, xs[-1] + max(xs[-1] - xs[-2], 0.5 * abs(xs[-1] - effect.off))))
+        if abs(theta - xs[0]) <= tol and xs[0] - lo > tol:
+            return float(max(lo, xs[0] - max(xs[1] - xs[0], 0.5 * abs(effect.off - xs[0]))))
+        return None
+
     def rank(model_pred, model_var, model_dev, model_chi2, model_dof, exclude=()) -> list:
         ranking = []
         for e in candidates:
@@ -497,7 +513,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             response = on_model(e, model_pred, model_var)
             theta, chi2, dev, _ = problem.best(response, response.bounds)
             explained = (model_chi2 - chi2) / max(model_chi2 - model_dof, 1e-9)
-            ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta,
+            span = e.bounds[1] - e.bounds[0]
+            pinned = beyond(response, e, theta, max(0.03 * abs(theta), 0.002 * span)) is not None
+            ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta, "pinned": pinned,
                             "chi2": chi2, "delta_bic": dev - model_dev + math.log(N),
                             "explained_fraction": float(min(max(explained, 0.0), 1.0)),
                             "cross_validated_rmse": problem.loo(response, response.bounds), "stage": "interpolated"})
@@ -521,6 +539,13 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         for _ in range(max_evaluations):
             theta, _, _, delta = problem.best(response, response.bounds)
             tol = max(0.03 * abs(theta), 0.002 * span)  # a simulated value this near is the optimum
+            further = beyond(response, effect, theta, tol)
+            if further is not None:  # pinned on its last simulated value: simulate past it, then search again
+                try:
+                    run_at(effect, further, delta, fixed, delta0, stage, response)
+                except RunFailed as exc:
+                    exclude(response, effect, further, exc)
+                continue
             if any(abs(v - theta) <= tol and np.allclose(response.real[v][2], delta, rtol=0.05, atol=1e-9)
                    for v in response.real):
                 break
@@ -612,7 +637,13 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return (f.predicted, f.variance, entry["bic"], entry["cross_validated_rmse"], f.delta), entry["chi2"], k_params
 
     if not null_consistent:
-        leading = [r["effect"] for r in ranking if r["delta_bic"] < 0][:fit_top]
+        # the fit_top leading candidates, every other one whose interpolated ΔBIC is within bic_margin of the
+        # best (the interpolation cannot tell them apart: real runs must), and every one whose interpolated optimum
+        # is pinned on its outermost simulated value (its ΔBIC there is only a bound: soil friction's saturating
+        # response ranked it fourth on data made with it, 2026-12-22)
+        negative = [r for r in ranking if r["delta_bic"] < 0]
+        leading = [r["effect"] for k, r in enumerate(negative)
+                   if k < fit_top or r["delta_bic"] <= negative[0]["delta_bic"] + bic_margin or r.get("pinned")]
         fitted = evaluate(leading, model, [], len(free) + 1, "")
         fits_report.extend(fitted)
         best = next((f for f in fitted if f["accepted"]), None)

@@ -179,10 +179,11 @@ def run_triaxial_series(scene, confining_pressures, folder, *, prism=None, seeds
         w = csv.writer(f)
         w.writerow(["lab.confining_pressure [Pa]", "lab.seed"]
                    + [f"{k} [{u}]" for k, (u, _) in TRIAXIAL_MEASURES.items()]
-                   + ["particles", "steps", "wall_time [s]", "width_x [m]", "width_y [m]", "height [m]"])
+                   + ["peak_at_end", "particles", "steps", "wall_time [s]", "width_x [m]", "width_y [m]", "height [m]"])
         for r, m, (_, seed) in zip(results, measures, tests):
             w.writerow([f"{r.confining_pressure:.9g}", seed] + [f"{m[k]:.9g}" for k in TRIAXIAL_MEASURES]
-                       + [r.particles, r.steps, f"{r.wall_seconds:.3f}"] + [f"{v:.9g}" for v in r.initial_size])
+                       + [int(r.peak_at_end), r.particles, r.steps, f"{r.wall_seconds:.3f}"]
+                       + [f"{v:.9g}" for v in r.initial_size])
     fit = None
     if len({p for p, _ in tests}) >= 2:
         fit = fit_mohr_coulomb_triaxial([r.confining_pressure for r in results],
@@ -275,6 +276,13 @@ def _triaxial(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
+    at_end = [r for r in out["results"] if r.peak_at_end]
+    for r in at_end:
+        print(f"warning: sigma_3 {r.confining_pressure:.6g} Pa: the deviator is largest at the end of the loading: no "
+              f"peak within the test, its strength is a lower bound; lengthen --axial-strain", file=sys.stderr)
+    if at_end:
+        print(f"warning: {len(at_end)} of {len(out['results'])} tests end before their peak: the fit above "
+              "underestimates the peak strength", file=sys.stderr)
     return _servo_verdict([(f"sigma_3 {r.confining_pressure:.6g} Pa", m["confining_error"])
                            for r, m in zip(out["results"], out["measures"])], prism.servo_error_limit,
                           "confining pressure")

@@ -191,6 +191,18 @@ class TriaxialResult:
         return float(self.smoothed_deviator()[1].max())
 
     @property
+    def peak_at_end(self) -> bool:
+        """True when the peak's rows end at the last row of the axial loading, or its centre lies in the last
+        :data:`~warpdem.lab.shear_box.PEAK_END_FRACTION` of the axial strain: the deviator was still rising when the
+        test ended, so the "peak" is a lower bound of the strength (lengthen ``axial_strain``)."""
+        from .shear_box import PEAK_END_FRACTION
+
+        rows, mean = self.smoothed_deviator()
+        last = int(np.argmax(mean)) == len(mean) - 1
+        eps = self.axial_strain
+        return bool(last or eps[self.peak_index] >= (1.0 - PEAK_END_FRACTION) * float(eps[self.shearing][-1]))
+
+    @property
     def peak_index(self) -> int:
         """Index (in the full history) of the row at the centre of the peak's run of rows."""
         rows, mean = self.smoothed_deviator()
