@@ -217,3 +217,19 @@ def test_a_deviator_still_rising_at_the_end_is_called_so():
     assert rising.peak_at_end and rising.peak_deviator_stress < 200e3
     assert not softening.peak_at_end
     assert softening.axial_strain[softening.peak_index] == pytest.approx(0.03, abs=0.002)
+
+
+def test_plane_strain_holds_the_y_walls_and_sigma2_lies_between():
+    """TriaxialPrism.plane_strain: in the axial loading the y walls stay where the isotropic preparation left them
+    (w_y constant, bit for bit) while the x walls hold sigma_3 (2 %, as in axisymmetric compression) and the prism
+    bulges along x; the y walls' stress sigma_2 then lies between sigma_3 and sigma_1 (from the isotropic state an
+    elastic solid gives d sigma_2 = nu d sigma_1, 0 < nu < 1/2; a granular one stays inside the same bounds)."""
+    prism = TriaxialPrism(axial_strain=0.02, plane_strain=True)
+    r, = triaxial_tests(load_scene(SCENE), [54e3], prism, seeds=[1], device=DEVICE)
+    s = r.shearing
+    assert r.plane_strain and np.all(r.width_y[s] == r.initial_size[1])
+    assert r.width_x[s][-1] > r.initial_size[0]  # bulging along x only
+    assert r.confining_error() < 0.02
+    k = r.peak_index
+    sigma2, sigma1 = r.intermediate_stress[k], r.axial_stress[k]
+    assert r.confining_pressure < sigma2 < sigma1, (r.confining_pressure, sigma2, sigma1)

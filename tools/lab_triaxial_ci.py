@@ -37,12 +37,14 @@ def main():
     parser.add_argument("--seeds", type=int, default=2)
     parser.add_argument("--scale", type=float, default=1.0, help="prism size over seed 000's 63.4 x 31.7 mm")
     parser.add_argument("--axial-speed", type=float, default=None, help="platen speed [m/s] (default 0.02)")
+    parser.add_argument("--plane-strain", action="store_true", help="hold the y walls in the axial loading")
     parser.add_argument("--out", default="out/lab_triaxial_ci")
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args()
     scene = load_scene("scenes/lab_shear_ci.usda")
     base = TriaxialPrism()
     prism = dataclasses.replace(base, width=base.width * args.scale, height=base.height * args.scale,
+                                plane_strain=args.plane_strain,
                                 **({} if args.axial_speed is None else {"axial_speed": args.axial_speed}))
     d_mean = sum(bed_radius_range(scene.bed))
     seeds = list(range(1, args.seeds + 1))
@@ -50,7 +52,8 @@ def main():
     out = run_triaxial_series(scene, PRESSURES, args.out, prism=prism, seeds=seeds, device=args.device)
     wall = time.perf_counter() - start
     tests = [{"confining_pressure": r.confining_pressure, "seed": s, "particles": r.particles,
-              "size": list(r.initial_size), "peak_at_end": r.peak_at_end, **m}
+              "size": list(r.initial_size), "peak_at_end": r.peak_at_end,
+              "sigma2_at_peak": float(r.intermediate_stress[r.peak_index]), **m}
              for r, m, s in zip(out["results"], out["measures"], [s for s in seeds for _ in PRESSURES])]
 
     def fit(rows):

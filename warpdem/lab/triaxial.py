@@ -118,6 +118,10 @@ class TriaxialPrism(LabSample):
             (no end restraint; None: the scene's soil-wall values).
         prep_friction: Inter-particle friction during the preparation [-] (0: a dense sample whatever the tested
             friction, as the shear box's; None: the tested friction throughout).
+        plane_strain: In the axial loading, hold the y walls where the isotropic preparation left them (no strain
+            along y, as the soil on a direct shear box's plane): sigma_3 is held on the x walls only, and the y
+            walls' stress is the intermediate principal stress sigma_2 (``TriaxialResult.intermediate_stress``).
+            False, the default: axisymmetric compression, sigma_3 on all four walls.
     """
 
     width: float = 0.0317
@@ -129,6 +133,7 @@ class TriaxialPrism(LabSample):
     overhang: float | None = None
     fill: float = 0.54
     samples: int = 400
+    plane_strain: bool = False
 
 
 @dataclass
@@ -148,6 +153,13 @@ class TriaxialResult:
     steps: int
     wall_seconds: float
     info: dict = field(default_factory=dict)
+    plane_strain: bool = False     # the y walls held in the axial loading (TriaxialPrism.plane_strain)
+
+    @property
+    def intermediate_stress(self) -> np.ndarray:
+        """sigma_2 [Pa] per row: the mean stress on the y walls (in plane strain, the walls held; otherwise about
+        sigma_3)."""
+        return self.lateral_stress[:, 2:].mean(axis=1)
 
     @property
     def deviator_stress(self) -> np.ndarray:
@@ -211,7 +223,8 @@ class TriaxialResult:
     def confining_error(self, start_up: float = 0.1) -> float:
         """Largest |sigma_wall / sigma_3 - 1| [-] over the four lateral walls and the axial loading's rows after its
         first ``start_up`` fraction."""
-        return servo_error(self.lateral_stress, self.confining_pressure, self.shearing, start_up)
+        held = self.lateral_stress[:, :2] if self.plane_strain else self.lateral_stress  # x0, x1 (, y0, y1)
+        return servo_error(held, self.confining_pressure, self.shearing, start_up)
 
     def curve(self) -> dict:
         """The axial loading: axial strain [-], deviator [Pa], volumetric strain [-], mean lateral stress [Pa]."""
@@ -390,8 +403,11 @@ def _face_tools(prism: TriaxialPrism, faces: dict, sigma3: float, gains: tuple, 
                               world=world, drive=top_drive)
     walls = prism_faces(x, y, (faces["bottom"] - e, faces["top"] + e), floor=False, overhang=e)
     for name, v, t in walls:
-        drive = ServoDrive(axis=_OUTWARD[name], target_force=sigma3 * areas[0 if name[0] == "x" else 1],
-                           gain=gain_wall, start_step=0 if loading else plan["fall_steps"], **common)
+        if loading and prism.plane_strain and name[0] == "y":  # held where the preparation left it
+            drive = StartDrive(velocity=(0.0, 0.0, 0.0), start_step=0)
+        else:
+            drive = ServoDrive(axis=_OUTWARD[name], target_force=sigma3 * areas[0 if name[0] == "x" else 1],
+                               gain=gain_wall, start_step=0 if loading else plan["fall_steps"], **common)
         tools[name] = DrivenTool(name, v, t, BOX_MATERIAL, record_every=every, world=world, drive=drive)
     return tools, (low, high, areas)
 
@@ -481,7 +497,8 @@ def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPr
         phases[k].append((sim, w2, phases[k][0][0].state.step_count if phases[k] else 0, True))
     sim.step(plan["shear_steps"])
     wall = time.perf_counter() - start
-    return [_result(sigma3, ph, n, sum(p[0].state.step_count for p in ph), wall / len(tests))
+    return [replace(_result(sigma3, ph, n, sum(p[0].state.step_count for p in ph), wall / len(tests)),
+                    plane_strain=bool(prism.plane_strain))
             for (sigma3, _), ph, (_, n) in zip(tests, phases, sim.model.world_ranges)]
 
 
