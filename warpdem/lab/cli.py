@@ -276,16 +276,23 @@ def _triaxial(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
-    at_end = [r for r in out["results"] if r.peak_at_end]
-    for r in at_end:
-        print(f"warning: sigma_3 {r.confining_pressure:.6g} Pa: the deviator is largest at the end of the loading: no "
-              f"peak within the test, its strength is a lower bound; lengthen --axial-strain", file=sys.stderr)
-    if at_end:
-        print(f"warning: {len(at_end)} of {len(out['results'])} tests end before their peak: the fit above "
-              "underestimates the peak strength", file=sys.stderr)
+    _warn_peaks_at_end([(f"sigma_3 {r.confining_pressure:.6g} Pa: the deviator", r.peak_at_end)
+                        for r in out["results"]], "--axial-strain")
     return _servo_verdict([(f"sigma_3 {r.confining_pressure:.6g} Pa", m["confining_error"])
                            for r, m in zip(out["results"], out["measures"])], prism.servo_error_limit,
                           "confining pressure")
+
+
+def _warn_peaks_at_end(tests: list, option: str) -> None:
+    """Warn (stderr) about each test whose largest stress is at the end of its loading (``tests``: (label, peak at
+    end) each): its strength is a lower bound, and the Mohr-Coulomb fit underestimates the peak strength."""
+    at_end = [label for label, flag in tests if flag]
+    for label in at_end:
+        print(f"warning: {label} is largest at the end of the test: no peak within it, its strength is a lower "
+              f"bound; lengthen {option}", file=sys.stderr)
+    if at_end:
+        print(f"warning: {len(at_end)} of {len(tests)} tests end before their peak: the fit above underestimates "
+              "the peak strength", file=sys.stderr)
 
 
 def _servo_verdict(tests: list, limit: float, what: str) -> int:
@@ -330,14 +337,8 @@ def _shear(args) -> int:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
-    at_end = [r for r in out["results"] if r.peak_at_end]
-    for r in at_end:
-        print(f"warning: sigma_n {r.normal_stress:.6g} Pa: the shear stress is largest at the end of the shear "
-              f"({1e3 * r.peak_displacement:.3g} mm): no peak within the test, its strength is a lower bound; "
-              f"lengthen --displacement", file=sys.stderr)
-    if at_end:
-        print(f"warning: {len(at_end)} of {len(out['results'])} tests end before their peak: the fit above "
-              "underestimates the peak strength", file=sys.stderr)
+    _warn_peaks_at_end([(f"sigma_n {r.normal_stress:.6g} Pa: the shear stress ({1e3 * r.peak_displacement:.3g} mm)",
+                         r.peak_at_end) for r in out["results"]], "--displacement")
     return _servo_verdict([(f"sigma_n {r.normal_stress:.6g} Pa", r.normal_stress_error()) for r in out["results"]],
                           box.servo_error_limit, "normal stress")
 
