@@ -36,6 +36,24 @@ def test_a_batched_sweep_gives_the_table_of_runs_made_one_by_one(tmp_path):
     assert len({round(r["draught_mean"], 9) for r in batched.rows}) == 4
 
 
+def test_worlds_with_beds_of_their_own_are_their_runs_made_one_by_one(tmp_path):
+    # the calibration loop's replicates: other bed seeds, each world its own settled bed, one simulation
+    scene = tiny_scene()
+    plan = grid_plan(scene, ["bed.seed=1,2", "tool.depth=0.02,0.03"])
+    alone = run_sweep(scene, plan, tmp_path / "alone", workers=0, previews=False, plots=False, batch=1)
+    batched = run_sweep(scene, plan, tmp_path / "batched", workers=0, previews=False, plots=False, batch=4)
+    assert [r["status"] for r in batched.rows] == ["done"] * 4, [r["error"] for r in batched.rows]
+    assert [r["batch"] for r in batched.rows] == [4] * 4
+    assert len({r["bed"] for r in batched.rows}) == 2  # two beds in the one simulation
+    assert _cells(read_table(batched.csv)[1]) == _cells(read_table(alone.csv)[1])
+    for a, b in zip(alone.rows, batched.rows):
+        assert (tmp_path / "alone" / a["folder"] / "forces.csv").read_bytes() == \
+            (tmp_path / "batched" / b["folder"] / "forces.csv").read_bytes()
+    # the beds differ: the same depth on the other bed gives another draught
+    by = {(r["bed.seed"], r["tool.depth"]): r["draught_mean"] for r in batched.rows}
+    assert by[(1, 0.02)] != by[(2, 0.02)] and by[(1, 0.03)] != by[(2, 0.03)]
+
+
 def test_runs_that_cannot_share_a_simulation_are_kept_apart(tmp_path):
     scene = tiny_scene()
     tasks = [{"index": k, "scene": scene, "condition": c, "folder": str(tmp_path)}

@@ -4,9 +4,10 @@
 
     results = run_batch([scene_a, scene_b, scene_c], ["out/a", "out/b", "out/c"], device="cuda:0")
 
-Scenes can share a simulation when they differ only in their tools (depth, speed, rake, shape, start...):
-the same settled bed, bin, materials, pairs, contact law, time step and frames (:func:`batch_key`). Each
-scene's bed is the shared bed carved for its own tools (as :func:`warpdem.scene.build.build_simulation`
+Scenes can share a simulation when they differ only in their tools (depth, speed, rake, shape, start...)
+and their beds (another seed: the replicates of the calibration loop; another fill): the same bin, materials,
+pairs, contact law, time step and frames (:func:`batch_key`). Each scene's bed is its own settled bed (made
+once for the scenes that share it) carved for its own tools (as :func:`warpdem.scene.build.build_simulation`
 does for one run), each scene is a world (warpdem.engine.model.ModelBuilder.begin_world), and tool j of
 every scene is one :class:`~warpdem.interactions.tool_group.ToolGroup`, so a step is one set of launches
 for them all. Each world's results (frames, forces.csv, report.json, previews) are written into its own
@@ -41,11 +42,11 @@ __all__ = ["run_batch", "batch_key", "batch_problems"]
 
 
 def batch_key(scene: Scene) -> str:
-    """A digest of everything but the tools' own specs (their count stays in): scenes with the same key can run
-    as worlds of one simulation."""
+    """A digest of everything but the tools' own specs (their count stays in) and the bed: scenes with the same
+    key can run as worlds of one simulation, each world with its own bed (worlds never touch)."""
     rest = tuple((f.name, getattr(scene, f.name)) for f in dataclasses.fields(scene)
-                 if f.name not in ("name", "description", "tools"))
-    text = repr((rest, tuple(repr(t.material) for t in scene.tools), bed_key(scene)))
+                 if f.name not in ("name", "description", "tools", "bed"))
+    text = repr((rest, tuple(repr(t.material) for t in scene.tools)))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -57,7 +58,7 @@ def batch_problems(scenes: list[Scene]) -> list[str]:
     keys = [batch_key(s) for s in scenes]
     for k, (scene, key) in enumerate(zip(scenes, keys)):
         if key != keys[0]:
-            problems.append(f"scene {k} ('{scene.name}') differs from scene 0 in more than its tools (bed, bin, "
+            problems.append(f"scene {k} ('{scene.name}') differs from scene 0 in more than its tools and bed (bin, "
                             "materials, pairs, contact law or run settings): run it in a batch of its own")
         if scene.bonds is not None:
             problems.append(f"scene {k} ('{scene.name}') has bonds: bonded beds are not batched yet")
@@ -99,12 +100,17 @@ def _run(scenes, folders, device, previews, progress):
         (folder / "checkpoint.npz").unlink(missing_ok=True)
         scene_files.append(folder / "scene.usda")
         save_scene(scene, scene_files[-1])
-    # the bed: every scene's is the same (batch_key); each folder holds it when the sweep linked it there
-    bed = make_bed(scenes[0], device=device, cache_dir=folders[0])
+    # each scene's own bed, settled once for the scenes that share it (each folder holds it where the sweep
+    # linked it there)
+    settled = {}
+    for scene, folder in zip(scenes, folders):
+        if bed_key(scene) not in settled:
+            settled[bed_key(scene)] = make_bed(scene, device=device, cache_dir=folder)
     settle_seconds = time.perf_counter() - started
     built = time.perf_counter()
     beds, tools = [], []
     for k, scene in enumerate(scenes):
+        bed = settled[bed_key(scene)]
         misplaced = placement_problems(scene, surface=bed.surface)
         if misplaced:
             raise SceneError([f"scene {k} ('{scene.name}'): {p.path}: {p.message}" for p in misplaced], "batch")

@@ -214,15 +214,14 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
 
 def batches(tasks: list[dict], size: int) -> list[list[dict]]:
     """The tasks in groups that can share a simulation (warpdem.scene.batch.batch_key: they differ only in their
-    tools), at most ``size`` a group, in plan order within each group; a task that cannot be batched is a group
-    of its own."""
+    tools and beds), at most ``size`` a group, in plan order within each group; a task that cannot be batched is
+    a group of its own."""
     from ..scene.batch import batch_key, batch_problems
-    from ..scene.build import bed_key
 
     groups: dict = {}
     for task in tasks:
-        scene, bed_scene = _task_scenes(task)
-        key = (batch_key(scene), bed_key(bed_scene)) if not batch_problems([scene]) else ("alone", task["index"])
+        scene, _ = _task_scenes(task)
+        key = batch_key(scene) if not batch_problems([scene]) else ("alone", task["index"])
         groups.setdefault(key, []).append(task)
     out = []
     for group in groups.values():
