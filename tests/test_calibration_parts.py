@@ -163,6 +163,37 @@ def test_a_run_the_physics_refused_is_not_made_again(tmp_path, monkeypatch):
     assert runs.run([{"soil.friction": 0.4}], "cached")[0]["draught"] == 1.0 and len(made) == 5
 
 
+def test_a_stage_stopped_half_way_keeps_the_runs_it_made(tmp_path, monkeypatch):
+    """Each run of a stage is kept in the cache as its row comes (run_sweep's on_row), so that a stage stopped
+    half way (a killed process, a device call's time limit) makes only the runs it had not made when run again."""
+    from types import SimpleNamespace
+
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.sweep import execute
+
+    made = []
+
+    def sweep(scene, plan, folder, on_row=None, **options):
+        for i, c in enumerate(plan.conditions):
+            if c["soil.friction"] == 0.3 and not made.count(0.3):
+                made.append(0.3)
+                raise KeyboardInterrupt  # stopped while making the second run
+            made.append(c["soil.friction"])
+            on_row({"run": i, "status": "done", "wall_time": 0.1,
+                    **{measure_key(q): c["soil.friction"] for q in QUANTITIES}})
+        return SimpleNamespace(rows=[{"status": "done", "wall_time": 0.1,
+                                      **{measure_key(q): c["soil.friction"] for q in QUANTITIES}}
+                                     for c in plan.conditions])
+
+    monkeypatch.setattr(execute, "run_sweep", sweep)
+    settings = [{"soil.friction": 0.2}, {"soil.friction": 0.3}]
+    with pytest.raises(KeyboardInterrupt):
+        RunCache(blade_scene(), tmp_path).run(settings, "stopped")
+    again = RunCache(blade_scene(), tmp_path)  # a new process: only the disk cache
+    assert [r["draught"] for r in again.run(settings, "again")] == [0.2, 0.3]
+    assert made == [0.2, 0.3, 0.3] and again.runs_made == 1  # the first run was not made again
+
+
 def test_lab_measured_data_and_their_errors(tmp_path):
     """Lab tests as measured data: lab.normal_stress in kPa converted to Pa, shear_strength a quantity; a lab
     column beside tool-run quantities, an unknown lab path and a non-positive normal stress are refused,

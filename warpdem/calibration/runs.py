@@ -235,10 +235,17 @@ class RunCache:
             if self.progress:
                 self.progress(f"{stage}: {len(todo)} DEM runs ({len(keys) - len(todo)} from the cache)")
             resume = (folder / "sweep.csv").exists()
+            todo_keys = list(todo)
+
+            def keep(row: dict) -> None:
+                # each run is kept as its row comes: a stage stopped half way keeps the runs it made
+                if row.get("status") == "done":
+                    self._store(todo_keys[int(row["run"])], self._measures(row))
+
             result = run_sweep(self.scene, Plan(factors, conditions), folder, workers=self.workers,
                                device=self.device, client=self.client, scheduler=self.scheduler, resume=resume,
                                window=self.window, share_bed=tuple(f for f in factors if not f.startswith("bed.")),
-                               previews=False, plots=False, batch=self.batch)
+                               previews=False, plots=False, batch=self.batch, on_row=keep)
             failed, died = [], []
             for k, row in zip(todo, result.rows):
                 if row.get("status") != "done":
@@ -248,9 +255,7 @@ class RunCache:
                     if str(row.get("error", "")).startswith(_REFUSALS):
                         self._store_refusal(k, f"{folder}/{message}")
                     continue
-                out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
-                out["wall_time"] = float(row.get("wall_time", math.nan))
-                self._store(k, out)
+                self._store(k, self._measures(row))
             self.runs_made += len(todo) - len(failed)
             if self.progress:
                 self.progress(f"{stage}: done in {time.perf_counter() - start:.1f} s")
@@ -262,6 +267,13 @@ class RunCache:
                                 f"failed (under {folder}): " + "; ".join((failed + list(refused.values()))[:3]))
         self.runs_used.update(keys)
         return [dict(self._load(k)) for k in keys]
+
+    @staticmethod
+    def _measures(row: dict) -> dict:
+        """The cached measures of a sweep row: quantity name -> value [SI], and ``wall_time`` [s]."""
+        out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
+        out["wall_time"] = float(row.get("wall_time", math.nan))
+        return out
 
     def _run_lab(self, todo: dict, stage: str) -> None:
         """Run the lab tests of ``todo`` (key -> settings) and keep their measures (see :meth:`run`)."""
