@@ -4,7 +4,7 @@ only on the scene, the design and the effect library (the baseline, the replicat
 levels) are made once and reused by every data set calibrated against the same scene.
 
 A run's key is the SHA-256 of the scene's USD text, its settings and warpdem's source (:func:`code_digest`:
-another version of the code runs it again); its measures are kept as
+another version of the code runs it again; a tool run's key leaves out the lab's source); its measures are kept as
 ``<cache>/runs/<key>.json`` (written whole, then renamed: a stopped calibration loses no finished
 run); a run the physics refused (an overlap or time-step guard) is kept as ``<key>.refused`` with its
 error, so that the same settings are not run again. The runs of one stage go out together (one sweep
@@ -43,16 +43,22 @@ _NOT_IN_RUNS = {"calibration/loop.py", "calibration/stats.py", "calibration/repo
                 "calibration/synthetic.py", "cli.py"}
 
 
-@functools.lru_cache(maxsize=1)
-def code_digest() -> str:
+_NOT_IN_TOOL_RUNS = ("lab/", "bench/")
+"""Folders of the package a tool run never imports (the lab tests; benchmark cases, which reach a run only as
+a scene, and the scene is in the key): a change there leaves the cached tool runs valid."""
+
+
+@functools.lru_cache(maxsize=2)
+def code_digest(lab: bool = True) -> str:
     """SHA-256 of warpdem's source files that make a run (every .py of the package but :data:`_NOT_IN_RUNS`,
-    by relative path): part of every cache key, so that a run cached by other code (another version, a
-    change to the engine or the lab tests) is run again rather than reused."""
+    by relative path; with ``lab`` False, a tool run's, without :data:`_NOT_IN_TOOL_RUNS` too): part of every
+    cache key, so that a run cached by other code (another version, a change to the engine or the lab tests)
+    is run again rather than reused."""
     root = Path(__file__).resolve().parent.parent
     h = hashlib.sha256()
     for path in sorted(root.rglob("*.py")):
         name = path.relative_to(root).as_posix()
-        if name not in _NOT_IN_RUNS:
+        if name not in _NOT_IN_RUNS and (lab or not name.startswith(_NOT_IN_TOOL_RUNS)):
             h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
     return h.hexdigest()[:16]
 
@@ -165,7 +171,8 @@ class RunCache:
 
     def key(self, settings: dict) -> str:
         """The cache key of a run: the scene, its settings (path -> value) and the code that runs it."""
-        text = json.dumps({"scene": self._scene_digest, "code": code_digest(),
+        lab = any(is_lab_path(p) for p in settings)
+        text = json.dumps({"scene": self._scene_digest, "code": code_digest(lab=lab),
                            "window": list(self.window) if self.window else None,
                            "settings": {k: _text(v) for k, v in sorted(settings.items())}}, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:24]
