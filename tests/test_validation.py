@@ -89,16 +89,20 @@ def test_overlap_past_its_bound_stops_the_run_naming_step_and_particle():
         sim.step(10)
 
 
-def test_non_finite_state_stops_the_run_naming_step_and_particle():
-    """A NaN velocity (what a diverging run produces) stops the run at that step, naming the particle."""
+@pytest.mark.parametrize("field,component,value", [("particle_velocity", 0, np.nan),
+                                                   ("particle_angular_velocity", 2, np.inf),
+                                                   ("particle_velocity", 1, -np.inf)])
+def test_non_finite_state_stops_the_run_naming_step_and_particle(field, component, value):
+    """A NaN or infinite velocity or spin (what a diverging run produces) stops the run at that step, naming
+    the particle."""
     b = ModelBuilder(gravity=(0, 0, -9.81))
     m = b.add_material(material())
     b.add_particles([(0.0, 0, 0), (0.1, 0, 0), (0.2, 0, 0)], 0.005, m)
     sim = Simulation(b.finalize(DEVICE), dt=1e-5)
     sim.step(7)
-    v = sim.velocities()
-    v[2, 0] = np.nan
-    sim.state.particle_velocity.assign(v)
+    v = getattr(sim.state, field).numpy()
+    v[2, component] = value
+    getattr(sim.state, field).assign(v)
     with pytest.raises(SimulationError, match=r"non-finite position or velocity at step 7 .*particle 2: "
                                               r"the time step is likely too large"):
         sim.step(10)

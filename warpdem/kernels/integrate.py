@@ -28,8 +28,13 @@ def local_damping(f: wp.vec3, v: wp.vec3, alpha: float):
 
 
 @wp.func
-def is_finite_vec3(v: wp.vec3):
-    return wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])
+def all_finite(x: wp.vec3, v: wp.vec3, w: wp.vec3):
+    """Whether every component of x, v and w is finite: one test of their sum, which is NaN or infinite if any
+    component is (NaN propagates, inf + -inf is NaN). On Warp's CPU backend nine wp.isfinite calls cost about
+    12 ns a particle, half the integration; the sum and one call cost under 1 ns (tools/BENCHMARKS.md, "CPU
+    integration"). A sum that overflows needs components near 1e38, far past any guard."""
+    s = (x[0] + x[1] + x[2]) + (v[0] + v[1] + v[2]) + (w[0] + w[1] + w[2])
+    return wp.isfinite(s)
 
 
 @wp.kernel
@@ -77,7 +82,7 @@ def integrate_particles(
     x = x_old + dx
     particle_position[i] = x
     particle_position_error[i] = dx - (x - x_old)
-    if not (is_finite_vec3(x) and is_finite_vec3(v) and is_finite_vec3(w)):
+    if not all_finite(x, v, w):
         wp.atomic_min(status, STATUS_NAN_STEP, counters[0])
         wp.atomic_min(status, STATUS_NAN_PARTICLE, i)
     moved = x - position_at_rebuild[i]
