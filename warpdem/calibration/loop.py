@@ -26,7 +26,8 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    (χ²_null − χ²_k)/(χ²_null − dof) and the leave-one-condition-out error.
 4. **Fit and select.** The leading candidates (``fit_top``, and any within ``bic_margin`` of the best) are
    fitted with real runs: the interpolated optimum is simulated, added to the interpolation, and the optimum
-   found again, until it lands on a simulated value (``max_evaluations``); an optimum pinned on the outermost
+   found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); a run
+   set the physics refuses bounds the search half way back to the nearest value that ran; an optimum pinned on the outermost
    simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
    null model's, and its value is inside its plausible range and not at a bound. A second effect may
@@ -445,13 +446,19 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
 
     # 3. attribution: the library's response patterns
     def exclude(response: _Response, effect: Effect, theta: float, exc: Exception) -> None:
-        """Runs at ``theta`` failed: search only values nearer ``off`` from now on."""
+        """Runs at ``theta`` failed: search only values nearer ``off`` from now on, at most half way from the
+        nearest value that ran to ``theta`` (a refusal far past the last good value, e.g. a time-step bound,
+        then costs one or two tries, not one a percent of the range)."""
         lo, hi = response.bounds
         span = effect.bounds[1] - effect.bounds[0]
         if theta >= effect.off:
-            hi = min(hi, theta - 0.01 * span)
+            ran = [v for v in response.values() if v < theta]
+            half = 0.5 * (theta - max(ran)) if ran else 0.0
+            hi = min(hi, theta - max(0.01 * span, half))
         else:
-            lo = max(lo, theta + 0.01 * span)
+            ran = [v for v in response.values() if v > theta]
+            half = 0.5 * (min(ran) - theta) if ran else 0.0
+            lo = max(lo, theta + max(0.01 * span, half))
         response.bounds = (lo, max(hi, lo))
         notes.append(f"{effect.name} at {theta:.4g} {effect.unit}: runs failed ({str(exc)[:300]}); its search is "
                      f"limited to {lo:.4g} .. {hi:.4g} {effect.unit}")
@@ -534,11 +541,22 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         response.points[theta] = (mean - (problem.J @ delta if len(delta) else 0.0), var)
         return mean, var
 
+    def at_optimum(response: _Response, effect: Effect, theta: float, chi2_min: float):
+        """Whether a simulated value v stands for the optimum ``theta``: within 3 % of it (or 0.2 % of the
+        plausible range) and inside the optimum's interval (:func:`interval`), so that where the data pin the
+        value closer than 3 % (low noise: the paper-sized bed) the fit goes on to the value itself."""
+        span = effect.bounds[1] - effect.bounds[0]
+        tol = max(0.03 * abs(theta), 0.002 * span)
+        lo, hi = interval(response, effect, chi2_min, max(N - len(free) - 1, 1))
+        floor = 0.0005 * span  # a value this near is the optimum whatever the interval
+        return lambda v: abs(v - theta) <= tol and (lo <= v <= hi or abs(v - theta) <= floor)
+
     def fit_real(effect: Effect, response: _Response, fixed: list, delta0, stage: str) -> _Fit:
         span = effect.bounds[1] - effect.bounds[0]
         for _ in range(max_evaluations):
-            theta, _, _, delta = problem.best(response, response.bounds)
-            tol = max(0.03 * abs(theta), 0.002 * span)  # a simulated value this near is the optimum
+            theta, chi2_at, _, delta = problem.best(response, response.bounds)
+            tol = max(0.03 * abs(theta), 0.002 * span)
+            near = at_optimum(response, effect, theta, chi2_at)  # a simulated value this near is the optimum
             further = beyond(response, effect, theta, tol)
             if further is not None:  # pinned on its last simulated value: simulate past it, then search again
                 try:
@@ -546,23 +564,23 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 except RunFailed as exc:
                     exclude(response, effect, further, exc)
                 continue
-            if any(abs(v - theta) <= tol and np.allclose(response.real[v][2], delta, rtol=0.05, atol=1e-9)
+            if any(near(v) and np.allclose(response.real[v][2], delta, rtol=0.05, atol=1e-9)
                    for v in response.real):
                 break
-            if not len(free) and response.levels_real and any(abs(v - theta) <= tol for v in response.points):
+            if not len(free) and response.levels_real and any(near(v) for v in response.points):
                 break
             try:
                 run_at(effect, theta, delta, fixed, delta0, stage, response)
             except RunFailed as exc:
                 exclude(response, effect, theta, exc)
         # the final model: a simulated value as run, the nearest the interpolated optimum
-        theta, _, _, delta = problem.best(response, response.bounds)
-        tol = max(0.03 * abs(theta), 0.002 * span)
-        near = [v for v in response.real if abs(v - theta) <= tol]
+        theta, chi2_at, _, delta = problem.best(response, response.bounds)
+        is_near = at_optimum(response, effect, theta, chi2_at)
+        near = [v for v in response.real if is_near(v)]
         if near:
             v = min(near, key=lambda x: abs(x - theta))
             mean, var, delta, _ = response.real[v]
-        elif not len(free) and response.levels_real and any(abs(v - theta) <= tol for v in response.points):
+        elif not len(free) and response.levels_real and any(is_near(v) for v in response.points):
             v = min(response.points, key=lambda x: abs(x - theta))
             (mean, var), delta = response.points[v], np.zeros(0)
         else:
