@@ -268,3 +268,53 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
         pull_off = np.max(k * math.pi / 4.0 * delta * (4.0 * r - delta)
                           - 4.0 / 3.0 * e_star * math.sqrt(0.5 * r) * delta ** 1.5)
         assert 0.6 * 6.0 * pull_off / (math.pi * (2.0 * r) ** 2) == pytest.approx(strength, rel=0.03)
+
+
+def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
+    """The loop against an analytic response instead of DEM runs (run_sweep replaced): draught and vertical force
+    follow depth, rake and speed and rise as 1 + 4 mu_r^2 with the soil's rolling friction mu_r, the other
+    candidates of the library change nothing, and the replicates' beds shift the forces by +0.1, 0, -0.1 %. The data are
+    that response at mu_r = 0.173 with a 0.2 % uncertainty: the interpolation between the library's levels
+    (0, 0.1, 0.25) misses the optimum, and a fit that stopped within 3 % of it would leave chi2 far above the
+    noise (the paper-sized bed's cohesion, tools/BENCHMARKS.md). The reference is the generating value: the fit
+    must come within 0.5 % of it, inside its own interval, with chi2 at the noise."""
+    from types import SimpleNamespace
+
+    from warpdem.bench.blade_ci import DESIGN
+    from warpdem.calibration import calibrate
+    from warpdem.calibration.measured import QUANTITIES, MeasuredData, measure_key
+    from warpdem.calibration.synthetic import full_design
+    from warpdem.sweep import execute
+
+    scene = blade_scene()
+    true = 0.173
+
+    def forces(c, mu_r, seed):
+        base = (1.0 + c["tool.depth"] / 0.02) * (1.0 + c["tool.geometry.rake_deg"] / 90.0) * (1.0 + 0.3 * c["tool.speed"])
+        shift = 1.0 + 1e-3 * (2 - seed) if seed else 1.0  # the replicates' beds (seeds 1-3): +0.1, 0, -0.1 %
+        return 10.0 * base * (1.0 + 4.0 * mu_r ** 2) * shift, 4.0 * base * (1.0 + 2.0 * mu_r ** 2) * shift
+
+    def sweep(scene_, plan, folder, on_row=None, **options):
+        rows = []
+        for i, c in enumerate(plan.conditions):
+            mu_r = float(c.get("soil.rolling_friction", 0.0))
+            d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)))
+            row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
+                   measure_key("draught"): d, measure_key("vertical"): v}
+            if on_row is not None:
+                on_row(row)
+            rows.append(row)
+        return SimpleNamespace(rows=rows)
+
+    monkeypatch.setattr(execute, "run_sweep", sweep)
+    conditions = full_design(DESIGN)
+    values = np.array([forces(c, true, 0) for c in conditions])
+    data = MeasuredData(list(DESIGN), conditions, ["draught", "vertical"], values, 2e-3 * values,
+                        np.zeros(len(conditions), bool), sd_given=[True, True])
+    result = calibrate(data, scene, tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
+                       effects="rolling_resistance,cohesion,soil_friction")
+    assert result.chosen_effect == "rolling_resistance", (result.verdict, result.ranking[:3])
+    fit = result.parameters["soil.rolling_friction"]
+    assert abs(fit["value"] - true) <= 0.005 * true, fit
+    assert fit["interval"][0] <= fit["value"] <= fit["interval"][1], fit
+    assert result.verdict == "effect_added" and chi2_sf(result.design["chi2_final"], result.design["dof_final"]) >= 0.01
