@@ -270,14 +270,12 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
         assert 0.6 * 6.0 * pull_off / (math.pi * (2.0 * r) ** 2) == pytest.approx(strength, rel=0.03)
 
 
-def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
-    """The loop against an analytic response instead of DEM runs (run_sweep replaced): draught and vertical force
-    follow depth, rake and speed and rise as 1 + 4 mu_r^2 with the soil's rolling friction mu_r, the other
-    candidates of the library change nothing, and the replicates' beds shift the forces by +0.1, 0, -0.1 %. The data are
-    that response at mu_r = 0.173 with a 0.2 % uncertainty: the interpolation between the library's levels
-    (0, 0.1, 0.25) misses the optimum, and a fit that stopped within 3 % of it would leave chi2 far above the
-    noise (the paper-sized bed's cohesion, tools/BENCHMARKS.md). The reference is the generating value: the fit
-    must come within 0.5 % of it, inside its own interval, with chi2 at the noise."""
+def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None):
+    """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
+    force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
+    mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
+    -0.1 %; runs with mu_r above ``refuse_above`` are refused as a time-step guard refuses them. The data: the
+    response at mu_r = ``true``, 0.2 % uncertainty."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -286,18 +284,19 @@ def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
     from warpdem.calibration.synthetic import full_design
     from warpdem.sweep import execute
 
-    scene = blade_scene()
-    true = 0.173
-
     def forces(c, mu_r, seed):
         base = (1.0 + c["tool.depth"] / 0.02) * (1.0 + c["tool.geometry.rake_deg"] / 90.0) * (1.0 + 0.3 * c["tool.speed"])
-        shift = 1.0 + 1e-3 * (2 - seed) if seed else 1.0  # the replicates' beds (seeds 1-3): +0.1, 0, -0.1 %
+        shift = 1.0 + 1e-3 * (2 - seed) if seed else 1.0
         return 10.0 * base * (1.0 + 4.0 * mu_r ** 2) * shift, 4.0 * base * (1.0 + 2.0 * mu_r ** 2) * shift
 
     def sweep(scene_, plan, folder, on_row=None, **options):
         rows = []
         for i, c in enumerate(plan.conditions):
             mu_r = float(c.get("soil.rolling_friction", 0.0))
+            if refuse_above is not None and mu_r > refuse_above:
+                rows.append({"run": i, "status": "failed", "folder": f"runs/run_{i:03d}",
+                             "error": f"TimeStepError: time step too large at mu_r = {mu_r:g}"})
+                continue
             d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)))
             row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
                    measure_key("draught"): d, measure_key("vertical"): v}
@@ -311,10 +310,38 @@ def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
     values = np.array([forces(c, true, 0) for c in conditions])
     data = MeasuredData(list(DESIGN), conditions, ["draught", "vertical"], values, 2e-3 * values,
                         np.zeros(len(conditions), bool), sd_given=[True, True])
-    result = calibrate(data, scene, tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
-                       effects="rolling_resistance,cohesion,soil_friction")
+    return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
+                     effects="rolling_resistance,cohesion,soil_friction")
+
+
+def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
+    """The loop against an analytic response instead of DEM runs (run_sweep replaced): draught and vertical force
+    follow depth, rake and speed and rise as 1 + 4 mu_r^2 with the soil's rolling friction mu_r, the other
+    candidates of the library change nothing, and the replicates' beds shift the forces by +0.1, 0, -0.1 %. The data are
+    that response at mu_r = 0.173 with a 0.2 % uncertainty: the interpolation between the library's levels
+    (0, 0.1, 0.25) misses the optimum, and a fit that stopped within 3 % of it would leave chi2 far above the
+    noise (the paper-sized bed's cohesion, tools/BENCHMARKS.md). The reference is the generating value: the fit
+    must come within 0.5 % of it, inside its own interval, with chi2 at the noise."""
+    true = 0.173
+    result = _analytic_loop(tmp_path, monkeypatch, true)
     assert result.chosen_effect == "rolling_resistance", (result.verdict, result.ranking[:3])
     fit = result.parameters["soil.rolling_friction"]
     assert abs(fit["value"] - true) <= 0.005 * true, fit
     assert fit["interval"][0] <= fit["value"] <= fit["interval"][1], fit
     assert result.verdict == "effect_added" and chi2_sf(result.design["chi2_final"], result.design["dof_final"]) >= 0.01
+
+
+def test_a_refused_value_bounds_the_search_half_way_back(tmp_path, monkeypatch):
+    """The analytic response of _analytic_loop with runs above mu_r = 0.33 refused (as the liquid bridge's
+    viscous bound refuses high viscosities): the data at 0.31 lie past the library's last level (0.25), the
+    search steps past it into the refused range, and the next try must bracket the limit (half way from the last
+    value that ran to the refused one), not step back 1 % of the range at a time (which spent every evaluation
+    on refusals) nor give up the values between (which ended at the bound of what ran, rejected). Reference: the
+    generating value, within 1 %."""
+    true = 0.31
+    result = _analytic_loop(tmp_path, monkeypatch, true, refuse_above=0.33)
+    assert result.verdict == "effect_added" and result.chosen_effect == "rolling_resistance", (
+        result.verdict, result.ranking[:2], result.notes)
+    fit = result.parameters["soil.rolling_friction"]
+    assert abs(fit["value"] - true) <= 0.01 * true, (fit, result.notes)
+    assert any("runs failed" in n for n in result.notes)  # the refusal is reported

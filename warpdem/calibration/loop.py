@@ -26,8 +26,9 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    (χ²_null − χ²_k)/(χ²_null − dof) and the leave-one-condition-out error.
 4. **Fit and select.** The leading candidates (``fit_top``, and any within ``bic_margin`` of the best) are
    fitted with real runs: the interpolated optimum is simulated, added to the interpolation, and the optimum
-   found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); a run
-   set the physics refuses bounds the search half way back to the nearest value that ran; an optimum pinned on the outermost
+   found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); past a
+   run set the physics refuses, the next try is at most half way from the last value that ran to the refused
+   one (the limit bracketed); an optimum pinned on the outermost
    simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
    null model's, and its value is inside its plausible range and not at a bound. A second effect may
@@ -115,6 +116,7 @@ class _Response:
     real: dict  # value -> ((C, Q) real mean as run, (C, Q) variance, delta, settings)
     levels_real: bool = True  # the points are runs of this very model (not shifted onto another model)
     bounds: tuple | None = None  # the searched range: the effect's plausible range, less values whose runs failed
+    refused: tuple = (None, None)  # the nearest values below / above the scene's own whose runs were refused
 
     def values(self) -> list:
         return sorted(self.points)
@@ -446,19 +448,18 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
 
     # 3. attribution: the library's response patterns
     def exclude(response: _Response, effect: Effect, theta: float, exc: Exception) -> None:
-        """Runs at ``theta`` failed: search only values nearer ``off`` from now on, at most half way from the
-        nearest value that ran to ``theta`` (a refusal far past the last good value, e.g. a time-step bound,
-        then costs one or two tries, not one a percent of the range)."""
+        """Runs at ``theta`` failed: search only values nearer ``off`` from now on (and remember the refused
+        value: :func:`toward_refusal` then bisects between it and the nearest value that ran)."""
         lo, hi = response.bounds
         span = effect.bounds[1] - effect.bounds[0]
+        below, above = response.refused
         if theta >= effect.off:
-            ran = [v for v in response.values() if v < theta]
-            half = 0.5 * (theta - max(ran)) if ran else 0.0
-            hi = min(hi, theta - max(0.01 * span, half))
+            hi = min(hi, theta - 0.01 * span)
+            above = theta if above is None else min(above, theta)
         else:
-            ran = [v for v in response.values() if v > theta]
-            half = 0.5 * (min(ran) - theta) if ran else 0.0
-            lo = max(lo, theta + max(0.01 * span, half))
+            lo = max(lo, theta + 0.01 * span)
+            below = theta if below is None else max(below, theta)
+        response.refused = (below, above)
         response.bounds = (lo, max(hi, lo))
         notes.append(f"{effect.name} at {theta:.4g} {effect.unit}: runs failed ({str(exc)[:300]}); its search is "
                      f"limited to {lo:.4g} .. {hi:.4g} {effect.unit}")
@@ -551,6 +552,23 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         floor = 0.0005 * span  # a value this near is the optimum whatever the interval
         return lambda v: abs(v - theta) <= tol and (lo <= v <= hi or abs(v - theta) <= floor)
 
+    def toward_refusal(response: _Response, theta: float) -> float:
+        """The value to simulate for the optimum ``theta``: ``theta`` itself, or, where it lies past every value
+        that ran toward one whose runs were refused (a time-step or overlap guard), at most half way from the
+        last value that ran to the refused one: the refusal limit is bracketed in a few tries, not a percent of
+        the range at a time, and a value between the two is not given up untried."""
+        below, above = response.refused
+        xs = response.values()
+        if above is not None:
+            ran = [v for v in xs if v < above]
+            if ran and theta > max(ran):
+                return float(min(theta, 0.5 * (max(ran) + above)))
+        if below is not None:
+            ran = [v for v in xs if v > below]
+            if ran and theta < min(ran):
+                return float(max(theta, 0.5 * (min(ran) + below)))
+        return theta
+
     def fit_real(effect: Effect, response: _Response, fixed: list, delta0, stage: str) -> _Fit:
         span = effect.bounds[1] - effect.bounds[0]
         for _ in range(max_evaluations):
@@ -569,10 +587,11 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 break
             if not len(free) and response.levels_real and any(near(v) for v in response.points):
                 break
+            trial = toward_refusal(response, theta)
             try:
-                run_at(effect, theta, delta, fixed, delta0, stage, response)
+                run_at(effect, trial, delta, fixed, delta0, stage, response)
             except RunFailed as exc:
-                exclude(response, effect, theta, exc)
+                exclude(response, effect, trial, exc)
         # the final model: a simulated value as run, the nearest the interpolated optimum
         theta, chi2_at, _, delta = problem.best(response, response.bounds)
         is_near = at_optimum(response, effect, theta, chi2_at)
