@@ -499,6 +499,11 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return _Response(e, {v: (model_pred + (m - y_base), np.maximum(model_var + (var - v_base), 0.0))
                              for v, (m, var) in base.points.items()}, {}, levels_real=False, bounds=base.bounds)
 
+    def optimum_tolerance(effect: Effect, theta: float) -> float:
+        """How near [unit of the parameter] a simulated value must be to stand for the optimum ``theta``: 3 % of
+        it, or 0.2 % of the plausible range."""
+        return max(0.03 * abs(theta), 0.002 * (effect.bounds[1] - effect.bounds[0]))
+
     def beyond(response: _Response, effect: Effect, theta: float, tol: float) -> float | None:
         """Where to simulate next when the optimum ``theta`` sits on the outermost simulated value and the
         plausible range goes on (the interpolation cannot judge past its last value: a response that saturates
@@ -521,8 +526,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             response = on_model(e, model_pred, model_var)
             theta, chi2, dev, _ = problem.best(response, response.bounds)
             explained = (model_chi2 - chi2) / max(model_chi2 - model_dof, 1e-9)
-            span = e.bounds[1] - e.bounds[0]
-            pinned = beyond(response, e, theta, max(0.03 * abs(theta), 0.002 * span)) is not None
+            pinned = beyond(response, e, theta, optimum_tolerance(e, theta)) is not None
             ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta, "pinned": pinned,
                             "chi2": chi2, "delta_bic": dev - model_dev + math.log(N),
                             "explained_fraction": float(min(max(explained, 0.0), 1.0)),
@@ -546,10 +550,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         """Whether a simulated value v stands for the optimum ``theta``: within 3 % of it (or 0.2 % of the
         plausible range) and inside the optimum's interval (:func:`interval`), so that where the data pin the
         value closer than 3 % (low noise: the paper-sized bed) the fit goes on to the value itself."""
-        span = effect.bounds[1] - effect.bounds[0]
-        tol = max(0.03 * abs(theta), 0.002 * span)
+        tol = optimum_tolerance(effect, theta)
         lo, hi = interval(response, effect, chi2_min, max(N - len(free) - 1, 1))
-        floor = 0.0005 * span  # a value this near is the optimum whatever the interval
+        floor = 0.0005 * (effect.bounds[1] - effect.bounds[0])  # a value this near is the optimum whatever the interval
         return lambda v: abs(v - theta) <= tol and (lo <= v <= hi or abs(v - theta) <= floor)
 
     def toward_refusal(response: _Response, theta: float) -> float:
@@ -570,12 +573,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return theta
 
     def fit_real(effect: Effect, response: _Response, fixed: list, delta0, stage: str) -> _Fit:
-        span = effect.bounds[1] - effect.bounds[0]
         for _ in range(max_evaluations):
             theta, chi2_at, _, delta = problem.best(response, response.bounds)
-            tol = max(0.03 * abs(theta), 0.002 * span)
             near = at_optimum(response, effect, theta, chi2_at)  # a simulated value this near is the optimum
-            further = beyond(response, effect, theta, tol)
+            further = beyond(response, effect, theta, optimum_tolerance(effect, theta))
             if further is not None:  # pinned on its last simulated value: simulate past it, then search again
                 try:
                     run_at(effect, further, delta, fixed, delta0, stage, response)

@@ -262,7 +262,8 @@ class RunCache:
                     if str(row.get("error", "")).startswith(_REFUSALS):
                         self._store_refusal(k, f"{folder}/{message}")
                     continue
-                self._store(k, self._measures(row))
+                if self._load(k) is None:  # kept already as its row came (keep), unless resumed from a sweep.csv
+                    self._store(k, self._measures(row))
             self.runs_made += len(todo) - len(failed)
             if self.progress:
                 self.progress(f"{stage}: done in {time.perf_counter() - start:.1f} s")
