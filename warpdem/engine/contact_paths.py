@@ -102,12 +102,18 @@ class OncePath(ParticlePath):
 
     def launch(self, sim, state: State) -> None:
         k, m, s = sim.contact_kernels, sim.model, state
+        # the CPU runs a kernel's threads in index order: the pair's owner adds the partner's share itself
+        serial = 1 if wp.get_device(self.device).is_cpu else 0
+        if serial:
+            s.particle_force.zero_()
+            s.particle_torque.zero_()
         wp.launch(k.pair_forces, dim=m.particle_count, device=self.device, inputs=[
-            *_model_arguments(sim), *_motion(s), s.neighbor_count, s.neighbor_index, self.lower, s.wall_near,
-            s.counters, s.contact_history, s.wall_history],
+            *_model_arguments(sim), serial, *_motion(s), s.neighbor_count, s.neighbor_index, self.lower,
+            s.wall_near, s.counters, s.contact_history, s.wall_history],
             outputs=[self.load, s.particle_force, s.particle_torque, s.status])
-        wp.launch(gather_forces, dim=m.particle_count, device=self.device, inputs=[
-            s.neighbor_index, self.lower, self.mirror, self.load], outputs=[s.particle_force, s.particle_torque])
+        if not serial:
+            wp.launch(gather_forces, dim=m.particle_count, device=self.device, inputs=[
+                s.neighbor_index, self.lower, self.mirror, self.load], outputs=[s.particle_force, s.particle_torque])
 
 
 class SlotPath(ParticlePath):

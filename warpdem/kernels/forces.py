@@ -14,7 +14,10 @@ Three ways to the forces (the same physics; float32 sums in another order):
   adds to each particle the negated force and the torque stored in the slots of its
   lower-index partners, found through ``neighbor_mirror`` (lists are sorted by index,
   lower partners first, see kernels.neighbors). It costs a pass, and a store and a load
-  of two vectors per pair in contact.
+  of two vectors per pair in contact. On the CPU (``serial_scatter``) there is no gather: Warp's
+  CPU backend runs a kernel's threads one after another in index order, so thread i may add a
+  pair's negated force and torque to its higher-index partner j directly (j's thread runs later
+  and starts from what its lower partners added): a fixed order, run to run, with no atomics.
 - :func:`slot_forces` then :func:`gather_slot_forces`: one thread per list slot (s, i)
   evaluates that pair as in :func:`contact_forces` (both owners, body a the lower index) and
   stores particle i's share in the slot; one thread per particle then sums its slots in
@@ -363,6 +366,7 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         wall_material: wp.array(dtype=wp.int32),
         dt: float,
         overlap_limit: float,
+        serial_scatter: int,
         # State in:
         particle_position: wp.array(dtype=wp.vec3),
         particle_velocity: wp.array(dtype=wp.vec3),
@@ -384,10 +388,15 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
         partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
         [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
-        its walls."""
+        its walls. With ``serial_scatter`` (1: the CPU only, whose threads run in index order; force
+        and torque zeroed before the launch) it adds them to j instead of storing them, and i's sum
+        starts from what its lower partners added: no gather follows."""
         i = wp.tid()
         force = wp.vec3(0.0)
         torque = wp.vec3(0.0)
+        if serial_scatter != 0:
+            force = particle_force[i]
+            torque = particle_torque[i]
         step = counters[0]
         for s in range(neighbor_lower[i], neighbor_count[i]):
             j = neighbor_index[s, i]
@@ -398,8 +407,12 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
             if touch:
                 force += f
                 torque += ta
-                pair_load[s, i] = PairLoad(f[0], f[1], f[2], tb[0], tb[1], tb[2])
-            elif wp.length_sq(pair_load[s, i]) != 0.0:
+                if serial_scatter != 0:
+                    particle_force[j] = particle_force[j] - f
+                    particle_torque[j] = particle_torque[j] + tb
+                else:
+                    pair_load[s, i] = PairLoad(f[0], f[1], f[2], tb[0], tb[1], tb[2])
+            elif serial_scatter == 0 and wp.length_sq(pair_load[s, i]) != 0.0:
                 # apart: the slot is zero (written only if it was not; the build zeroes new slots)
                 pair_load[s, i] = PairLoad()
         force, torque = wall_contacts(settings, table, particle_radius, particle_mass, particle_inertia,
