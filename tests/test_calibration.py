@@ -14,7 +14,8 @@ used; each data set then costs its own realisations and fits.
 Acceptance: for each effect of EFFECTS (two at this scale; issue 15 asks four), the loop names that effect first, recovers its value within
 20 % and brings chi2 to the noise (p >= 0.01); the same model plus noise gives nothing_to_add; the tool
 run at half the declared speed gives unexplained with the factor the residual follows; two effects
-whose patterns coincide on this design give indistinguishable, naming both.
+whose patterns coincide on this design (the draught alone measured) give indistinguishable, naming both and
+the measurement that separates them.
 
 Cost (tools/BENCHMARKS.md, "Calibration loop"): 15-16.5 min on 2 CPU cores, most of it the first test
 (the baseline and the library's 456 runs); fewer replicates or a shorter travel each broke a verdict here.
@@ -103,15 +104,21 @@ def test_effect_outside_the_library_is_unexplained(cache, tmp_path):
 
 
 def test_coinciding_patterns_are_indistinguishable(cache, tmp_path):
-    # a viscous (rate) force and rolling resistance both raise draught and vertical force roughly in
-    # proportion to the force itself over this design (patterns with cosine 0.95): data with the rate
-    # effect (0.9 Pa s) cannot tell them apart
-    result = _loop(_data(cache, {"rate": 0.9}, seed=0), cache, tmp_path / "pair")
+    # a viscous (rate) force and rolling resistance both raise the draught roughly in proportion to itself over
+    # this design (patterns at cosine 0.98): from data with the rate effect (0.9 Pa s) that measure the draught
+    # alone, the two cannot be told apart; the vertical force, which they change differently, would (the issue:
+    # "draught and vertical force separate effects that draught alone cannot"). With both forces measured the
+    # two were separable or not by the realisation (2026-12-22: chosen rate at chi2 11 against rolling's 21
+    # on one set of beds, rolling at 9.0 against rate's 23.3 on the same beds run by other float rounding).
+    data = engine_made_data(blade_scene(), full_design(DESIGN), cache, effects={"rate": 0.9}, quantities=("draught",),
+                            relative_noise=NOISE, realisations=2, seed=0, workers=WORKERS)
+    result = _loop(data, cache, tmp_path / "pair")
     assert result.verdict == "effect_added"
     pairs = [set(i["effects"]) for i in result.indistinguishable]
     assert {"rate", "rolling_resistance"} in pairs, (result.ranking, result.indistinguishable)
     entry = next(i for i in result.indistinguishable if set(i["effects"]) == {"rate", "rolling_resistance"})
     assert "speed" in " ".join(entry["separating_test"])  # tests at other speeds separate a rate effect
+    assert "measure vertical" in (entry["separating_measurement"] or ""), entry  # so does the vertical force
 
 
 def test_command_line_report(cache, tmp_path):

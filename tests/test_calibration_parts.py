@@ -270,12 +270,13 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
         assert 0.6 * 6.0 * pull_off / (math.pi * (2.0 * r) ** 2) == pytest.approx(strength, rel=0.03)
 
 
-def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None):
+def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
+                   error="TimeStepError: time step too large"):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
-    -0.1 %; runs with mu_r above ``refuse_above`` are refused as a time-step guard refuses them. The data: the
-    response at mu_r = ``true``, 0.2 % uncertainty."""
+    -0.1 %; runs with mu_r above ``refuse_above`` fail with ``error`` (as a time-step guard refuses them). The data: the
+    response at mu_r = ``true``, with a relative ``uncertainty`` (0.2 %)."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -295,7 +296,7 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None):
             mu_r = float(c.get("soil.rolling_friction", 0.0))
             if refuse_above is not None and mu_r > refuse_above:
                 rows.append({"run": i, "status": "failed", "folder": f"runs/run_{i:03d}",
-                             "error": f"TimeStepError: time step too large at mu_r = {mu_r:g}"})
+                             "error": f"{error} at mu_r = {mu_r:g}"})
                 continue
             d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)))
             row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
@@ -308,7 +309,7 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None):
     monkeypatch.setattr(execute, "run_sweep", sweep)
     conditions = full_design(DESIGN)
     values = np.array([forces(c, true, 0) for c in conditions])
-    data = MeasuredData(list(DESIGN), conditions, ["draught", "vertical"], values, 2e-3 * values,
+    data = MeasuredData(list(DESIGN), conditions, ["draught", "vertical"], values, uncertainty * values,
                         np.zeros(len(conditions), bool), sd_given=[True, True])
     return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
                      effects="rolling_resistance,cohesion,soil_friction")
@@ -328,6 +329,23 @@ def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
     fit = result.parameters["soil.rolling_friction"]
     assert abs(fit["value"] - true) <= 0.005 * true, fit
     assert fit["interval"][0] <= fit["value"] <= fit["interval"][1], fit
+    assert fit["interval"][0] < true < fit["interval"][1], fit  # the data are the response itself, no noise
+
+
+def test_an_interval_narrower_than_the_grid_step_is_resolved(tmp_path, monkeypatch):
+    """The paper-sized cohesion fit (tools/BENCHMARKS.md, 2026-12-22 H100) reported 1.175e6 J/m^3 with the interval
+    [1.1875e6, 1.1875e6]: one value of the grid of 801 it was read from (a step of 1/800 of the plausible range),
+    the fitted value outside it, and the optimum itself found on a grid of 1/400 of the range (2 % of that value).
+    Here the analytic response of _analytic_loop with data at mu_r = 0.173 known to 0.02 %: its interval is
+    narrower than such a step. Reference: the generating value (the data are the response itself, no noise) must
+    lie inside an interval of nonzero width that also holds the fitted value, within 0.1 % of the truth."""
+    true = 0.173
+    result = _analytic_loop(tmp_path, monkeypatch, true, uncertainty=2e-4)
+    assert result.chosen_effect == "rolling_resistance", (result.verdict, result.ranking[:3])
+    fit = result.parameters["soil.rolling_friction"]
+    lo, hi = fit["interval"]
+    assert lo < hi and lo <= fit["value"] <= hi and lo < true < hi, fit
+    assert abs(fit["value"] - true) <= 1e-3 * true, fit
     assert result.verdict == "effect_added" and chi2_sf(result.design["chi2_final"], result.design["dof_final"]) >= 0.01
 
 
@@ -345,3 +363,35 @@ def test_a_refused_value_bounds_the_search_half_way_back(tmp_path, monkeypatch):
     fit = result.parameters["soil.rolling_friction"]
     assert abs(fit["value"] - true) <= 0.01 * true, (fit, result.notes)
     assert any("runs failed" in n for n in result.notes)  # the refusal is reported
+
+
+def test_a_refusal_past_the_last_level_is_bracketed_from_that_level(tmp_path, monkeypatch):
+    """The paper-sized rate fit (tools/BENCHMARKS.md, 2026-12-22 H100): data at 1.3 Pa s past the library's last
+    level (1.0), the step past that level (1.7) refused by the time step, and the search stepped back from the
+    refused value 0.1 at a time (1.6, 1.5: refused) until its evaluations ran out, ending on the level, 23 % low:
+    the step past the outermost level did not bracket the refusal from the level that ran. Here the analytic
+    response of _analytic_loop with runs above mu_r = 0.30 refused and data at 0.255, 2 % past the last level
+    (0.25), so that the interpolated optimum is pinned on that level (within 3 % of it, as the rate's 1.025 was
+    on 1.0) but outside its interval at 0.2 % uncertainty: the step past the level (0.40) and the next tries must
+    approach the limit half way from 0.25 each time (the step of 1 % of the range at a time spent the evaluations
+    on 0.40, 0.394, 0.388 and ended on 0.2569, outside its own interval 0.2545-0.2555). Reference: the generating
+    value, within 0.5 % (as test_a_precise_fit_goes_on_to_the_value_itself), inside the fit's interval."""
+    true = 0.255
+    result = _analytic_loop(tmp_path, monkeypatch, true, refuse_above=0.30)
+    assert result.verdict == "effect_added" and result.chosen_effect == "rolling_resistance", (
+        result.verdict, result.ranking[:2], result.notes)
+    fit = result.parameters["soil.rolling_friction"]
+    assert abs(fit["value"] - true) <= 0.005 * true, (fit, result.notes)
+    assert fit["interval"][0] <= fit["value"] <= fit["interval"][1], (fit, result.notes)
+
+
+def test_a_run_failing_with_a_fault_in_the_code_stops_the_loop(tmp_path, monkeypatch):
+    """A run that fails with an error no physics or scene check raises (here a TypeError, as a kernel launched with
+    the wrong arguments raises) is not a refusal: taken for one, the loop dropped that level or bounded its search
+    there and went on to a plausible-looking answer (the notes the only trace). It must stop, naming the error
+    and saying it is a fault, not a setting out of reach."""
+    from warpdem.calibration.runs import RunBroken
+
+    with pytest.raises(RunBroken, match=r"TypeError.*fault in warpdem"):
+        _analytic_loop(tmp_path, monkeypatch, 0.173, refuse_above=0.2,
+                       error="TypeError: pair_forces() takes 22 positional arguments but 21 were given")

@@ -58,7 +58,7 @@ def _calibrate(args) -> int:
 
     from .effects import EffectError
     from .loop import CalibrationError
-    from .runs import RunFailed, WorkerDied
+    from .runs import RunBroken, RunFailed, WorkerDied
 
     try:
         result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free,
@@ -67,7 +67,7 @@ def _calibrate(args) -> int:
                            scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite, progress=progress)
     except (CalibrationError, EffectError) as exc:
         raise SceneError([str(exc)], source="warpdem calibrate") from None
-    except (RunFailed, WorkerDied) as exc:
+    except (RunFailed, RunBroken, WorkerDied) as exc:
         log.error("warpdem calibrate: %s (finished runs are kept in the cache: run again to go on)", exc)
         return 1
     added = f" ({', '.join(result.effects_added)})" if result.effects_added else ""

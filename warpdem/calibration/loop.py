@@ -28,7 +28,7 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    fitted with real runs: the interpolated optimum is simulated, added to the interpolation, and the optimum
    found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); past a
    run set the physics refuses, the next try is at most half way from the last value that ran to the refused
-   one (the limit bracketed); an optimum pinned on the outermost
+   one (the limit bracketed; refusals count apart from ``max_evaluations``); an optimum pinned on the outermost
    simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
    null model's, and its value is inside its plausible range and not at a bound. A second effect may
@@ -36,7 +36,9 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
 5. **Honesty.** ``unexplained`` when the final model's χ² is still not consistent with noise, with what
    the residual follows (:func:`~warpdem.calibration.stats.residual_structure`). Candidates whose fitted
    predictions differ from the chosen one's by less than ``separation`` combined standard uncertainties
-   over the design, or whose BIC is within ``bic_margin`` of it (no strong evidence either way), are
+   over the design, or whose BIC is within ``bic_margin`` of it (no strong evidence either way), or whose fit
+   is consistent with noise too while its pattern over the design is nearly parallel to the chosen one's
+   (:data:`PARALLEL_COSINE`: the data reject neither, and the two explain the same shape), are
    ``indistinguishable``: named, with the
    measurement that would separate them (the simulated quantity, not measured here, whose predictions
    differ most; and the library's lab test).
@@ -62,6 +64,14 @@ from .measured import QUANTITIES, MeasuredData, is_lab_data, read_measured
 from .runs import RunCache, RunFailed, replicate_settings
 
 __all__ = ["calibrate", "Calibration", "CalibrationError"]
+
+
+PARALLEL_COSINE = 0.9
+"""Two fitted effects both consistent with noise whose patterns over the design (each model's change from the model
+without them, in standard uncertainties) have at least this cosine are called indistinguishable whatever their BIC:
+the data reject neither, and a BIC difference between two fits within the noise is the noise's own (on the CI
+blade data made with a rate effect, rolling resistance fitted to chi2 9.0 and the true rate to 23.3, both for 15
+dof, patterns at cosine 0.95: 2026-12-22)."""
 
 
 class CalibrationError(ValueError):
@@ -197,15 +207,24 @@ class _Problem:
         return np.array([self.fit_free(*response.at(t), mask)[2] for t in grid])
 
     def best(self, response: _Response, bounds, mask=None) -> tuple[float, float, float, np.ndarray]:
-        """The value within ``bounds`` minimising the deviance of the interpolated response (a fine grid
-        that includes every simulated value); its χ², deviance and free step."""
+        """The value within ``bounds`` minimising the deviance of the interpolated response (a grid of 401
+        values that includes every simulated value, then 201 between the neighbours of its best: a resolution
+        of 1e-5 of the range, where 1/400 of it was 2 % of the paper-sized cohesion's value); its χ², deviance
+        and free step."""
         lo, hi = bounds
         grid = np.unique(np.concatenate([np.linspace(lo, hi, 401),
                                          [v for v in response.values() if lo <= v <= hi]]))
         dev = self.profile(response, grid, mask)
         i = int(np.argmin(dev))
-        delta, chi2, d = self.fit_free(*response.at(grid[i]), mask)
-        return float(grid[i]), chi2, d, delta
+        if len(grid) > 2:
+            fine = np.linspace(grid[max(i - 1, 0)], grid[min(i + 1, len(grid) - 1)], 201)
+            fine_dev = self.profile(response, fine, mask)
+            j = int(np.argmin(fine_dev))
+            theta = float(fine[j]) if fine_dev[j] < dev[i] else float(grid[i])
+        else:
+            theta = float(grid[i])
+        delta, chi2, d = self.fit_free(*response.at(theta), mask)
+        return theta, chi2, d, delta
 
     def loo(self, response: _Response, bounds) -> float:
         """Leave-one-condition-out RMS of the whitened error: each fitted row predicted by the model
@@ -305,8 +324,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         loo_ratio: Its leave-one-out error must be below this times the null model's.
         separation: Fitted candidates whose predictions differ by fewer combined standard uncertainties
             (root sum of squares over the design), or whose BIC is within ``bic_margin`` of the chosen
-            one's, are indistinguishable.
-        max_evaluations: Real run sets per fitted candidate beyond its levels.
+            one's, or that fit within the noise as well with a pattern parallel to the chosen one's
+            (:data:`PARALLEL_COSINE`), are indistinguishable.
+        max_evaluations: Real run sets per fitted candidate beyond its levels (run sets the physics refused
+            count apart: as many again at most).
         fit_top: Candidates fitted with real runs (and any other whose interpolated ΔBIC is within ``bic_margin``
             of the best).
         second_effect: Try a second effect when one was added and the residual is still above noise.
@@ -573,26 +594,29 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return theta
 
     def fit_real(effect: Effect, response: _Response, fixed: list, delta0, stage: str) -> _Fit:
-        for _ in range(max_evaluations):
+        tries = {"ran": 0, "refused": 0}  # a refused run set costs no simulation: it counts apart
+
+        def attempt(theta, delta) -> None:
+            try:
+                run_at(effect, theta, delta, fixed, delta0, stage, response)
+                tries["ran"] += 1
+            except RunFailed as exc:
+                exclude(response, effect, theta, exc)
+                tries["refused"] += 1
+
+        while tries["ran"] < max_evaluations and tries["refused"] < max_evaluations:
             theta, chi2_at, _, delta = problem.best(response, response.bounds)
             near = at_optimum(response, effect, theta, chi2_at)  # a simulated value this near is the optimum
             further = beyond(response, effect, theta, optimum_tolerance(effect, theta))
             if further is not None:  # pinned on its last simulated value: simulate past it, then search again
-                try:
-                    run_at(effect, further, delta, fixed, delta0, stage, response)
-                except RunFailed as exc:
-                    exclude(response, effect, further, exc)
+                attempt(toward_refusal(response, further), delta)  # past a refusal: half way back from the level
                 continue
             if any(near(v) and np.allclose(response.real[v][2], delta, rtol=0.05, atol=1e-9)
                    for v in response.real):
                 break
             if not len(free) and response.levels_real and any(near(v) for v in response.points):
                 break
-            trial = toward_refusal(response, theta)
-            try:
-                run_at(effect, trial, delta, fixed, delta0, stage, response)
-            except RunFailed as exc:
-                exclude(response, effect, trial, exc)
+            attempt(toward_refusal(response, theta), delta)
         # the final model: a simulated value as run, the nearest the interpolated optimum
         theta, chi2_at, _, delta = problem.best(response, response.bounds)
         is_near = at_optimum(response, effect, theta, chi2_at)
@@ -620,13 +644,27 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return _Fit(v, delta0 + delta if len(delta) else delta0, chi2, dev, mean, var)
 
     def interval(response: _Response, effect: Effect, chi2_min: float, dof: int) -> list:
+        """The values whose profile deviance is within max(1, χ²/dof) of its least (one standard uncertainty,
+        scaled up where the fit leaves χ² above its dof) [unit of the parameter]: a grid of 801 values, each
+        edge then found again on 101 values between the last grid value inside and the first outside (an
+        interval narrower than the grid's step was one value wide, and could exclude the fitted value)."""
         lo, hi = response.bounds
-        grid = np.unique(np.concatenate([np.linspace(lo, hi, 801), response.values()]))
+        theta = problem.best(response, response.bounds)[0]
+        grid = np.unique(np.concatenate([np.linspace(lo, hi, 801), response.values(), [theta]]))
         grid = grid[(grid >= lo) & (grid <= hi)]
         dev = problem.profile(response, grid)
-        scale = max(1.0, chi2_min / max(dof, 1))
-        inside = grid[dev <= dev.min() + scale]
-        return [float(inside.min()), float(inside.max())]
+        limit = dev.min() + max(1.0, chi2_min / max(dof, 1))
+        inside = np.flatnonzero(dev <= limit)
+        first, last = int(inside.min()), int(inside.max())
+        edges = []
+        for inner, outer in ((first, first - 1), (last, last + 1)):
+            if not 0 <= outer < len(grid):
+                edges.append(float(grid[inner]))
+                continue
+            fine = np.linspace(grid[inner], grid[outer], 101)
+            fine_dev = problem.profile(response, fine)
+            edges.append(float(fine[np.flatnonzero(fine_dev <= limit).max()]))
+        return [min(edges), max(edges)]
 
     def evaluate(names: list, model, fixed: list, k_params: int, label: str) -> list:
         """Fit each named candidate with real runs on top of ``model`` (pred, var, bic, loo, delta)."""
@@ -688,7 +726,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         if best is not None:
             model, model_chi2, model_k = adopt(best, len(free) + 1)
             indistinguishable = _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q,
-                                                   replicates, separation, bic_margin, runs, conditions, replicas)
+                                                   replicates, separation, bic_margin, runs, conditions, replicas,
+                                                   null_pred, N - len(free) - 1, alpha)
             if second_effect and not stats.consistent_with_noise(model_chi2, N - model_k, alpha=alpha):
                 dev1 = best["bic"] - model_k * math.log(N)
                 second = rank(model[0], model[1], dev1, model_chi2, N - model_k, exclude=(best["effect"],))
@@ -823,8 +862,11 @@ def _unit(path: str) -> str:
 
 
 def _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q, replicates, separation, bic_margin,
-                       runs, conditions, replicas) -> list:
-    """The fitted candidates the data cannot tell from ``best``, each with the measurement that would."""
+                       runs, conditions, replicas, null_pred, dof, alpha) -> list:
+    """The fitted candidates the data cannot tell from ``best``, each with the measurement that would: their
+    predictions within ``separation`` combined standard uncertainties of the chosen one's, or their BIC within
+    ``bic_margin``, or both fits consistent with noise (``dof``, ``alpha``) with patterns (each model's change
+    from ``null_pred``, whitened) whose cosine is at least :data:`PARALLEL_COSINE`."""
     out = []
     fa = best["_fit"]
     for other in fitted:
@@ -834,7 +876,11 @@ def _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q, rep
         u = problem.u(0.5 * (fa.variance + fb.variance))
         apart = float(np.sqrt(np.sum(((fa.predicted - fb.predicted) / u)[problem.mask] ** 2)))
         dbic = other["bic"] - best["bic"]
-        if apart >= separation and dbic >= bic_margin:
+        pa, pb = ((fa.predicted - null_pred) / u)[problem.mask], ((fb.predicted - null_pred) / u)[problem.mask]
+        cosine = float(pa @ pb / max(np.linalg.norm(pa) * np.linalg.norm(pb), 1e-300))
+        both_fit = (stats.consistent_with_noise(fb.chi2, dof, alpha=alpha)
+                    and stats.consistent_with_noise(fa.chi2, dof, alpha=alpha))
+        if apart >= separation and dbic >= bic_margin and not (both_fit and cosine >= PARALLEL_COSINE):
             continue
         # the unmeasured quantity whose predictions differ most (in replicate noise of a mean)
         a = next(e for e in candidates if e.name == best["effect"])
@@ -855,6 +901,7 @@ def _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q, rep
                    f"by {seps[0][0]:.1f} standard uncertainties over this design") if seps and seps[0][0] >= separation \
             else None
         out.append({"effects": [best["effect"], other["effect"]], "delta_bic": dbic, "prediction_separation": apart,
+                    "pattern_cosine": cosine, "both_fit_the_noise": bool(both_fit),
                     "separating_measurement": measure, "separating_test": [a.separates_by, b.separates_by],
                     "values": {best["effect"]: best["value"], other["effect"]: other["value"]}})
     return out

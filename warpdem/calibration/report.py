@@ -134,7 +134,9 @@ def _markdown(r: dict, pngs: list) -> str:
         lines += ["", "## Indistinguishable", ""]
         for i in r["indistinguishable"]:
             lines.append(f"- **{' and '.join(i['effects'])}**: fitted predictions {i['prediction_separation']:.1f} "
-                         f"standard uncertainties apart over this design, ΔBIC {i['delta_bic']:.1f}. To separate them: "
+                         f"standard uncertainties apart over this design, ΔBIC {i['delta_bic']:.1f}"
+                         + (f"; both fit within the noise, their patterns at cosine {i['pattern_cosine']:.2f}"
+                            if i.get("both_fit_the_noise") else "") + ". To separate them: "
                          + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
     if r["residual_structure"]:
         lines += ["", "## What the residual follows", ""]

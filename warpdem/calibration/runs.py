@@ -73,6 +73,33 @@ class RunFailed(RuntimeError):
     (an overlap or time-step guard, a scene error), so that setting is out of reach."""
 
 
+class RunBroken(RuntimeError):
+    """A DEM run of the calibration raised an error that no physics or scene check raises (a TypeError, an
+    IndexError, ...: :data:`_BUG_ERRORS`): a fault in warpdem or its installation, not a setting out of reach.
+    The calibration stops rather than take it for a refusal (which would drop that level or bound the search
+    there and go on to a plausible-looking answer); finished runs are kept in the cache."""
+
+
+# error types that signal a fault in the code, not a physics refusal or a scene error: a run failing with one of
+# them stops the calibration (RunBroken)
+_BUG_ERRORS = ("TypeError", "AttributeError", "NameError", "UnboundLocalError", "IndexError", "KeyError",
+               "ZeroDivisionError", "AssertionError", "ImportError", "ModuleNotFoundError", "NotImplementedError",
+               "RecursionError", "SyntaxError")
+
+
+def _is_bug(error: str) -> bool:
+    """Whether a run's error (``Type: text``, as a sweep row holds it) is one of :data:`_BUG_ERRORS`."""
+    return str(error).split(":", 1)[0].strip() in _BUG_ERRORS
+
+
+def _stop_if_broken(broken: list, total: int, stage: str, where: str) -> None:
+    if broken:
+        raise RunBroken(f"{len(broken)} of {total} runs of stage '{stage}' failed with an error no physics or scene "
+                        f"check raises ({where}; each run's error.txt holds the traceback): " + "; ".join(broken[:2])
+                        + ". This is a fault in warpdem or its installation, not a setting out of reach: the "
+                        "calibration stops (finished runs are kept in the cache); please report it with that folder")
+
+
 class WorkerDied(RuntimeError):
     """A worker process running a DEM run died (killed, out of memory, a broken import): nothing about the
     run's settings; the calibration stops (finished runs are kept in the cache)."""
@@ -253,10 +280,12 @@ class RunCache:
                                device=self.device, client=self.client, scheduler=self.scheduler, resume=resume,
                                window=self.window, share_bed=tuple(f for f in factors if not f.startswith("bed.")),
                                previews=False, plots=False, batch=self.batch, on_row=keep)
-            failed, died = [], []
+            failed, died, broken = [], [], []
             for k, row in zip(todo, result.rows):
                 if row.get("status") != "done":
                     message = f"{row.get('folder')}: {row.get('error')}"
+                    if _is_bug(row.get("error", "")):
+                        broken.append(message)
                     (died if str(row.get("error", "")).startswith("the worker running it died") else failed).append(
                         message)
                     if str(row.get("error", "")).startswith(_REFUSALS):
@@ -270,6 +299,7 @@ class RunCache:
             if died:
                 raise WorkerDied(f"{len(died)} of {len(todo)} runs of stage '{stage}' lost their worker (under "
                                  f"{folder}): " + "; ".join(died[:2]))
+            _stop_if_broken(broken, len(todo), stage, f"under {folder}")
             if failed or refused:
                 raise RunFailed(f"{len(failed) + len(refused)} of {len(todo) + len(refused)} runs of stage '{stage}' "
                                 f"failed (under {folder}): " + "; ".join((failed + list(refused.values()))[:3]))
@@ -295,11 +325,13 @@ class RunCache:
             self.folder / "lab_samples" / code_digest()
         rows = run_lab_many(self.scene, list(todo.values()), device=self.device, workers=self.workers,
                             client=self.client, scheduler=self.scheduler, samples=samples)
-        failed, died = [], []
+        failed, died, broken = [], [], []
         for k, row in zip(todo, rows):
             if row.get("status") != "done":
                 (died if str(row.get("error", "")).startswith("the worker running it died") else failed).append(
                     f"{todo[k]}: {row.get('error')}")
+                if _is_bug(row.get("error", "")):
+                    broken.append(f"{todo[k]}: {row.get('error')}")
                 continue
             out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
             out["wall_time"] = float(row["wall_time"])
@@ -310,6 +342,7 @@ class RunCache:
         if died:
             raise WorkerDied(f"{len(died)} of {len(todo)} lab tests of stage '{stage}' lost their worker: "
                              + "; ".join(died[:2]))
+        _stop_if_broken(broken, len(todo), stage, "lab tests")
         if failed:
             raise RunFailed(f"{len(failed)} of {len(todo)} lab tests of stage '{stage}' failed: " + "; ".join(failed[:3]))
 
