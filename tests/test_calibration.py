@@ -108,8 +108,9 @@ def test_coinciding_patterns_are_indistinguishable(cache, tmp_path):
     # this design (patterns at cosine 0.98): from data with the rate effect (0.9 Pa s) that measure the draught
     # alone, the two cannot be told apart; the vertical force, which they change differently, would (the issue:
     # "draught and vertical force separate effects that draught alone cannot"). With both forces measured the
-    # two were separable or not by the realisation (2026-12-22: chosen rate at chi2 11 against rolling's 21
-    # on one set of beds, rolling at 9.0 against rate's 23.3 on the same beds run by other float rounding).
+    # two were separable or not by the realisation (2026-12-22: chosen rate at chi2 11 against rolling's
+    # interpolated 21 on one set of beds, rolling at 9.0 against rate's 23.3 on the same beds run by other float
+    # rounding).
     data = engine_made_data(blade_scene(), full_design(DESIGN), cache, effects={"rate": 0.9}, quantities=("draught",),
                             relative_noise=NOISE, realisations=2, seed=0, workers=WORKERS)
     result = _loop(data, cache, tmp_path / "pair")
