@@ -14,6 +14,9 @@ runs that differ in their tools and beds share one simulation).
 
 Writes ``summary.json`` into the output folder (per data set: verdict, chosen effect, fitted values against the
 generating value, chi2 before and after, DEM runs made and used, wall time) and prints one line a data set.
+Data sets already in that summary are skipped, so the same command can be given again after a device call's time
+limit cut it (with the run cache kept: on a warm device machine an ignored folder such as ``out/`` stays between
+calls), and goes on with the data sets it had not finished.
 """
 
 from __future__ import annotations
@@ -53,7 +56,11 @@ def main(argv=None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     summary_path = out / "summary.json"
     summary = json.loads(summary_path.read_text()) if summary_path.exists() else []
+    done = {row["data"] for row in summary}
     for text in args.effect or ["rolling_resistance=0.18"]:
+        if text in done:  # made by an earlier call with this output folder (a device call's limit cut the list)
+            print(f"== {text}: in {summary_path} already (a fresh -o makes it again)", flush=True)
+            continue
         name, _, value = text.partition("=")
         effects = {} if name == "none" else {name: float(value)}
         if name != "none" and name not in paths:
