@@ -395,3 +395,19 @@ def test_a_run_failing_with_a_fault_in_the_code_stops_the_loop(tmp_path, monkeyp
     with pytest.raises(RunBroken, match=r"TypeError.*fault in warpdem"):
         _analytic_loop(tmp_path, monkeypatch, 0.173, refuse_above=0.2,
                        error="TypeError: pair_forces() takes 22 positional arguments but 21 were given")
+
+
+def test_a_value_near_the_refusal_limit_but_clear_of_it_is_accepted(tmp_path, monkeypatch):
+    """The CI blade's rate data at 1.3 Pa s (2026-12-22, /tmp exploration with the test set-up): the rate fit reached
+    1.266 Pa s with chi2 at the noise and the best BIC, its interval 1.237-1.282, but was rejected as "at the bound"
+    because the time step refused 1.53 and the runnable range ended 0.17 above it, within 2 % of the plausible span
+    (10 Pa s): a cohesion was chosen instead and the verdict was unexplained. A limit of what can be run bounds the
+    value only where the data want more: where the fit's interval reaches it. Here the analytic response of
+    _analytic_loop with runs above mu_r = 0.31 refused and data at 0.308, 0.011 below the runnable limit (0.319)
+    and so within 2 % of the span 0.6, the interval clear of it. Reference: the generating value, within 0.5 %."""
+    true = 0.308
+    result = _analytic_loop(tmp_path, monkeypatch, true, refuse_above=0.31)
+    assert result.verdict == "effect_added" and result.chosen_effect == "rolling_resistance", (
+        result.verdict, [(r["effect"], r.get("rejected_because")) for r in result.ranking if r["stage"] == "fitted"])
+    fit = result.parameters["soil.rolling_friction"]
+    assert abs(fit["value"] - true) <= 0.005 * true, (fit, result.notes)

@@ -679,7 +679,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             bic = fit.deviance + k_params * math.log(N)
             span = effect.bounds[1] - effect.bounds[0]
             lo, hi = response.bounds
-            at_bound = (abs(fit.value - hi) <= 0.02 * span or (abs(fit.value - lo) <= 0.02 * span and lo != effect.off))
+            value_interval = interval(response, effect, fit.chi2, dof)
+            # a bound of the plausible range: within 2 % of its span; a limit of what runs (a refusal): where the
+            # fit's interval reaches it (the data want more than can be run), not merely near it
+            plausible_lo, plausible_hi = effect.bounds
+            at_bound = (abs(fit.value - plausible_hi) <= 0.02 * span
+                        or (abs(fit.value - plausible_lo) <= 0.02 * span and plausible_lo != effect.off)
+                        or (hi < plausible_hi and value_interval[1] >= hi - 1e-6 * span)
+                        or (lo > plausible_lo and lo != effect.off and value_interval[0] <= lo + 1e-6 * span))
             loo = problem.loo(response, response.bounds)
             reasons = []
             if bic - model_bic >= -bic_margin:
@@ -693,7 +700,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if fit.value == effect.off:
                 reasons.append("its best value is the scene's own (no change)")
             fitted.append({"effect": name, "parameter": effect.parameter, "unit": effect.unit, "value": fit.value,
-                           "interval": interval(response, effect, fit.chi2, dof), "chi2": fit.chi2,
+                           "interval": value_interval, "chi2": fit.chi2,
                            "chi2_per_dof": fit.chi2 / max(dof, 1), "bic": bic, "delta_bic": bic - model_bic,
                            "cross_validated_rmse": loo, "accepted": not reasons, "rejected_because": reasons,
                            "free_values": free_settings(fit.delta), "evaluations": len(response.real),
