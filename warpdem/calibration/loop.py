@@ -572,7 +572,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         plausible range) and inside the optimum's interval (:func:`interval`), so that where the data pin the
         value closer than 3 % (low noise: the paper-sized bed) the fit goes on to the value itself."""
         tol = optimum_tolerance(effect, theta)
-        lo, hi = interval(response, effect, chi2_min, max(N - len(free) - 1, 1))
+        lo, hi = interval(response, effect, chi2_min, max(N - len(free) - 1, 1), theta)
         floor = 0.0005 * (effect.bounds[1] - effect.bounds[0])  # a value this near is the optimum whatever the interval
         return lambda v: abs(v - theta) <= tol and (lo <= v <= hi or abs(v - theta) <= floor)
 
@@ -643,13 +643,15 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         chi2, dev = problem.chi2(mean, var)
         return _Fit(v, delta0 + delta if len(delta) else delta0, chi2, dev, mean, var)
 
-    def interval(response: _Response, effect: Effect, chi2_min: float, dof: int) -> list:
+    def interval(response: _Response, effect: Effect, chi2_min: float, dof: int, theta: float | None = None) -> list:
         """The values whose profile deviance is within max(1, χ²/dof) of its least (one standard uncertainty,
         scaled up where the fit leaves χ² above its dof) [unit of the parameter]: a grid of 801 values, each
         edge then found again on 101 values between the last grid value inside and the first outside (an
-        interval narrower than the grid's step was one value wide, and could exclude the fitted value)."""
+        interval narrower than the grid's step was one value wide, and could exclude the fitted value). ``theta``:
+        the optimum, where the caller has it (else found here)."""
         lo, hi = response.bounds
-        theta = problem.best(response, response.bounds)[0]
+        if theta is None:
+            theta = problem.best(response, response.bounds)[0]
         grid = np.unique(np.concatenate([np.linspace(lo, hi, 801), response.values(), [theta]]))
         grid = grid[(grid >= lo) & (grid <= hi)]
         dev = problem.profile(response, grid)

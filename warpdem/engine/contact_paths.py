@@ -88,6 +88,7 @@ class OncePath(ParticlePath):
 
     def allocate(self, capacity: int) -> None:
         n, device, pm = self.particle_count, self.device, self.particle_major
+        self.serial_scatter = 1 if wp.get_device(device).is_cpu else 0  # pair_forces' serial_scatter
         self.lower = wp.zeros(n, dtype=wp.int32, device=device)  # partners of lower index, set at each build
         self.mirror = contact_slots(capacity, n, wp.int32, device, pm)  # slot of i in the partner's list
         self.load = contact_slots(capacity, n, PairLoad, device, pm)  # force on a, torque on b, per pair
@@ -103,7 +104,7 @@ class OncePath(ParticlePath):
     def launch(self, sim, state: State) -> None:
         k, m, s = sim.contact_kernels, sim.model, state
         # the CPU runs a kernel's threads in index order: the pair's owner adds the partner's share itself
-        serial = 1 if wp.get_device(self.device).is_cpu else 0
+        serial = self.serial_scatter
         if serial:
             s.particle_force.zero_()
             s.particle_torque.zero_()
