@@ -11,13 +11,13 @@ The runs that depend only on the scene, the design and the library (baseline, re
 candidates' levels) are made once for the whole module (one run cache), as the loop is meant to be
 used; each data set then costs its own realisations and fits.
 
-Acceptance: for each effect of EFFECTS (two at this scale; issue 15 asks four), the loop names that effect first, recovers its value within
-20 % and brings chi2 to the noise (p >= 0.01); the same model plus noise gives nothing_to_add; the tool
-run at half the declared speed gives unexplained with the factor the residual follows; two effects
-whose patterns coincide on this design (the draught alone measured) give indistinguishable, naming both and
-the measurement that separates them.
+Acceptance: for each of the four effects of EFFECTS, the loop names that effect first, recovers its value
+within 20 % and brings chi2 to the noise (p >= 0.01); the same model plus noise gives nothing_to_add; the tool
+run at half the declared speed gives unexplained with the factor the residual follows; two effects whose
+patterns coincide on this design (soil and soil-tool friction, on the soil-friction data) give
+indistinguishable, naming both and the tests that separate them.
 
-Cost (tools/BENCHMARKS.md, "Calibration loop"): 15-16.5 min on 2 CPU cores, most of it the first test
+Cost (tools/BENCHMARKS.md, "Calibration loop"): about 13 min on 2 CPU cores, most of it the first test
 (the baseline and the library's 456 runs); fewer replicates or a shorter travel each broke a verdict here.
 """
 
@@ -52,15 +52,18 @@ def _loop(data, cache, out, **options):
 
 
 # effect -> (its parameter path, the data-generating value): none of the values is a level of the library.
-# At this scale (about 1,300 spheres, 10-30 % noise between realisations) these two are found and recovered.
-# Measured and not passing here (closing notes of issue 15): soil-tool adhesion (even 8e6 J/m^3) and soil
-# friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content 0.1)
-# barely above it (unexplained); a lower soil-tool friction (0.2) is taken for a lower soil friction; a rate
-# effect is indistinguishable from rolling resistance (the test below). The paper-sized bed is where the
-# other effects are to be shown.
+# At this scale (about 1,300 spheres, 10-30 % noise between realisations) these four are found and recovered
+# (2026-12-23: rolling resistance 0.205, cohesion 1.2e6, rate 1.266 Pa s, soil friction 0.2007). Measured and not
+# passing here (tools/BENCHMARKS.md): soil-tool adhesion (even 8e6 J/m^3), soil friction 0.3 or 0.35 and
+# soil-tool friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content
+# 0.1) barely above it (unexplained). Soil-tool friction 0.2 passes too (0.227, reported indistinguishable from
+# soil friction), not run here to keep the suite short. Rate data measured by the draught alone are taken for
+# rolling resistance, reported indistinguishable, with the vertical force named as what separates them.
 EFFECTS = {
     "rolling_resistance": ("soil.rolling_friction", 0.18),
     "cohesion": ("soil.cohesion_energy_density", 1.2e6),
+    "rate": ("contact.fluid_viscosity", 1.3),
+    "soil_friction": ("soil.friction", 0.2),
 }
 
 
@@ -104,22 +107,20 @@ def test_effect_outside_the_library_is_unexplained(cache, tmp_path):
 
 
 def test_coinciding_patterns_are_indistinguishable(cache, tmp_path):
-    # a viscous (rate) force and rolling resistance both raise the draught roughly in proportion to itself over
-    # this design (patterns at cosine 0.98): from data with the rate effect (0.9 Pa s) that measure the draught
-    # alone, the two cannot be told apart; the vertical force, which they change differently, would (the issue:
-    # "draught and vertical force separate effects that draught alone cannot"). With both forces measured the
-    # two were separable or not by the realisation (2026-12-22: chosen rate at chi2 11 against rolling's
-    # interpolated 21 on one set of beds, rolling at 9.0 against rate's 23.3 on the same beds run by other float
-    # rounding).
-    data = engine_made_data(blade_scene(), full_design(DESIGN), cache, effects={"rate": 0.9}, quantities=("draught",),
-                            relative_noise=NOISE, realisations=2, seed=0, workers=WORKERS)
-    result = _loop(data, cache, tmp_path / "pair")
+    # soil friction and soil-tool friction both scale the blade's forces over this design (patterns at cosine
+    # 0.98, both fits within the noise, 1 BIC apart): on the soil-friction data the loop adds one (the smaller
+    # leave-one-out error decides where BIC cannot) and must say that the data cannot tell them apart, naming
+    # the tests that would. The runs are those of the soil-friction test (the module's cache).
+    path, value = EFFECTS["soil_friction"]
+    result = _loop(_data(cache, {"soil_friction": value}, seed=0), cache, tmp_path / "pair")
     assert result.verdict == "effect_added"
     pairs = [set(i["effects"]) for i in result.indistinguishable]
-    assert {"rate", "rolling_resistance"} in pairs, (result.ranking, result.indistinguishable)
-    entry = next(i for i in result.indistinguishable if set(i["effects"]) == {"rate", "rolling_resistance"})
-    assert "speed" in " ".join(entry["separating_test"])  # tests at other speeds separate a rate effect
-    assert "measure vertical" in (entry["separating_measurement"] or ""), entry  # so does the vertical force
+    assert {"soil_friction", "tool_friction"} in pairs, (result.ranking, result.indistinguishable)
+    entry = next(i for i in result.indistinguishable if set(i["effects"]) == {"soil_friction", "tool_friction"})
+    tests = " ".join(entry["separating_test"])
+    assert "sliding" in tests and "shear box" in tests, entry  # an interface test on the steel; the soil's own
+    report = (tmp_path / "pair" / "report.md").read_text()
+    assert "cannot tell" in report and "tool_friction" in report
 
 
 def test_command_line_report(cache, tmp_path):

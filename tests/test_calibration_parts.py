@@ -411,3 +411,25 @@ def test_a_value_near_the_refusal_limit_but_clear_of_it_is_accepted(tmp_path, mo
         result.verdict, [(r["effect"], r.get("rejected_because")) for r in result.ranking if r["stage"] == "fitted"])
     fit = result.parameters["soil.rolling_friction"]
     assert abs(fit["value"] - true) <= 0.005 * true, (fit, result.notes)
+
+
+def test_fits_that_bic_cannot_separate_are_told_apart_by_their_cross_validated_error():
+    """Step 4 names two criteria, BIC and the leave-one-condition-out error. Where accepted fits lie within
+    bic_margin (6) of the lowest BIC, BIC gives no strong evidence between them and the smaller cross-validated
+    error decides; a BIC lower by more than the margin decides alone; a rejected fit is never adopted. (The
+    CI blade's data made with soil friction 0.2 gave exactly the first case: soil-tool friction ΔBIC -150 with
+    LOO 0.92, soil friction -149 with LOO 0.72; tests/test_calibration.py runs it.)"""
+    from warpdem.calibration.loop import _select
+
+    def fit(name, bic, loo, accepted=True):
+        return {"effect": name, "bic": bic, "cross_validated_rmse": loo, "accepted": accepted}
+
+    tied = [fit("tool_friction", -150.0, 0.92), fit("soil_friction", -149.0, 0.72)]
+    assert _select(tied, 6.0)["effect"] == "soil_friction"
+    clear = [fit("tool_friction", -160.0, 0.92), fit("soil_friction", -149.0, 0.72)]
+    assert _select(clear, 6.0)["effect"] == "tool_friction"
+    rejected = [fit("tool_friction", -150.0, 0.92), fit("soil_friction", -149.0, 0.72, accepted=False)]
+    assert _select(rejected, 6.0)["effect"] == "tool_friction"
+    assert _select([fit("rate", -10.0, 0.5, accepted=False)], 6.0) is None
+    # equal cross-validated errors: the lower BIC
+    assert _select([fit("a", -150.0, 0.8), fit("b", -149.0, 0.8)], 6.0)["effect"] == "a"

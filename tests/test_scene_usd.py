@@ -35,6 +35,7 @@ def full_scene() -> Scene:
     set_parameter(scene, "contact.rolling", "epsd")
     set_parameter(scene, "run.dt", 2.5e-5)  # 400 steps an output interval
     set_parameter(scene, "run.duration", 0.1)  # the tools stay clear of the end wall
+    set_parameter(scene, "run.skin", 0.0015)
     return scene
 
 
@@ -198,11 +199,13 @@ def test_a_python_scene_is_validated_with_paths():
     scene = full_scene()
     scene.bed.radius_max = 0.001  # below radius_min
     scene.tools[0].speed = float("nan")
+    scene.run.skin = -0.001
     with pytest.raises(SceneError) as info:
         validate(scene)
     text = str(info.value)
     assert "bed.radius_max: 0.001 must be >= radius_min" in text
     assert "tools.blade.speed: nan is not a finite number" in text
+    assert "run.skin: -0.001 must be > 0" in text
 
 
 def test_an_unreadable_file_is_a_scene_error(tmp_path):
@@ -234,3 +237,26 @@ def test_a_bin_open_at_its_start_has_no_wall_at_x0_in_the_tool_run():
     stage.GetRootLayer().ImportFromString(scene_text(scene))
     assert stage.GetPrimAtPath("/Scene/Bin").GetAttribute("warpdem:bin:openStart").Get() is True
     assert stage_to_scene(stage).bin.open_start is True
+
+
+def test_the_neighbour_skin_changes_the_rebuilds_not_the_results():
+    """run.skin [m]: a listed pair apart adds exactly zero and the lists keep a fixed order, so a run is bit for
+    bit the same at any skin (the reference: the run at the default skin); only the number of list rebuilds
+    changes (the CI blade at 1-2 m/s: every 10 steps at the default 1 mm)."""
+    from warpdem.bench.blade_ci import blade_scene
+    from warpdem.scene.build import build_simulation, make_bed
+
+    scene = blade_scene()
+    assert get_parameter(scene, "run.skin") == 0.003
+    bed = make_bed(dataclasses.replace(scene, bed=dataclasses.replace(scene.bed, settle_time=0.02)), device="cpu")
+    runs = {}
+    for skin in (None, 0.003):
+        sim, tools, _ = build_simulation(dataclasses.replace(scene, run=dataclasses.replace(scene.run, skin=skin)), bed,
+                                         device="cpu")
+        sim.step(600)
+        runs[skin] = (sim.positions(), sim.angular_velocities(), tools[0].force_history()["force"],
+                      sim.state.rebuild_count, sim.skin)
+    (x0, w0, f0, n0, s0), (x1, w1, f1, n1, s1) = runs[None], runs[0.003]
+    assert s0 < 0.2 * scene.bed.radius_max * (1 + 1e-9) and s1 == 0.003  # the default: 0.2 x the largest radius
+    assert np.array_equal(x0, x1) and np.array_equal(w0, w1) and np.array_equal(f0, f1)
+    assert n1 < 0.6 * n0, (n0, n1)

@@ -30,46 +30,15 @@ import time
 import numpy as np
 import warp as wp
 
-from warpdem.bench.case_t import CASE_T_DT, case_t_material, load_case_t
-from warpdem.contact.law import ContactLaw
-from warpdem.engine.model import ModelBuilder
-from warpdem.engine.simulation import Simulation
-from warpdem.interactions.tool import Tool, ToolMotion
-from warpdem.interactions.tool_group import ToolGroup
+from warpdem.bench.batch_t import build_batch_t as build, speed_of
 
 WARM = 200
 
 
-def speed_of(world: int) -> float:
-    """Blade speed of world k [m/s]."""
-    return 1.0 + 0.05 * world
-
-
-def build(worlds: int, device, *, first_world: int = 0, contact_path: str | None = None, group: bool = False):
-    """T_narrow with ``worlds`` worlds (speeds of worlds first_world, first_world + 1, ...), the blades as
-    separate interactions or as one ToolGroup; (sim, tools)."""
-    positions, radii, meta, vertices, triangles = load_case_t("T_narrow")
-    builder = ModelBuilder(gravity=(0.0, 0.0, -9.81))
-    mat = builder.add_material(case_t_material())
-    builder.add_particles(positions, radii, mat)
-    if worlds > 1:
-        builder.replicate_world(worlds - 1)
-    builder.add_box_walls((0.0, 0.0, 0.0), (meta["lx"], meta["ly"], meta["lz"]), mat, open_top=True)
-    model = builder.finalize(device=device)
-    edge = (meta["xedge"], meta["ly"] / 2.0, float(vertices[:, 2].min()))
-    tools = [Tool(f"blade{k}", vertices, triangles, mat, reference_point=edge, record_every=50,
-                  motion=ToolMotion(velocity=(speed_of(first_world + k), 0.0, 0.0)),
-                  world=k if worlds > 1 else None) for k in range(worlds)]
-    interactions = [ToolGroup(tools)] if group and worlds > 1 else tools
-    sim = Simulation(model, dt=CASE_T_DT, contact=ContactLaw(normal="hertz", tangential="history"),
-                     interactions=interactions, contact_path=contact_path)
-    return sim, tools
-
-
 def timed(worlds: int, device, steps: int, contact_path: str | None = None, first_world: int = 0,
-          group: bool = False) -> dict:
+          group: bool = False, skin: float | None = None) -> dict:
     t0 = time.perf_counter()
-    sim, tools = build(worlds, device, first_world=first_world, contact_path=contact_path, group=group)
+    sim, tools = build(worlds, device, first_world=first_world, contact_path=contact_path, group=group, skin=skin)
     sim.step(WARM)
     wp.synchronize_device(device)
     built = time.perf_counter() - t0
@@ -80,7 +49,7 @@ def timed(worlds: int, device, steps: int, contact_path: str | None = None, firs
     n = sim.model.particle_count
     return {"bench": "batch", "device": str(device), "card": wp.get_device(device).name, "worlds": worlds,
             "particles": n, "particles_per_world": n // worlds, "steps": steps, "warm_up_steps": WARM,
-            "tools": "group" if group and worlds > 1 else "separate", "contact_path": sim.contact_path, "wall_s": round(wall, 4), "setup_and_warm_up_s": round(built, 2),
+            "tools": "group" if group and worlds > 1 else "separate", "skin_m": sim.skin, "contact_path": sim.contact_path, "wall_s": round(wall, 4), "setup_and_warm_up_s": round(built, 2),
             "us_per_step": round(1e6 * wall / steps, 2), "aggregate_particle_steps_per_s": n * steps / wall,
             "rebuilds": sim.report()["rebuilds"],
             "mean_draught_N": [round(float(-t.force_history()["force"][:, 0].mean()), 4) for t in tools],
@@ -99,13 +68,17 @@ def main() -> None:
     p.add_argument("--tools", nargs="+", choices=["separate", "group"], default=["separate", "group"],
                    help="the blades as separate Tool interactions and/or as one ToolGroup (W > 1)")
     p.add_argument("--no-check", action="store_true", help="skip the equality check")
+    p.add_argument("--skins", type=float, nargs="+", default=[None],
+                   help="neighbour-list skins to time [m] (default: Simulation's, 0.2 x the largest radius)")
+    p.add_argument("--contact-path", default=None, choices=["slot", "particle"],
+                   help="the contact path of every timed run (default: the automatic choice)")
     args = p.parse_args()
     wp.init()
     device = wp.get_device(args.device)
     rows = []
     for w in args.worlds:
-        for mode in (["separate"] if w == 1 else args.tools):
-            row = timed(w, device, args.steps, group=mode == "group")
+        for mode, skin in ((m, k) for m in (["separate"] if w == 1 else args.tools) for k in args.skins):
+            row = timed(w, device, args.steps, group=mode == "group", skin=skin, contact_path=args.contact_path)
             print(json.dumps(public(row)), flush=True)
             rows.append(row)
             row.pop("_sim"), row.pop("_tools")
@@ -113,7 +86,7 @@ def main() -> None:
     summary = {"bench": "batch_summary", "card": device.name, "steps": args.steps}
     if single:
         for r in rows:
-            key = f"W{r['worlds']}_{r['tools']}"
+            key = f"W{r['worlds']}_{r['tools']}" + (f"_skin{r['skin_m']:g}" if len(args.skins) > 1 else "")
             summary[f"{key}_over_single"] = round(r["aggregate_particle_steps_per_s"]
                                                   / single["aggregate_particle_steps_per_s"], 2)
             summary[f"{key}_in_time_of_singles"] = round(r["wall_s"] / single["wall_s"], 2)

@@ -7,7 +7,11 @@
 #
 # Stages: profile (per-kernel times of T, T_narrow, S 1M; ncu bytes of T and S), tools (case T /
 # T_narrow timing with pairs once/twice and reorder off/on, shuffled start; full-length force
-# runs), sizes (case S 100k-16M), sweep (the paper-sized sweep run), tests (physics tests on cuda:0).
+# runs), sizes (case S 100k-16M), sweep (the paper-sized sweep run), tests (physics tests on cuda:0),
+# check (tests/test_worlds.py and test_pair_paths.py on cuda:0, the determinism checks), batchprof (per-kernel
+# times of the 16-world batch on both contact paths and of case T; the batch against the single run over
+# neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the contact kernels of T and
+# the batch).
 # Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
 set -u
 OUT="${OUT:-/tmp/gpu_out}"
@@ -73,6 +77,41 @@ for stage in "$@"; do
     tests)
         WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider tests > "$OUT/tests.txt" 2>&1
         grep -E "passed|failed|^FAILED|^ERROR" "$OUT/tests.txt" | tail -25
+        ;;
+    check)
+        WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -o addopts="" tests/test_worlds.py \
+            tests/test_pair_paths.py > "$OUT/check_tests.txt" 2>&1
+        tail -3 "$OUT/check_tests.txt"
+        $py tools/bench_gpu.py --only-determinism > "$OUT/determinism.jsonl" 2> "$OUT/determinism.err"
+        cat "$OUT/determinism.jsonl"
+        ;;
+    batchprof)
+        for path in slot particle; do
+            $py tools/gpu_kernel_times.py --case batch --worlds 16 --contact-path $path --warm 200 --steps 200 \
+                > "$OUT/kt_batch16_$path.json" 2> "$OUT/kt_batch16_$path.md"
+            grep "^|\|graph\|rebuilds" "$OUT/kt_batch16_$path.md"
+        done
+        $py tools/gpu_kernel_times.py --case T --warm 200 --steps 200 > "$OUT/kt_T.json" 2> "$OUT/kt_T.md"
+        grep "^|\|graph\|rebuilds" "$OUT/kt_T.md"
+        for path in slot particle; do
+            $py tools/bench_batch.py --worlds 1 16 --tools group --no-check --contact-path $path \
+                --skins 0.001 0.0015 0.002 0.003 2>/dev/null | cut -c1-700
+        done
+        for skin in 0.001 0.002; do
+            $py tools/gpu_kernel_times.py --case T --skin $skin --warm 200 --steps 1000 2>&1 >/dev/null | grep "graph\|rebuilds"
+        done
+        ;;
+    ncu_sections)
+        # occupancy, warp stalls and launch figures of the contact kernel of case T and the 16-world batch
+        for c in T batch; do
+            ncu --clock-control none --profile-from-start off --kernel-name regex:'contact_forces|slot_forces' \
+                --launch-count 2 --section LaunchStats --section Occupancy --section WarpStateStats \
+                --section SpeedOfLight --section MemoryWorkloadAnalysis \
+                $py tools/gpu_kernel_times.py --case $c --worlds 16 --warm 50 --steps 3 --no-graph-timing \
+                > "$OUT/ncu_sections_$c.txt" 2>&1
+            grep -E "Kernel|contact|slot|Registers|Occupancy|Warp Cycles|Stall|Throughput|Duration|Block Limit|Active Warps" \
+                "$OUT/ncu_sections_$c.txt" | head -60
+        done
         ;;
     *) echo "unknown stage $stage" ;;
     esac

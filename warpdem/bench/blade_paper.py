@@ -31,10 +31,11 @@ def paper_blade_scene() -> Scene:
     tool = ci.tools[0]
     geometry = {**tool.geometry, **{k: SCALE * tool.geometry[k] for k in ("width", "height", "thickness")}}
     blade = dataclasses.replace(tool, depth=SCALE * tool.depth, start_x=SCALE * tool.start_x, geometry=geometry)
-    # the CI blade travels 0.17 m at 1 m/s; here 0.4 m (it stops 0.11 m before the far wall)
+    # the CI blade travels 0.17 m at 1 m/s; here 0.4 m (it stops 0.11 m before the far wall); the default skin (the
+    # CI blade's 3 mm was measured on the CPU only, and the paper-sized loop's GPU figures are with the default)
     return dataclasses.replace(
         ci, name="blade_paper",
         description="paper-sized soil bin and flat blade for the calibration loop (warpdem.bench.blade_paper)",
         bin=dataclasses.replace(ci.bin, length=0.6, width=SCALE * ci.bin.width, height=0.25),
         bed=dataclasses.replace(ci.bed, fill_height=SCALE * ci.bed.fill_height, settle_time=0.3),
-        tools=[blade], run=dataclasses.replace(ci.run, duration=0.4, output_interval=0.04))
+        tools=[blade], run=dataclasses.replace(ci.run, duration=0.4, output_interval=0.04, skin=None))

@@ -59,8 +59,14 @@ PAIRS_ONCE = {"auto": None, "on": True, "off": False}
 def add_case_arguments(parser, *, case: str, n: int) -> None:
     """``--case``, ``--n`` (case S) and ``--pairs-once auto|on|off`` (-> ``args.pairs_once`` None / True / False),
     the arguments of :func:`build_case`."""
-    parser.add_argument("--case", default=case, choices=["T", "T_narrow", "S", "sweep"],
-                        help="sweep: the paper-sized sweep run (tools/run_sweep_paper.py; its bed settles first)")
+    parser.add_argument("--case", default=case, choices=["T", "T_narrow", "S", "sweep", "batch"],
+                        help="sweep: the paper-sized sweep run (tools/run_sweep_paper.py; its bed settles first); "
+                             "batch: --worlds copies of T_narrow, one ToolGroup (tools/bench_batch.py)")
+    parser.add_argument("--worlds", type=int, default=16, help="case batch: worlds")
+    parser.add_argument("--contact-path", default=None, choices=["slot", "particle"],
+                        help="Simulation(contact_path=...) (default: the automatic choice)")
+    parser.add_argument("--skin", type=float, default=None,
+                        help="Simulation(skin=...) [m] (default: 0.2 x the largest radius)")
     parser.add_argument("--n", type=int, default=n, help="case S: particles")
     parser.add_argument("--pairs-once", type=lambda v: PAIRS_ONCE[v], default=None, metavar="{auto,on,off}",
                         help="auto (default), on or off: Simulation(pairs_once=...)")
@@ -72,8 +78,15 @@ def add_case_arguments(parser, *, case: str, n: int) -> None:
 def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorder_every: int | None = None,
                shuffle: int | None = None, **simulation_options):
     """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state, listed in a
-    random order with ``shuffle``; ``n`` unused) or the paper-sized sweep; ``simulation_options``: more
-    keyword arguments of Simulation (e.g. contact_path)."""
+    random order with ``shuffle``; ``n`` unused), the paper-sized sweep or the batched T_narrow case (``n``:
+    its worlds; one ToolGroup); ``simulation_options``: more keyword arguments of Simulation (e.g.
+    contact_path)."""
+    if case == "batch":
+        from .batch_t import build_batch_t
+
+        sim, _ = build_batch_t(n, device, group=True, contact_path=simulation_options.get("contact_path"),
+                               skin=simulation_options.get("skin"))
+        return sim
     if case == "S":
         return build_case_s(n, "poly", device, pairs_once=pairs_once, reorder_every=reorder_every,
                             **simulation_options)

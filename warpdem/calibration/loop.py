@@ -31,8 +31,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    one (the limit bracketed; refusals count apart from ``max_evaluations``); an optimum pinned on the outermost
    simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
-   null model's, and its value is inside its plausible range and not at a bound. A second effect may
-   follow on the same terms, against the model with the first.
+   null model's, and its value is inside its plausible range and not at a bound. Of the accepted ones, the
+   lowest BIC is adopted, unless others are within ``bic_margin`` of it (no strong evidence between them):
+   then the one of those with the smallest leave-one-condition-out error (:func:`_select`). A second effect
+   may follow on the same terms, against the model with the first.
 5. **Honesty.** ``unexplained`` when the final model's χ² is still not consistent with noise, with what
    the residual follows (:func:`~warpdem.calibration.stats.residual_structure`). Candidates whose fitted
    predictions differ from the chosen one's by less than ``separation`` combined standard uncertainties
@@ -731,7 +733,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                    if k < fit_top or r["delta_bic"] <= negative[0]["delta_bic"] + bic_margin or r.get("pinned")]
         fitted = evaluate(leading, model, [], len(free) + 1, "")
         fits_report.extend(fitted)
-        best = next((f for f in fitted if f["accepted"]), None)
+        best = _select(fitted, bic_margin)
         if best is not None:
             model, model_chi2, model_k = adopt(best, len(free) + 1)
             indistinguishable = _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q,
@@ -744,7 +746,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 if lead2:
                     fitted2 = evaluate(lead2, model, list(added), model_k + 1, "second-")
                     fits_report.extend(fitted2)
-                    b2 = next((f for f in fitted2 if f["accepted"]), None)
+                    b2 = _select(fitted2, bic_margin)
                     if b2 is not None:
                         model, model_chi2, model_k = adopt(b2, model_k + 1)
     model_pred, model_var, model_bic, model_loo, model_delta = model
@@ -836,6 +838,19 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     write_report(result, data, scene, plots=plots)
     result.wall_s = time.perf_counter() - start
     return result
+
+
+def _select(fitted: list, bic_margin: float) -> dict | None:
+    """The accepted fit to adopt: of those whose BIC is within ``bic_margin`` of the lowest accepted one (BIC
+    gives no strong evidence between them), the one with the smallest leave-one-condition-out error (the other
+    criterion of step 4); None if none is accepted. (The CI blade's data made with soil friction 0.2: the soil-tool
+    friction fitted at ΔBIC -150, LOO 0.92, soil friction at -149, LOO 0.72; BIC alone took the wrong one.)"""
+    accepted = [f for f in fitted if f["accepted"]]
+    if not accepted:
+        return None
+    lowest = min(f["bic"] for f in accepted)
+    tied = [f for f in accepted if f["bic"] <= lowest + bic_margin]
+    return min(tied, key=lambda f: (f["cross_validated_rmse"], f["bic"]))
 
 
 def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> dict:

@@ -273,7 +273,7 @@ def build(scene, normal_stress: float, box: ShearBox = ShearBox(), *, device=Non
     start = settle_steps if sample is None else hold
     lower, upper, lid = _box_tools(box, gap, top, lid_z, normal_stress * area, gain, record_every, start)
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
+                     skin=scene.run.skin, interactions=[*lower.tools, *upper.tools, lid], check_interval=record_every * 10)
     plan = dict(settle_steps=settle_steps, shear_steps=shear_steps, record_every=record_every, area=area,
                 gain=gain, top=top, lid=lid_z, gap=gap, radii=radii, hold_steps=hold)
     return sim, lower, upper, lid, plan
@@ -416,7 +416,7 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
         if isinstance(tools[0], DrivenTool):
             interactions.append(DriveGroup(group))
     sim = Simulation(model, dt=dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=interactions, check_interval=record_every * 10)
+                     skin=scene.run.skin, interactions=interactions, check_interval=record_every * 10)
     return sim, worlds
 
 

@@ -443,7 +443,7 @@ def build_worlds(scene, tests: list, prism: TriaxialPrism = TriaxialPrism(), *, 
             interactions.append(drives[face])
     interactions.append(ConfiningAreas(drives, [w["geometry"] for w in worlds]))
     sim = Simulation(model, dt=plan["dt"], contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=interactions, check_interval=plan["every"] * 10)
+                     skin=scene.run.skin, interactions=interactions, check_interval=plan["every"] * 10)
     return sim, worlds, plan
 
 

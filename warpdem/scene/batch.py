@@ -131,7 +131,7 @@ def _run(scenes, folders, device, previews, progress):
     model = builder.finalize(device)
     groups = [ToolGroup([tools[k][j] for k in range(len(scenes))], name=f"tools{j}") for j in range(len(first.tools))]
     sim = Simulation(model, dt=first.run.dt, contact=first.contact, allow_large_dt=first.run.allow_large_dt,
-                     interactions=groups)
+                     skin=first.run.skin, interactions=groups)
     run = first.run
     spf, frames = run.steps_per_frame, run.frame_count
     ranges = [slice(a, a + n) for a, n in model.world_ranges]

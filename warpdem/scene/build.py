@@ -186,7 +186,8 @@ def _settle(scene: Scene, positions, radii, friction, *, device=None, progress=N
         return placed_bed(positions, radii)
     settling = scene if friction is None else _settling_scene(scene, friction)
     model = model_builder(settling, positions, radii).finalize(device)
-    sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt)
+    sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
+                     skin=scene.run.skin)
     sim.step(steps, progress=None if progress is None else (lambda s, done: progress(s, done, steps)))
     settled = sim.positions()
     return Bed(settled, model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
@@ -352,7 +353,8 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
     saved_slots = None if state is None or "bond_partner" not in state else state["bond_partner"].shape[0]
     bonds = make_bonds(scene, capacity=saved_slots)
     sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=tools + ([bonds] if bonds is not None else []), **simulation_options)
+                     interactions=tools + ([bonds] if bonds is not None else []),
+                     **{"skin": scene.run.skin, **simulation_options})
     if state is not None:
         sim.load_state(state)
     elif bonds is not None and bonds.create_at_time is None:

@@ -212,6 +212,7 @@ RUN = {
     "frames_per_chunk": Attr("warpdem:run:framesPerChunk", I, required=False),
     "measurements": Attr("warpdem:run:measurements", Sdf.ValueTypeNames.TokenArray, required=False),
     "allow_large_dt": Attr("warpdem:run:allowLargeDt", Sdf.ValueTypeNames.Bool, required=False),
+    "skin": Attr("warpdem:run:skin", D, "length", required=False),
 }
 
 # the results stage (always metres, kilograms, z up)

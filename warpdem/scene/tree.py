@@ -284,6 +284,11 @@ class RunSpec:
         measurements: What to measure, a subset of MEASUREMENTS: "forces" (forces.csv rows),
             "displacement" (the displacement primvar), "porosity" (before/after, in the report).
         allow_large_dt: Run even if dt is above 40 % of the critical time step.
+        skin: Neighbour-list skin [m]: pairs within the sum of radii plus the skin are listed, and the lists
+            are rebuilt once a particle has moved half of it (None: 0.2 x the largest radius). Results do not
+            depend on it (every listed pair apart adds exactly zero); speed does: a larger skin rebuilds less
+            often and lists more pairs (the CI blade: 3 mm instead of 1 mm, 15 % faster on the CPU; case S,
+            nearly contact-free, 18 % slower: tools/BENCHMARKS.md).
     """
 
     dt: float = 4e-5
@@ -293,6 +298,7 @@ class RunSpec:
     gravity: tuple = (0.0, 0.0, -9.81)
     measurements: tuple = ("forces", "displacement", "porosity")
     allow_large_dt: bool = False
+    skin: float | None = None
 
     @property
     def steps_per_frame(self) -> int:
