@@ -99,9 +99,11 @@ def test_each_world_is_bitwise_its_run_alone(path, group):
         for name, a, b in zip(("positions", "velocities", "spins", "tool force", "triangle load"), batched[k], alone):
             assert a.shape == b.shape
             assert np.array_equal(a, b), f"world {k}: {name} differ from its run alone (largest {np.abs(a - b).max():g})"
-    # the batch rebuilds its lists whenever any world needs it: world by world, at other steps than alone
-    # (here 75, 203 and 109 rebuilds alone), so the equality above holds whatever the rebuild timing
-    assert min(rebuilds) < sim.report()["rebuilds"] and max(rebuilds) <= sim.report()["rebuilds"], rebuilds
+    # the batch rebuilds its lists whenever any world needs it, with a skin twice a single run's (default_skin):
+    # at other steps than each world alone (here 75, 203 and 109 rebuilds alone, 103 batched), so the equality
+    # above holds whatever the rebuild timing
+    assert sim.skin == pytest.approx(2.0 * single.skin, rel=1e-12)
+    assert sum(r != sim.report()["rebuilds"] for r in rebuilds) >= 2, (rebuilds, sim.report()["rebuilds"])
     # the worlds did run different tools into the same bed: their forces differ, and the blades did cut
     forces = [np.abs(w[3][:, 0]).mean() for w in batched]
     assert min(forces) > 0.1, forces  # [N]

@@ -66,7 +66,7 @@ def add_case_arguments(parser, *, case: str, n: int) -> None:
     parser.add_argument("--contact-path", default=None, choices=["slot", "particle"],
                         help="Simulation(contact_path=...) (default: the automatic choice)")
     parser.add_argument("--skin", type=float, default=None,
-                        help="Simulation(skin=...) [m] (default: 0.2 x the largest radius)")
+                        help="Simulation(skin=...) [m] (default: warpdem.engine.simulation.default_skin)")
     parser.add_argument("--n", type=int, default=n, help="case S: particles")
     parser.add_argument("--pairs-once", type=lambda v: PAIRS_ONCE[v], default=None, metavar="{auto,on,off}",
                         help="auto (default), on or off: Simulation(pairs_once=...)")

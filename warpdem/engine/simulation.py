@@ -77,7 +77,7 @@ class Simulation(SimulationReaders):
         model: The static model.
         dt: Time step [s].
         contact: The contact law parts (default Hertz-Mindlin with history, no rolling resistance).
-        skin: Neighbour-list skin [m] (default 0.2 x the largest radius).
+        skin: Neighbour-list skin [m] (default :func:`default_skin`: 0.2 x the largest radius, 0.4 x in a batch).
         neighbor_capacity: Initial neighbour slots per particle (grows on overflow).
         dt_fraction_limit: Largest dt as a fraction of the critical time (Rayleigh time for Hertz).
         allow_large_dt: Run even if dt is above that limit.
@@ -122,7 +122,7 @@ class Simulation(SimulationReaders):
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
         for message in check_cohesion_spring(model, self.contact):
             warnings.warn(message, RuntimeWarning, stacklevel=2)
-        self.skin = 0.2 * model.particle_radius_max if skin is None else float(skin)
+        self.skin = (default_skin(model) if skin is None else float(skin))
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")
         self.skin = skin_for_reach(model, self.contact, self.skin, given=skin is not None)
@@ -371,6 +371,16 @@ class Simulation(SimulationReaders):
 # the model's per-particle device arrays and their host copies (Model.host)
 _MODEL_PARTICLE_ARRAYS = {"particle_radius": "radius", "particle_mass": "mass", "particle_inertia": "inertia",
                           "particle_material": "material", "particle_dynamic": "dynamic"}
+
+
+def default_skin(model: Model) -> float:
+    """The neighbour-list skin [m] when none is given: 0.2 x the largest radius, 0.4 x in a batch of worlds. A run is
+    bitwise the same at any skin (a listed pair apart adds exactly zero), so this is speed alone: a batch rebuilds
+    whenever any of its worlds needs it, far more often than each alone (T_narrow x 16 on an H100: 251 rebuilds in
+    3,200 steps against 138), and the larger skin took its step from 438 to 384 us on the particle path (536 to
+    495 on the slot path) while a single run's was unchanged and case T's 4 % slower (tools/BENCHMARKS.md)."""
+    factor = 0.4 if model.world_count > 1 else 0.2
+    return factor * model.particle_radius_max
 
 
 def skin_for_reach(model: Model, contact: ContactLaw, skin: float, *, given: bool) -> float:

@@ -264,7 +264,7 @@ def _run_problems(scene: Scene) -> list[Problem]:
                                                       "to one whole interval: use at most the duration"))
     _check(out, "run.frames_per_chunk", r.frames_per_chunk, lambda v: v >= 1 and int(v) == v, "must be an integer >= 1")
     if r.skin is not None:
-        _check(out, "run.skin", r.skin, lambda v: v > 0, "must be > 0 [m] (or left out: 0.2 x the largest radius)")
+        _check(out, "run.skin", r.skin, lambda v: v > 0, "must be > 0 [m] (or left out: the default)")
     g = np.asarray(r.gravity, dtype=float)
     if g.shape != (3,) or not np.isfinite(g).all():
         out.append(Problem("run.gravity", f"{tuple(r.gravity)} must be a finite 3-vector [m/s^2]"))
