@@ -113,6 +113,19 @@ for stage in "$@"; do
                 "$OUT/ncu_sections_$c.txt" | head -60
         done
         ;;
+    after)
+        # the changes of a session measured against the figures of its earlier calls (same card)
+        WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -o addopts="" tests/test_worlds.py \
+            tests/test_reduction.py > "$OUT/after_tests.txt" 2>&1
+        tail -1 "$OUT/after_tests.txt"
+        $py tools/gpu_kernel_times.py --case T --warm 200 --steps 1000 > "$OUT/kt_T_after.json" 2> "$OUT/kt_T_after.md"
+        grep "^| contact\|^| strided\|^| tool_contact\|graph" "$OUT/kt_T_after.md"
+        $py tools/gpu_kernel_times.py --case batch --worlds 16 --contact-path particle --warm 200 --steps 300 \
+            > "$OUT/kt_b16_after.json" 2> "$OUT/kt_b16_after.md"
+        grep "^| contact\|^| segmented\|^| build\|graph" "$OUT/kt_b16_after.md"
+        $py tools/bench_batch.py --worlds 1 16 --tools group --contact-path particle 2>/dev/null | grep summary | cut -c1-900
+        $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 2>/dev/null | cut -c1-500
+        ;;
     *) echo "unknown stage $stage" ;;
     esac
 done

@@ -11,6 +11,62 @@ import warp as wp
 wp.set_module_options({"enable_backward": False})
 
 
+UNROLL = 8
+"""Elements a thread loads before it adds them (in the same order as one at a time): a thread's loads are then 8
+in flight instead of one, each stage's latency chain 8 times shorter (a stage of FAN_IN 32 was 32 dependent loads
+a thread, latency-bound: case T's four stages ~14 us each on an H100, tools/BENCHMARKS.md)."""
+
+
+@wp.func
+def strided_pair_sum(first_in: wp.array(dtype=wp.vec3), second_in: wp.array(dtype=wp.vec3), base: int, k: int,
+                     count: int, stride: int):
+    """(sum of first_in[base + i], the same of second_in) over i = k, k + stride, ... < count, added in that
+    order; the elements are loaded UNROLL at a time ahead of their additions."""
+    a = wp.vec3(0.0)
+    b = wp.vec3(0.0)
+    i = k
+    while i + (UNROLL - 1) * stride < count:
+        j = base + i
+        f0 = first_in[j]
+        f1 = first_in[j + stride]
+        f2 = first_in[j + 2 * stride]
+        f3 = first_in[j + 3 * stride]
+        f4 = first_in[j + 4 * stride]
+        f5 = first_in[j + 5 * stride]
+        f6 = first_in[j + 6 * stride]
+        f7 = first_in[j + 7 * stride]
+        g0 = second_in[j]
+        g1 = second_in[j + stride]
+        g2 = second_in[j + 2 * stride]
+        g3 = second_in[j + 3 * stride]
+        g4 = second_in[j + 4 * stride]
+        g5 = second_in[j + 5 * stride]
+        g6 = second_in[j + 6 * stride]
+        g7 = second_in[j + 7 * stride]
+        a = a + f0
+        a = a + f1
+        a = a + f2
+        a = a + f3
+        a = a + f4
+        a = a + f5
+        a = a + f6
+        a = a + f7
+        b = b + g0
+        b = b + g1
+        b = b + g2
+        b = b + g3
+        b = b + g4
+        b = b + g5
+        b = b + g6
+        b = b + g7
+        i += UNROLL * stride
+    while i < count:
+        a = a + first_in[base + i]
+        b = b + second_in[base + i]
+        i += stride
+    return a, b
+
+
 @wp.kernel
 def strided_sum_pair(
     count: int,
@@ -24,11 +80,7 @@ def strided_sum_pair(
 ):
     """first_out[k] = sum of first_in[k::partial_count] (the same for second), k < partial_count."""
     k = wp.tid()
-    a = wp.vec3(0.0)
-    b = wp.vec3(0.0)
-    for i in range(k, count, partial_count):
-        a += first_in[i]
-        b += second_in[i]
+    a, b = strided_pair_sum(first_in, second_in, 0, k, count, partial_count)
     first_out[k] = a
     second_out[k] = b
 
@@ -53,11 +105,6 @@ def segmented_strided_sum_pair(
     partials = segment_partials[s]
     if k >= partials:
         return
-    base = segment_start[s]
-    a = wp.vec3(0.0)
-    b = wp.vec3(0.0)
-    for i in range(k, segment_count[s], partials):
-        a += first_in[base + i]
-        b += second_in[base + i]
+    a, b = strided_pair_sum(first_in, second_in, segment_start[s], k, segment_count[s], partials)
     first_out[segment_out[s] + k] = a
     second_out[segment_out[s] + k] = b
