@@ -58,7 +58,8 @@ def _loop(data, cache, out, **options):
 # soil-tool friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content
 # 0.1) barely above it (unexplained). Soil-tool friction 0.2 passes too (0.227, reported indistinguishable from
 # soil friction), not run here to keep the suite short. Rate data measured by the draught alone are taken for
-# rolling resistance, reported indistinguishable, with the vertical force named as what separates them.
+# rolling resistance, reported indistinguishable, with the vertical force named as what separates them (a
+# twin of rolling resistance that only the vertical force separates: tests/test_calibration_parts.py).
 EFFECTS = {
     "rolling_resistance": ("soil.rolling_friction", 0.18),
     "cohesion": ("soil.cohesion_energy_density", 1.2e6),

@@ -271,12 +271,14 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 
 
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
-                   error="TimeStepError: time step too large"):
+                   error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical")):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
     -0.1 %; runs with mu_r above ``refuse_above`` fail with ``error`` (as a time-step guard refuses them). The data: the
-    response at mu_r = ``true``, with a relative ``uncertainty`` (0.2 %)."""
+    response at mu_r = ``true``, with a relative ``uncertainty`` (0.2 %), of ``quantities``. With ``twin`` the soil's
+    sliding friction mu raises the draught exactly as rolling friction does (1 + 4 (mu - 0.5)^2 above the scene's
+    0.5) and leaves the vertical force alone: by the draught alone the two are the same effect."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -285,10 +287,12 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     from warpdem.calibration.synthetic import full_design
     from warpdem.sweep import execute
 
-    def forces(c, mu_r, seed):
+    def forces(c, mu_r, seed, mu=0.5):
         base = (1.0 + c["tool.depth"] / 0.02) * (1.0 + c["tool.geometry.rake_deg"] / 90.0) * (1.0 + 0.3 * c["tool.speed"])
         shift = 1.0 + 1e-3 * (2 - seed) if seed else 1.0
-        return 10.0 * base * (1.0 + 4.0 * mu_r ** 2) * shift, 4.0 * base * (1.0 + 2.0 * mu_r ** 2) * shift
+        sliding = 4.0 * max(mu - 0.5, 0.0) ** 2 if twin else 0.0
+        return (10.0 * base * (1.0 + 4.0 * mu_r ** 2 + sliding) * shift,
+                4.0 * base * (1.0 + 2.0 * mu_r ** 2) * shift)
 
     def sweep(scene_, plan, folder, on_row=None, **options):
         rows = []
@@ -298,7 +302,8 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
                 rows.append({"run": i, "status": "failed", "folder": f"runs/run_{i:03d}",
                              "error": f"{error} at mu_r = {mu_r:g}"})
                 continue
-            d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)))
+            d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)),
+                          float(c.get("soil.friction", 0.5)))
             row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
                    measure_key("draught"): d, measure_key("vertical"): v}
             if on_row is not None:
@@ -308,9 +313,10 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
 
     monkeypatch.setattr(execute, "run_sweep", sweep)
     conditions = full_design(DESIGN)
-    values = np.array([forces(c, true, 0) for c in conditions])
-    data = MeasuredData(list(DESIGN), conditions, ["draught", "vertical"], values, uncertainty * values,
-                        np.zeros(len(conditions), bool), sd_given=[True, True])
+    columns = [["draught", "vertical"].index(q) for q in quantities]
+    values = np.array([forces(c, true, 0) for c in conditions])[:, columns]
+    data = MeasuredData(list(DESIGN), conditions, list(quantities), values, uncertainty * values,
+                        np.zeros(len(conditions), bool), sd_given=[True] * len(quantities))
     return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
                      effects="rolling_resistance,cohesion,soil_friction")
 
@@ -433,3 +439,24 @@ def test_fits_that_bic_cannot_separate_are_told_apart_by_their_cross_validated_e
     assert _select([fit("rate", -10.0, 0.5, accepted=False)], 6.0) is None
     # equal cross-validated errors: the lower BIC
     assert _select([fit("a", -150.0, 0.8), fit("b", -149.0, 0.8)], 6.0)["effect"] == "a"
+
+
+def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measurement_that_can(tmp_path, monkeypatch):
+    """The analytic response with a twin (run_sweep replaced): the soil's sliding friction raises the draught exactly as
+    rolling friction does, over every condition, and leaves the vertical force alone (the issue: "draught and
+    vertical force separate effects that draught alone cannot"). Data made with rolling friction 0.173 that measure
+    the draught alone: either effect fits them to the noise, so the loop must add one, report the two
+    indistinguishable and name the vertical force as what separates them. The references: the twin's construction
+    (its draught pattern is the rolling one, cosine 1) and the vertical force it leaves unchanged."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.173, twin=True, quantities=("draught",))
+    assert result.verdict == "effect_added", (result.verdict, result.ranking[:3])
+    assert result.chosen_effect in ("rolling_resistance", "soil_friction"), result.ranking[:3]
+    pair = next((i for i in result.indistinguishable if set(i["effects"]) == {"rolling_resistance", "soil_friction"}),
+                None)
+    assert pair is not None, result.indistinguishable
+    assert pair["pattern_cosine"] > 0.99, pair
+    assert (pair["separating_measurement"] or "").startswith("measure vertical"), pair
+    # with the vertical force measured too, the same data name rolling friction, and the two are told apart
+    both = _analytic_loop(tmp_path / "both", monkeypatch, 0.173, twin=True)
+    assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]
+    assert not any(set(i["effects"]) == {"rolling_resistance", "soil_friction"} for i in both.indistinguishable)
