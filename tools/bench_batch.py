@@ -69,7 +69,7 @@ def main() -> None:
                    help="the blades as separate Tool interactions and/or as one ToolGroup (W > 1)")
     p.add_argument("--no-check", action="store_true", help="skip the equality check")
     p.add_argument("--skins", type=float, nargs="+", default=[None],
-                   help="neighbour-list skins to time [m] (default: Simulation's, 0.2 x the largest radius)")
+                   help="neighbour-list skins to time [m] (default: warpdem.engine.simulation.default_skin)")
     p.add_argument("--contact-path", default=None, choices=["slot", "particle"],
                    help="the contact path of every timed run (default: the automatic choice)")
     args = p.parse_args()

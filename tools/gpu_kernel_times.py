@@ -123,8 +123,9 @@ def main(argv=None) -> int:
     wp.init()
     device = wp.get_device(args.device)
     t0 = time.perf_counter()
-    sim = build_case(args.case, args.worlds if args.case == "batch" else args.n, device, args.pairs_once,
-                     args.reorder_every, args.shuffle, contact_path=args.contact_path, skin=args.skin)
+    sim = build_case(args.case, args.n, device, args.pairs_once,
+                     args.reorder_every, args.shuffle, worlds=args.worlds, contact_path=args.contact_path,
+                     skin=args.skin)
     n = sim.model.particle_count
     sim.step(args.warm)
     wp.synchronize_device(device)

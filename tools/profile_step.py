@@ -34,8 +34,9 @@ def main(argv=None) -> int:
     wp.config.quiet = True
     wp.init()
     device = wp.get_device(args.device)
-    sim = build_case(args.case, args.worlds if args.case == "batch" else args.n, args.device, args.pairs_once,
-                     args.reorder_every, args.shuffle, contact_path=args.contact_path, skin=args.skin)
+    sim = build_case(args.case, args.n, args.device, args.pairs_once,
+                     args.reorder_every, args.shuffle, worlds=args.worlds, contact_path=args.contact_path,
+                     skin=args.skin)
     n = sim.model.particle_count
     sim.step(args.warm)
     rebuilds0 = sim.state.rebuild_count

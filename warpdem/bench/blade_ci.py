@@ -5,7 +5,7 @@ a run on one CPU core), and the 2 x 2 x 2 design over depth, rake and speed of i
 The soil: Hertz-Mindlin with history friction 0.5, no rolling resistance, no cohesion (the effects the
 loop may add are switched off), E = 50 MPa, 2600 kg/m^3; the blade steel with soil-steel friction 0.5.
 Neighbour-list skin 3 mm (the default would be 1 mm): the blade at 1-2 m/s made the lists rebuild every 10
-steps; with 3 mm every 28, and a run is 15 % faster on the CPU with the same results bit for bit.
+steps; with 3 mm every 28, and the 8 design runs are 18 % faster on the CPU with the same results bit for bit.
 """
 
 from __future__ import annotations

@@ -76,15 +76,15 @@ def add_case_arguments(parser, *, case: str, n: int) -> None:
 
 
 def build_case(case: str, n: int, device, pairs_once: bool | None = None, reorder_every: int | None = None,
-               shuffle: int | None = None, **simulation_options):
+               shuffle: int | None = None, worlds: int = 16, **simulation_options):
     """The simulation of case S (``n`` particles, poly radii), T or T_narrow (the peers' state, listed in a
-    random order with ``shuffle``; ``n`` unused), the paper-sized sweep or the batched T_narrow case (``n``:
-    its worlds; one ToolGroup); ``simulation_options``: more keyword arguments of Simulation (e.g.
+    random order with ``shuffle``; ``n`` unused), the paper-sized sweep or the batched T_narrow case (``worlds``
+    copies, one ToolGroup); ``simulation_options``: more keyword arguments of Simulation (e.g.
     contact_path)."""
     if case == "batch":
         from .batch_t import build_batch_t
 
-        sim, _ = build_batch_t(n, device, group=True, contact_path=simulation_options.get("contact_path"),
+        sim, _ = build_batch_t(worlds, device, group=True, contact_path=simulation_options.get("contact_path"),
                                skin=simulation_options.get("skin"))
         return sim
     if case == "S":

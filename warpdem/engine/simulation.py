@@ -122,7 +122,7 @@ class Simulation(SimulationReaders):
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
         for message in check_cohesion_spring(model, self.contact):
             warnings.warn(message, RuntimeWarning, stacklevel=2)
-        self.skin = (default_skin(model) if skin is None else float(skin))
+        self.skin = default_skin(model) if skin is None else float(skin)
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")
         self.skin = skin_for_reach(model, self.contact, self.skin, given=skin is not None)

@@ -18,6 +18,20 @@ a thread, latency-bound: case T's four stages ~14 us each on an H100, tools/BENC
 
 
 @wp.func
+def load_strided8(values: wp.array(dtype=wp.vec3), j: int, stride: int):
+    """values[j], values[j + stride], ..., values[j + 7 stride]: eight independent loads, issued together."""
+    return (values[j], values[j + stride], values[j + 2 * stride], values[j + 3 * stride], values[j + 4 * stride],
+            values[j + 5 * stride], values[j + 6 * stride], values[j + 7 * stride])
+
+
+@wp.func
+def add_in_order8(a: wp.vec3, v0: wp.vec3, v1: wp.vec3, v2: wp.vec3, v3: wp.vec3, v4: wp.vec3, v5: wp.vec3,
+                  v6: wp.vec3, v7: wp.vec3):
+    """((((a + v0) + v1) + ...) + v7): the additions one after another, as a loop over them would make them."""
+    return a + v0 + v1 + v2 + v3 + v4 + v5 + v6 + v7
+
+
+@wp.func
 def strided_pair_sum(first_in: wp.array(dtype=wp.vec3), second_in: wp.array(dtype=wp.vec3), base: int, k: int,
                      count: int, stride: int):
     """(sum of first_in[base + i], the same of second_in) over i = k, k + stride, ... < count, added in that
@@ -26,39 +40,10 @@ def strided_pair_sum(first_in: wp.array(dtype=wp.vec3), second_in: wp.array(dtyp
     b = wp.vec3(0.0)
     i = k
     while i + (UNROLL - 1) * stride < count:
-        j = base + i
-        f0 = first_in[j]
-        f1 = first_in[j + stride]
-        f2 = first_in[j + 2 * stride]
-        f3 = first_in[j + 3 * stride]
-        f4 = first_in[j + 4 * stride]
-        f5 = first_in[j + 5 * stride]
-        f6 = first_in[j + 6 * stride]
-        f7 = first_in[j + 7 * stride]
-        g0 = second_in[j]
-        g1 = second_in[j + stride]
-        g2 = second_in[j + 2 * stride]
-        g3 = second_in[j + 3 * stride]
-        g4 = second_in[j + 4 * stride]
-        g5 = second_in[j + 5 * stride]
-        g6 = second_in[j + 6 * stride]
-        g7 = second_in[j + 7 * stride]
-        a = a + f0
-        a = a + f1
-        a = a + f2
-        a = a + f3
-        a = a + f4
-        a = a + f5
-        a = a + f6
-        a = a + f7
-        b = b + g0
-        b = b + g1
-        b = b + g2
-        b = b + g3
-        b = b + g4
-        b = b + g5
-        b = b + g6
-        b = b + g7
+        f0, f1, f2, f3, f4, f5, f6, f7 = load_strided8(first_in, base + i, stride)
+        g0, g1, g2, g3, g4, g5, g6, g7 = load_strided8(second_in, base + i, stride)
+        a = add_in_order8(a, f0, f1, f2, f3, f4, f5, f6, f7)
+        b = add_in_order8(b, g0, g1, g2, g3, g4, g5, g6, g7)
         i += UNROLL * stride
     while i < count:
         a = a + first_in[base + i]

@@ -352,9 +352,9 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
     model = builder.finalize(device)
     saved_slots = None if state is None or "bond_partner" not in state else state["bond_partner"].shape[0]
     bonds = make_bonds(scene, capacity=saved_slots)
+    simulation_options.setdefault("skin", scene.run.skin)
     sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
-                     interactions=tools + ([bonds] if bonds is not None else []),
-                     **{"skin": scene.run.skin, **simulation_options})
+                     interactions=tools + ([bonds] if bonds is not None else []), **simulation_options)
     if state is not None:
         sim.load_state(state)
     elif bonds is not None and bonds.create_at_time is None:

@@ -285,11 +285,11 @@ class RunSpec:
             "displacement" (the displacement primvar), "porosity" (before/after, in the report).
         allow_large_dt: Run even if dt is above 40 % of the critical time step.
         skin: Neighbour-list skin [m]: pairs within the sum of radii plus the skin are listed, and the lists
-            are rebuilt once a particle has moved half of it (None: 0.2 x the largest radius, 0.4 x in batched worlds:
-            warpdem.engine.simulation.default_skin). Results do not
-            depend on it (every listed pair apart adds exactly zero); speed does: a larger skin rebuilds less
-            often and lists more pairs (the CI blade: 3 mm instead of 1 mm, 15 % faster on the CPU; case S,
-            nearly contact-free, 18 % slower: tools/BENCHMARKS.md).
+            are rebuilt once a particle has moved half of it (None: warpdem.engine.simulation.default_skin, 0.2 x
+            the largest radius, 0.4 x in batched worlds). Results do not depend on it (every listed pair apart
+            adds exactly zero); speed does: a larger skin rebuilds less often and lists more pairs (the CI blade:
+            3 mm instead of 1 mm, a step 15 % and its 8 design runs 18 % faster on the CPU; case S, nearly
+            contact-free, 18 % slower: tools/BENCHMARKS.md).
     """
 
     dt: float = 4e-5
