@@ -11,7 +11,7 @@
 # check (tests/test_worlds.py and test_pair_paths.py on cuda:0, the determinism checks), batchprof (per-kernel
 # times of the 16-world batch on both contact paths and of case T; the batch against the single run over
 # neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the contact kernels of T and
-# the batch).
+# the batch), ab (the working tree against .base/, a copy of the baseline commit, alternated).
 # Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
 set -u
 OUT="${OUT:-/tmp/gpu_out}"
@@ -114,17 +114,31 @@ for stage in "$@"; do
         done
         ;;
     after)
-        # the changes of a session measured against the figures of its earlier calls (same card)
+        # a session's changes on this card: the GPU tests they touch, case T / T_narrow forces against the peers
         WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -o addopts="" tests/test_worlds.py \
-            tests/test_reduction.py > "$OUT/after_tests.txt" 2>&1
-        tail -1 "$OUT/after_tests.txt"
-        $py tools/gpu_kernel_times.py --case T --warm 200 --steps 1000 > "$OUT/kt_T_after.json" 2> "$OUT/kt_T_after.md"
-        grep "^| contact\|^| strided\|^| tool_contact\|graph" "$OUT/kt_T_after.md"
-        $py tools/gpu_kernel_times.py --case batch --worlds 16 --contact-path particle --warm 200 --steps 300 \
-            > "$OUT/kt_b16_after.json" 2> "$OUT/kt_b16_after.md"
-        grep "^| contact\|^| segmented\|^| build\|graph" "$OUT/kt_b16_after.md"
-        $py tools/bench_batch.py --worlds 1 16 --tools group --contact-path particle 2>/dev/null | grep summary | cut -c1-900
+            tests/test_reduction.py tests/test_pair_paths.py > "$OUT/after_tests.txt" 2>&1
+        grep -E "^FAILED|^E  |passed|failed" "$OUT/after_tests.txt" | head -30
         $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 2>/dev/null | cut -c1-500
+        ;;
+    ab)
+        # the working tree against .base/ (a copy of the baseline commit's warpdem/ and tools/, carried), alternated
+        # on this card: kernel times of case T and the 16-world batch, the batch against one run, case T's forces
+        for round in 1 2; do
+            for tree in .base .; do
+                tag=$([ "$tree" = . ] && echo new || echo base)
+                (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/gpu_kernel_times.py --case T --warm 200 --steps 1000 \
+                    > "$OUT/ab_T_${tag}_$round.json" 2> "$OUT/ab_T_${tag}_$round.md")
+                echo "-- $tag T round $round"; grep "^| contact\|graph" "$OUT/ab_T_${tag}_$round.md"
+                (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/gpu_kernel_times.py --case batch --worlds 16 \
+                    --contact-path particle --warm 200 --steps 300 > "$OUT/ab_b16_${tag}_$round.json" \
+                    2> "$OUT/ab_b16_${tag}_$round.md")
+                echo "-- $tag batch16 round $round"; grep "^| contact\|^| segmented\|^| strided\|graph" "$OUT/ab_b16_${tag}_$round.md"
+            done
+        done
+        for tree in .base .; do
+            (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/bench_batch.py --worlds 1 16 --tools group --contact-path particle \
+                2>/dev/null | grep summary | cut -c1-900)
+        done
         ;;
     *) echo "unknown stage $stage" ;;
     esac
