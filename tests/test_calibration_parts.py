@@ -227,11 +227,16 @@ def test_lab_measured_data_and_their_errors(tmp_path):
 
 def test_lab_effects_and_replicates():
     """A lab test of the soil alone sees soil effects only: tool adhesion and tool friction are not candidates
-    there (asked for by name: refused, naming what the lab sees); lab replicates are sample seeds."""
+    there (asked for by name: refused, naming what the lab sees); the test that would separate cohesion, where the
+    data are shear tests already, is more of them at low normal stress (not "a direct shear box test"); lab
+    replicates are sample seeds."""
     from warpdem.lab.conditions import LabConditionError, box_of
 
     scene = blade_scene()
     lab = [e.name for e in select(scene, "all", lab=True)]
+    cohesion = {e.name: e for e in select(scene, "all", lab=True)}["cohesion"]
+    assert "low normal stress" in cohesion.separates_by, cohesion.separates_by
+    assert "direct shear box" in {e.name: e for e in select(scene, "all")}["cohesion"].separates_by
     assert "cohesion" in lab and "soil_friction" in lab and "rolling_resistance" in lab
     assert "adhesion" not in lab and "tool_friction" not in lab
     with pytest.raises(EffectError, match="do not act in a lab test"):
@@ -460,3 +465,29 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     both = _analytic_loop(tmp_path / "both", monkeypatch, 0.173, twin=True)
     assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]
     assert not any(set(i["effects"]) == {"rolling_resistance", "soil_friction"} for i in both.indistinguishable)
+
+
+def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monkeypatch):
+    """Data the model as given fits (the analytic response of _analytic_loop at mu_r = 0, known to 0.2 %): the
+    verdict is nothing_to_add, and the report says how far each candidate could go and still fit as well (deviance
+    within 4 of the model as given). The reference for rolling friction, independent of the loop's search: between
+    its levels 0 and 0.1 the interpolated response is the chord, draught and vertical force rising by 0.4 theta and
+    0.2 theta of their values, so the deviance rises by theta^2 sum((s / u)^2) with s those slopes times the
+    values and u the reported combined uncertainty: the edge is 2 / sqrt(sum((s / u)^2)) (within 2 %: u itself
+    grows with the force, and the deviance holds sum(ln u^2), together below 1 % at that edge). Cohesion, which
+    changes nothing here, is left open over every simulated value, and its edge is the last simulated value, not
+    the data."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.0)
+    assert result.verdict == "nothing_to_add", (result.verdict, result.design["chi2_null"])
+    ranges = {c["effect"]: c for c in result.consistent_ranges}
+    rolling = ranges["rolling_resistance"]
+    values = result.tables["measured"]
+    slopes = values * np.array([0.4, 0.2])  # d(value)/d(theta) of draught, vertical on the chord 0 - 0.1
+    edge = 2.0 / math.sqrt(float(np.sum((slopes / result.tables["u"]) ** 2)))
+    assert rolling["consistent"][0] == 0.0 and rolling["lower_edge"] == "plausible range", rolling
+    assert abs(rolling["consistent"][1] - edge) <= 0.02 * edge, (rolling, edge)
+    assert rolling["upper_edge"] == "data" and not rolling["open"], rolling
+    cohesion = ranges["cohesion"]
+    assert cohesion["open"] and cohesion["upper_edge"] == "last simulated value", cohesion
+    assert any("do not exclude" in n and "cohesion" in n for n in result.notes), result.notes
+    assert "What the data leave open" in (tmp_path / "out" / "report.md").read_text()

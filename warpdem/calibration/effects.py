@@ -68,6 +68,8 @@ class Effect:
         separates_by: The measurement that tells it apart from the effects it is often confused with.
         in_lab: The effect acts between soil particles, so a lab test of the soil alone (the direct shear
             box, :mod:`warpdem.lab`) sees it; tool, wall and bond effects do not act there.
+        separates_in_lab: Where the data are lab tests already, the test that would tell it apart (empty:
+            ``separates_by``).
     """
 
     name: str
@@ -81,6 +83,7 @@ class Effect:
     tied: tuple = ()
     separates_by: str = ""
     in_lab: bool = False
+    separates_in_lab: str = ""
 
     def settings(self, value: float) -> dict:
         """The scene settings (path -> value) of this effect at ``value`` (none at ``off``)."""
@@ -176,7 +179,8 @@ def library(scene: Scene) -> list[Effect]:
             "J/m^3", float(get_parameter(scene, "soil.cohesion_energy_density")) if sjkr in cohesion_parts else 0.0,
             cohesion_levels(scene), (0.0, 1.0e7), switch=(("contact.cohesion", sjkr),) + keep_pairs,
             separates_by="a direct shear box test (warpdem lab shear): soil cohesion is a shear-strength intercept",
-            in_lab=True))
+            in_lab=True, separates_in_lab="shear tests at low normal stress (about 5-20 kPa): a true cohesion keeps "
+            "its intercept there, the curved envelope of a dense cohesionless soil falls toward zero"))
     pair = f"pairs.{soil}_{tool}" if tool else None
     if tension and pair and _has(scene, pair + ".friction"):
         out.append(Effect(
@@ -191,7 +195,8 @@ def library(scene: Scene) -> list[Effect]:
         "rolling_resistance", "rolling resistance of the soil particles (their angularity)", "soil.rolling_friction",
         "-", mu_r, tuple(round(mu_r + d, 6) for d in (0.1, 0.25) if mu_r + d <= 0.6), (0.0, 0.6),
         switch=(() if rolling != "none" else (("contact.rolling", "epsd2"),)),
-        separates_by="the vertical force, or the angle of repose", in_lab=True))
+        separates_by="the vertical force, or the angle of repose", in_lab=True,
+        separates_in_lab="the angle of repose, or the dilation in the shear"))
     if "liquid_bridge" not in cohesion_parts:
         out.append(Effect(
             "rate", "rate dependence: the viscous (lubrication) force of pore-liquid bridges, ∝ viscosity × "
@@ -208,7 +213,8 @@ def library(scene: Scene) -> list[Effect]:
     mu = float(scene.soil.friction)
     out.append(Effect("soil_friction", "sliding friction between soil particles", "soil.friction", "-", mu,
                       _shift_levels(mu, 0.05, 1.5, 0.25, 0.3), (0.05, 1.5),
-                      separates_by="a direct shear box test (the friction angle)", in_lab=True))
+                      separates_by="a direct shear box test (the friction angle)", in_lab=True,
+                      separates_in_lab="shear tests over a wider range of normal stress"))
     if pair and _has(scene, pair + ".friction"):
         mu_t = float(get_parameter(scene, pair + ".friction"))
         out.append(Effect("tool_friction", "sliding friction between soil and the tool", pair + ".friction", "-", mu_t,
@@ -246,7 +252,8 @@ def select(scene: Scene, names="all", *, free: tuple = (), lab: bool = False) ->
             if outside:
                 raise EffectError(f"--effects: {', '.join(outside)} do not act in a lab test of the soil alone "
                                   f"(the lab sees: {', '.join(e.name for e in available if e.in_lab)})")
-        available = [e for e in available if e.in_lab]
+        available = [dataclasses.replace(e, separates_by=e.separates_in_lab or e.separates_by)
+                     for e in available if e.in_lab]
     by_name = {e.name: e for e in available}
     if names in (None, "all"):
         chosen = available

@@ -68,6 +68,12 @@ from .runs import RunCache, RunFailed, replicate_settings
 __all__ = ["calibrate", "Calibration", "CalibrationError"]
 
 
+CONSISTENT_DEVIANCE = 4.0
+"""Where the verdict is ``nothing_to_add``: a candidate's value counts as consistent with the data while the
+deviance of the model with it stays within this of the model as given (the free parameters refitted at each value;
+about two standard uncertainties of one parameter). The values so consistent are what the data leave open, not
+what they rule out (:func:`_consistent_ranges`)."""
+
 PARALLEL_COSINE = 0.9
 """Two fitted effects both consistent with noise whose patterns over the design (each model's change from the model
 without them, in standard uncertainties) have at least this cosine are called indistinguishable whatever their BIC:
@@ -106,6 +112,7 @@ class Calibration:
     calibrated_scene: object = None
     tables: dict = dataclasses.field(default_factory=dict)
     mohr_coulomb: dict = dataclasses.field(default_factory=dict)
+    consistent_ranges: list = dataclasses.field(default_factory=list)
 
     def as_dict(self) -> dict:
         out = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("calibrated_scene", "tables", "folder")}
@@ -757,6 +764,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         verdict = "nothing_to_add"
     else:
         verdict = "unexplained"
+    consistent_ranges = []
+    if verdict == "nothing_to_add":
+        consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)
+        left_open = [c for c in consistent_ranges if c["open"]]
+        if left_open:
+            notes.append("the data do not demand an effect, and they do not exclude, at a level of the library: " + "; ".join(
+                f"{c['effect']} {c['consistent'][0]:.4g} – {c['consistent'][1]:.4g}"
+                + ("" if c["unit"] == "-" else f" {c['unit']}")
+                + (" (or more: nothing past it was simulated)" if c["upper_edge"] == "last simulated value" else "")
+                + (f" (to tell: {c['separates_by']})" if c["separates_by"] else "") for c in left_open))
     u = problem.u(model_var)
     residual_fit = np.where(problem.mask, (data.values - model_pred) / u, np.nan)
     structure = stats.residual_structure(residual_fit, conditions, data.factors, Q) if verdict == "unexplained" else []
@@ -818,7 +835,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         indistinguishable=indistinguishable, before=before, after=after, heldout=heldout, cross_validated=cross,
         noise=noise, residual_structure=structure[:6], runs=len(runs.runs_used), runs_made=runs.runs_made,
         wall_s=time.perf_counter() - start, dem_wall_s=runs.wall_time(), notes=notes, design=design, folder=out,
-        calibrated_scene=calibrated,
+        calibrated_scene=calibrated, consistent_ranges=consistent_ranges,
         tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred, "null": null_pred,
                 "rows": rows})
     result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
@@ -851,6 +868,52 @@ def _select(fitted: list, bic_margin: float) -> dict | None:
     lowest = min(f["bic"] for f in accepted)
     tied = [f for f in accepted if f["bic"] <= lowest + bic_margin]
     return min(tied, key=lambda f: (f["cross_validated_rmse"], f["bic"]))
+
+
+def _consistent_ranges(pairs: list, problem: _Problem) -> list:
+    """What data the model as given already fits leave open: for each (effect, its response on that model), the
+    values of its parameter whose deviance stays within :data:`CONSISTENT_DEVIANCE` of the model as given (the
+    free parameters refitted at each value), the connected range about the scene's own value, searched over the
+    simulated values only (the interpolation is not extrapolated; a grid of 801 values, each edge found again on 101
+    between its neighbours) [unit of the parameter]. Each edge says what
+    stops it: ``data`` (the deviance rises past the limit there), ``last simulated value`` (the range may go on:
+    nothing beyond was simulated, or its runs were refused) or ``plausible range``. ``open``: the range holds one
+    of the effect's own levels (a value the library calls a real effect), so these data neither demand nor exclude
+    it; ``separates_by``: the test that would."""
+    out = []
+    for e, response in pairs:
+        low, high = response.bounds
+        xs = [v for v in response.values() if low <= v <= high]
+        if len(xs) < 2 or not xs[0] <= e.off <= xs[-1]:
+            continue
+        grid = np.unique(np.concatenate([np.linspace(xs[0], xs[-1], 801), xs, [float(e.off)]]))
+        dev = problem.profile(response, grid)
+        k0 = int(np.flatnonzero(grid == float(e.off))[0])
+        limit = dev[k0] + CONSISTENT_DEVIANCE
+        k_lo, k_hi = k0, k0
+        while k_lo > 0 and dev[k_lo - 1] <= limit:
+            k_lo -= 1
+        while k_hi < len(grid) - 1 and dev[k_hi + 1] <= limit:
+            k_hi += 1
+
+        def stop(k: int, plausible: float) -> str:
+            if 0 < k < len(grid) - 1:
+                return "data"
+            return "plausible range" if grid[k] == plausible else "last simulated value"
+
+        def refined(k: int, outer: int) -> float:
+            """The edge found again on 101 values between the last grid value inside and the first outside."""
+            if not 0 <= outer < len(grid):
+                return float(grid[k])
+            fine = np.linspace(grid[k], grid[outer], 101)
+            return float(fine[np.flatnonzero(problem.profile(response, fine) <= limit).max()])
+
+        lo, hi = refined(k_lo, k_lo - 1), refined(k_hi, k_hi + 1)
+        out.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "scene_value": float(e.off),
+                    "consistent": [lo, hi], "lower_edge": stop(k_lo, e.bounds[0]), "upper_edge": stop(k_hi, e.bounds[1]),
+                    "open": any(lo <= v <= hi for v in map(float, e.levels) if v != e.off),
+                    "separates_by": e.separates_by})
+    return out
 
 
 def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> dict:

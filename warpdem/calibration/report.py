@@ -138,6 +138,19 @@ def _markdown(r: dict, pngs: list) -> str:
                          + (f"; both fit within the noise, their patterns at cosine {i['pattern_cosine']:.2f}"
                             if i.get("both_fit_the_noise") else "") + ". To separate them: "
                          + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
+    ranges = r.get("consistent_ranges") or []
+    if ranges:
+        lines += ["", "## What the data leave open", "",
+                  "Values of each candidate that fit these data as well as the model as given (deviance within "
+                  "4 of it, the free parameters refitted; over the simulated values only). Open: the range holds "
+                  "a level of the library, so the data neither demand nor exclude that effect.", "",
+                  "| effect | scene's value | consistent values | edges (lower / upper) | open | to tell |",
+                  "|---|---|---|---|---|---|"]
+        for c in ranges:
+            unit = "" if c["unit"] == "-" else f" {c['unit']}"
+            lines.append(f"| {c['effect']} | {_fmt(c['scene_value'], 4)}{unit} | {_fmt(c['consistent'][0], 4)} – "
+                         f"{_fmt(c['consistent'][1], 4)} | {c['lower_edge']} / {c['upper_edge']} | "
+                         f"{'yes' if c['open'] else 'no'} | {c['separates_by'] if c['open'] else ''} |")
     if r["residual_structure"]:
         lines += ["", "## What the residual follows", ""]
         for s in r["residual_structure"]:
