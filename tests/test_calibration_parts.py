@@ -276,14 +276,17 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 
 
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
-                   error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical")):
+                   error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical"),
+                   free=(), data_friction=0.5, refuse_friction=None):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
     -0.1 %; runs with mu_r above ``refuse_above`` fail with ``error`` (as a time-step guard refuses them). The data: the
     response at mu_r = ``true``, with a relative ``uncertainty`` (0.2 %), of ``quantities``. With ``twin`` the soil's
     sliding friction mu raises the draught exactly as rolling friction does (1 + 4 (mu - 0.5)^2 above the scene's
-    0.5) and leaves the vertical force alone: by the draught alone the two are the same effect."""
+    0.5) and leaves the vertical force alone: by the draught alone the two are the same effect. ``free``: the
+    loop's free parameters; ``data_friction``: the soil friction of the data; runs whose soil friction lies inside
+    the open interval ``refuse_friction`` fail with ``error`` too."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -303,7 +306,9 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
         rows = []
         for i, c in enumerate(plan.conditions):
             mu_r = float(c.get("soil.rolling_friction", 0.0))
-            if refuse_above is not None and mu_r > refuse_above:
+            mu = float(c.get("soil.friction", 0.5))
+            if (refuse_above is not None and mu_r > refuse_above) or (
+                    refuse_friction is not None and refuse_friction[0] < mu < refuse_friction[1]):
                 rows.append({"run": i, "status": "failed", "folder": f"runs/run_{i:03d}",
                              "error": f"{error} at mu_r = {mu_r:g}"})
                 continue
@@ -319,11 +324,11 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     monkeypatch.setattr(execute, "run_sweep", sweep)
     conditions = full_design(DESIGN)
     columns = [["draught", "vertical"].index(q) for q in quantities]
-    values = np.array([forces(c, true, 0) for c in conditions])[:, columns]
+    values = np.array([forces(c, true, 0, data_friction) for c in conditions])[:, columns]
     data = MeasuredData(list(DESIGN), conditions, list(quantities), values, uncertainty * values,
                         np.zeros(len(conditions), bool), sd_given=[True] * len(quantities))
     return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
-                     effects="rolling_resistance,cohesion,soil_friction")
+                     effects="rolling_resistance,cohesion,soil_friction", free=free)
 
 
 def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
@@ -491,3 +496,19 @@ def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monke
     assert cohesion["open"] and cohesion["upper_edge"] == "last simulated value", cohesion
     assert any("do not exclude" in n and "cohesion" in n for n in result.notes), result.notes
     assert "What the data leave open" in (tmp_path / "out" / "report.md").read_text()
+
+
+def test_a_free_step_the_physics_refuses_is_tried_at_half_then_not_taken(tmp_path, monkeypatch):
+    """Seed 000's shear data (2026-12-23, CPU): the free friction's linear step 0.5 -> 0.66 ran, but one lab test
+    of it lost its normal stress (the servo guard), and the loop stopped with an error. A refused step now counts
+    as no better than none: the half step is run, and if the physics refuses that too the null model keeps the
+    parameters as given, with a note naming the refusal. Here the analytic twin response (the soil friction raises
+    the draught as 1 + 4 (mu - 0.5)^2) with data at mu 0.6, free soil friction, and every run with a friction
+    between 0.58 and 0.75 refused (the finite-difference run at 0.55 runs; the linear step goes to 0.7 and its half
+    to 0.6): both steps fail; the reference is the refusal window itself."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.0, twin=True, free=("soil.friction",), data_friction=0.6,
+                            refuse_friction=(0.58, 0.75))
+    refused = [n for n in result.notes if "step (soil.friction" in n and "runs failed" in n]
+    assert len(refused) == 2, result.notes  # the whole step and the half step
+    assert any("could not be run" in n and "keeps the parameters as given" in n for n in result.notes), result.notes
+    assert result.parameters["soil.friction"]["value"] == 0.5, result.parameters

@@ -455,18 +455,28 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         # the linear step, checked by real runs; where the response is not linear (friction past its
         # saturation, a looser packing) the step can make the fit worse: then half the step is run too,
         # and the null model is the best simulated of no step, half and the whole
+        # (a step whose runs the physics refuses, e.g. a lab test whose servo lost its normal stress at that
+        # friction, counts as worse: the half step is tried, then none)
         tried = [(chi2_before, np.zeros(len(free)), y_base, v_base)]
         for fraction, stage in ((1.0, "null-free-fit"), (0.5, "null-free-fit-half")):
-            pred, var = mean_var(simulate(free_settings(fraction * null_delta), stage))
+            try:
+                pred, var = mean_var(simulate(free_settings(fraction * null_delta), stage))
+            except RunFailed as exc:
+                notes.append(f"the free parameters' {'half ' if fraction < 1 else ''}step ("
+                             + ", ".join(f"{p} {free_values[p]:.4g} -> {free_values[p] + fraction * d:.4g}"
+                                         for p, d in zip(free, null_delta)) + f"): runs failed ({str(exc)[:300]})")
+                tried.append((math.inf, fraction * null_delta, None, None))
+                continue
             tried.append((problem.chi2(pred, var)[0], fraction * null_delta, pred, var))
             if tried[-1][0] <= chi2_before:
                 break
         best_try = min(tried, key=lambda t: t[0])
         if best_try is not tried[1]:
+            worse = (f"made the fit worse in real runs (chi2 {chi2_before:.4g} -> {tried[1][0]:.4g})"
+                     if math.isfinite(tried[1][0]) else "could not be run (above)")
             notes.append("the free parameters' linear step (" + ", ".join(
                 f"{p} {free_values[p]:.4g} -> {free_values[p] + d:.4g}" for p, d in zip(free, null_delta))
-                + f") made the fit worse in real runs (chi2 {chi2_before:.4g} -> {tried[1][0]:.4g}); the null "
-                "model keeps " + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
+                + f") {worse}; the null model keeps " + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
                 + f" (chi2 {best_try[0]:.4g}): the response to them is not linear over that range")
         _, null_delta, null_pred, null_var = best_try
     chi2_null, dev_null = problem.chi2(null_pred, null_var)
