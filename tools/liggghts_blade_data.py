@@ -1,0 +1,197 @@
+"""Cross-code data for the calibration loop: the CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS.
+
+    python tools/liggghts_blade_data.py -o out/lig_plain [--seed 11] [--mur 0.0] [--warpdem] [--liggghts liggghts]
+    python tools/liggghts_blade_data.py -o out/lig_plain --calibrate [--cache DIR] [--workers 2]
+
+For each of the 8 conditions (depth x rake x speed of ``DESIGN``) the scene's own bed (settled by warpdem from
+``bed.seed`` = ``--seed``, a seed the loop's replicates do not use) less the spheres the blade overlaps at its
+start, and the blade's triangles at that start, are written as a LIGGGHTS data file and an STL, and LIGGGHTS
+3.8.0 runs tools/peers/blade_ci/in.blade: Hertz-Mindlin with history (the same E, nu, restitution and friction
+per type pair as the scene: soil 1, steel 2 for the bin walls and the blade), dt 5e-5 s, the blade moved at the
+condition's speed over the scene's own travel (0.17 m), its force the mean of each block of 10 steps (as warpdem
+records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
+mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation (PHYSICS.md: LIGGGHTS' epsd2 keeps
+the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
+
+Writes ``measured.csv`` (the loop's data format: conditions, units row, draught and vertical force [N] as the
+sweep measures them, means over the second half of the travel), ``runs.csv`` (LIGGGHTS' and, with
+``--warpdem``, warpdem's own means on the very same start state, side by side) and each run's files in
+``runs/``. Neither code's noise is in the file: one bed, one realisation a condition (no ``_sd`` columns).
+
+``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
+blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
+competing), into ``OUT/calibration``, and prints its verdict as a last JSON line.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+INPUT = HERE / "peers" / "blade_ci" / "in.blade"
+
+
+def write_data_file(path: Path, positions, radii, velocities, angular_velocities, density: float, box) -> None:
+    """A LIGGGHTS read_data file (atom_style granular: id type diameter density x y z; then the Velocities
+    section: id vx vy vz wx wy wz), atom type 1, two atom types (2: the steel of walls and blade); ``box`` the
+    domain ((xlo, xhi), (ylo, yhi), (zlo, zhi)) [m]."""
+    lines = ["LIGGGHTS data file from tools/liggghts_blade_data.py", "", f"{len(radii)} atoms", "2 atom types", ""]
+    lines += [f"{lo:.9g} {hi:.9g} {a}lo {a}hi" for (lo, hi), a in zip(box, "xyz")]
+    lines += ["", "Atoms", ""]
+    lines += [f"{i} 1 {2.0 * r:.10g} {density:.10g} {x:.10g} {y:.10g} {z:.10g}"
+              for i, (r, (x, y, z)) in enumerate(zip(radii, positions), 1)]
+    lines += ["", "Velocities", ""]
+    lines += [f"{i} {v[0]:.10g} {v[1]:.10g} {v[2]:.10g} {w[0]:.10g} {w[1]:.10g} {w[2]:.10g}"
+              for i, (v, w) in enumerate(zip(velocities, angular_velocities), 1)]
+    path.write_text("\n".join(lines) + "\n")
+
+
+def write_stl(path: Path, vertices, triangles) -> None:
+    """An ASCII STL of the triangles (LIGGGHTS reads ASCII)."""
+    out = ["solid blade"]
+    for tri in np.asarray(triangles):
+        a, b, c = (np.asarray(vertices[k], dtype=np.float64) for k in tri)
+        n = np.cross(b - a, c - a)
+        n = n / (np.linalg.norm(n) or 1.0)
+        out += [f"facet normal {n[0]:.9g} {n[1]:.9g} {n[2]:.9g}", "outer loop"]
+        out += [f"vertex {p[0]:.10g} {p[1]:.10g} {p[2]:.10g}" for p in (a, b, c)]
+        out += ["endloop", "endfacet"]
+    out.append("endsolid blade")
+    path.write_text("\n".join(out) + "\n")
+
+
+def window_means(force_file: Path, dt: float, duration: float) -> dict:
+    """Means over the second half of the run (the sweep's default travel window, in time) of the draught
+    (-Fx) and vertical force (Fz) [N] of the particles on the blade, from LIGGGHTS' ave/time file."""
+    rows = np.loadtxt(force_file, comments="#", ndmin=2)
+    t = rows[:, 0] * dt
+    sel = (t > 0.5 * duration + 1e-12) & (t <= duration + 1e-12)
+    return {"draught": float(-rows[sel, 1].mean()), "vertical": float(rows[sel, 3].mean()), "samples": int(sel.sum())}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("-o", "--out", required=True)
+    p.add_argument("--seed", type=int, default=11, help="bed.seed of the data's bed (the loop's replicates: 1-3)")
+    p.add_argument("--mur", type=float, default=0.0, help="soil-soil rolling friction of LIGGGHTS' epsd2 (0: none)")
+    p.add_argument("--liggghts", default="liggghts")
+    p.add_argument("--warpdem", action="store_true", help="also run warpdem on each start state (runs.csv)")
+    p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
+    p.add_argument("--cache", help="the loop's run cache (default OUT/cache; share it between data sets)")
+    p.add_argument("--workers", type=int, default=2)
+    args = p.parse_args(argv)
+    out = Path(args.out)
+    if not (out / "measured.csv").exists():
+        make_data(args, out)
+    if args.calibrate:
+        calibrate_data(out, Path(args.cache) if args.cache else out / "cache", args.workers)
+    return 0
+
+
+def calibrate_data(out: Path, cache: Path, workers: int) -> None:
+    """The calibration loop on ``out/measured.csv`` (see the module docstring)."""
+    from warpdem.bench.blade_ci import blade_scene
+    from warpdem.calibration import calibrate
+
+    start = time.perf_counter()
+    result = calibrate(out / "measured.csv", blade_scene(), out / "calibration", replicates=3, workers=workers,
+                       cache=cache, fit_top=2, overwrite=True, progress=lambda t: print("  ", t, flush=True))
+    print(json.dumps({"verdict": result.verdict, "chosen_effect": result.chosen_effect,
+                      "parameters": {p: v["value"] for p, v in result.parameters.items()},
+                      "chi2_null": result.design["chi2_null"], "dof_null": result.design["dof_null"],
+                      "chi2_final": result.design["chi2_final"], "dof_final": result.design["dof_final"],
+                      "indistinguishable": [i["effects"] for i in result.indistinguishable],
+                      "ranking": [(r["effect"], round(r["delta_bic"], 1)) for r in result.ranking[:4]],
+                      "runs": result.runs, "runs_made": result.runs_made,
+                      "wall_s": round(time.perf_counter() - start, 1)}))
+
+
+def make_data(args, out: Path) -> None:
+    """The LIGGGHTS runs of the design and measured.csv (see the module docstring)."""
+
+    import warp as wp
+
+    wp.config.quiet = True
+    from warpdem.bench.blade_ci import DESIGN, blade_scene
+    from warpdem.calibration.synthetic import full_design
+    from warpdem.scene.build import build_simulation, make_bed
+    from warpdem.sweep.plan import scene_for
+
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    base = blade_scene()
+    base = dataclasses.replace(base, bed=dataclasses.replace(base.bed, seed=args.seed))
+    travel = base.tools[0].speed * base.run.duration  # [m], every condition travels it
+    bed = make_bed(base, device="cpu")
+    rows = []
+    for k, condition in enumerate(full_design(DESIGN)):
+        duration = travel / condition["tool.speed"]
+        scene = scene_for(base, {**condition, "run.duration": duration})
+        sim, tools, _ = build_simulation(scene, bed, device="cpu")
+        tool = tools[0]
+        run = out / "runs" / f"run_{k:03d}"
+        run.mkdir(exist_ok=True)
+        vertices = np.asarray(tool.vertices, dtype=np.float64)
+        # the domain holds the bin and the blade over its whole travel (a raked blade starts partly behind x = 0;
+        # LIGGGHTS stops on a mesh outside its domain); the bin's walls are the planes x = 0, lx, y = 0, ly, z = 0
+        box = ((min(0.0, float(vertices[:, 0].min()) - 0.01), scene.bin.length), (0.0, scene.bin.width),
+               (0.0, max(scene.bin.height, float(vertices[:, 2].max()) + 0.01)))
+        model = sim.model
+        write_data_file(run / "bed.data", sim.positions(), model.particle_radius.numpy(), sim.velocities(),
+                        sim.angular_velocities(), scene.soil.density, box)
+        write_stl(run / "blade.stl", vertices, tool.triangles)
+        # the run as warpdem makes it: whole output intervals (a duration of 0.085 s runs to 0.09 s), and the
+        # sweep's window the second half of that travel (warpdem.sweep.measures.default_window)
+        steps = scene.run.frame_count * scene.run.steps_per_frame
+        duration = steps * scene.run.dt
+        cmd = [args.liggghts, "-in", str(INPUT), "-log", "log.liggghts"]  # (LIGGGHTS 3.8.0 crashes with -screen none)
+        for name, value in (("datafile", "bed.data"), ("stlfile", "blade.stl"), ("forcefile", "force.txt"),
+                            ("nsteps", steps), ("vtool", condition["tool.speed"]), ("lx", scene.bin.length),
+                            ("ly", scene.bin.width), ("mur", args.mur)):
+            cmd += ["-var", name, str(value)]
+        start = time.perf_counter()
+        with open(run / "screen.txt", "w") as screen:
+            subprocess.run(cmd, check=True, cwd=run, stdout=screen, stderr=subprocess.STDOUT)
+        wall = time.perf_counter() - start
+        means = window_means(run / "force.txt", scene.run.dt, duration)
+        row = {**condition, "spheres": len(model.particle_radius.numpy()), "steps": steps,
+               "liggghts_draught": means["draught"], "liggghts_vertical": means["vertical"],
+               "samples": means["samples"], "liggghts_wall_s": round(wall, 2)}
+        if args.warpdem:
+            sim.step(steps)
+            history = tool.force_history()
+            t, f = np.asarray(history["time"]), np.asarray(history["force"])
+            sel = (t > 0.5 * duration + 1e-12) & (t <= duration + 1e-12)
+            row["warpdem_draught"], row["warpdem_vertical"] = float(-f[sel, 0].mean()), float(f[sel, 2].mean())
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    factors = list(DESIGN)
+    with open(out / "measured.csv", "w", newline="") as fh:
+        fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's bed of seed "
+                 f"{args.seed}; soil-soil epsd2 rolling friction {args.mur:g} (tools/liggghts_blade_data.py)\n")
+        w = csv.writer(fh)
+        w.writerow(factors + ["draught", "vertical"])
+        w.writerow(["m", "deg", "m/s", "N", "N"])
+        for r in rows:
+            w.writerow([r[f] for f in factors] + [f"{r['liggghts_draught']:.6g}", f"{r['liggghts_vertical']:.6g}"])
+    with open(out / "runs.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "seed": args.seed,
+                      "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
