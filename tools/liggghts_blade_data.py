@@ -1,10 +1,10 @@
 """Cross-code data for the calibration loop: the CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS.
 
-    python tools/liggghts_blade_data.py -o out/lig_plain [--seed 11] [--mur 0.0] [--warpdem] [--liggghts liggghts]
+    python tools/liggghts_blade_data.py -o out/lig_plain [--seeds 11,12,13] [--mur 0.0] [--warpdem] [--liggghts liggghts]
     python tools/liggghts_blade_data.py -o out/lig_plain --calibrate [--cache DIR] [--workers 2]
 
-For each of the 8 conditions (depth x rake x speed of ``DESIGN``) the scene's own bed (settled by warpdem from
-``bed.seed`` = ``--seed``, a seed the loop's replicates do not use) less the spheres the blade overlaps at its
+For each bed (settled by warpdem from ``bed.seed`` = each of ``--seeds``, seeds the loop's replicates do not use)
+and each of the 8 conditions (depth x rake x speed of ``DESIGN``), the bed less the spheres the blade overlaps at its
 start, and the blade's triangles at that start, are written as a LIGGGHTS data file and an STL, and LIGGGHTS
 3.8.0 runs tools/peers/blade_ci/in.blade: Hertz-Mindlin with history (the same E, nu, restitution and friction
 per type pair as the scene: soil 1, steel 2 for the bin walls and the blade), dt 5e-5 s, the blade moved at the
@@ -14,9 +14,11 @@ mu_r soil-soil, 0 against steel): an effect the scene does not declare, in anoth
 the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
 
 Writes ``measured.csv`` (the loop's data format: conditions, units row, draught and vertical force [N] as the
-sweep measures them, means over the second half of the travel), ``runs.csv`` (LIGGGHTS' and, with
-``--warpdem``, warpdem's own means on the very same start state, side by side) and each run's files in
-``runs/``. Neither code's noise is in the file: one bed, one realisation a condition (no ``_sd`` columns).
+sweep measures them, means over the second half of the travel; the mean over the beds, and where there are more
+than one, ``_sd`` columns: the pooled relative sd between the beds of a condition, of their mean: the data's own
+realisation noise, which a single realisation would leave out and the loop could then take for a signal),
+``runs.csv`` (every run; with ``--warpdem`` warpdem's own means on the very same start states beside LIGGGHTS')
+and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
 blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
@@ -29,6 +31,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import subprocess
 import sys
 import time
@@ -84,7 +87,8 @@ def window_means(force_file: Path, dt: float, duration: float) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("-o", "--out", required=True)
-    p.add_argument("--seed", type=int, default=11, help="bed.seed of the data's bed (the loop's replicates: 1-3)")
+    p.add_argument("--seeds", default="11,12,13", help="bed.seed of the data's beds, comma separated (the loop's "
+                   "replicates use 1-3); the data are their mean, with _sd from their spread where more than one")
     p.add_argument("--mur", type=float, default=0.0, help="soil-soil rolling friction of LIGGGHTS' epsd2 (0: none)")
     p.add_argument("--liggghts", default="liggghts")
     p.add_argument("--warpdem", action="store_true", help="also run warpdem on each start state (runs.csv)")
@@ -119,37 +123,72 @@ def calibrate_data(out: Path, cache: Path, workers: int) -> None:
 
 
 def make_data(args, out: Path) -> None:
-    """The LIGGGHTS runs of the design and measured.csv (see the module docstring)."""
-
+    """The LIGGGHTS runs of the design on every bed, and measured.csv (see the module docstring)."""
     import warp as wp
 
     wp.config.quiet = True
     from warpdem.bench.blade_ci import DESIGN, blade_scene
+
+    seeds = [int(v) for v in str(args.seeds).split(",") if v.strip()]
+    rows = [row for seed in seeds for row in run_bed(args, out, blade_scene(), DESIGN, seed)]
+    factors = list(DESIGN)
+    conditions = list(dict.fromkeys(tuple(r[f] for f in factors) for r in rows))  # in the design's order
+    values = {q: np.array([[r[f"liggghts_{q}"] for r in rows if tuple(r[f] for f in factors) == c] for c in conditions])
+              for q in ("draught", "vertical")}  # (conditions, beds) [N]
+    means = {q: v.mean(axis=1) for q, v in values.items()}
+    sd = {}
+    if len(seeds) > 1:  # the data's own realisation noise: the pooled relative sd between beds, of a mean of them
+        for q, v in values.items():
+            relative = np.sqrt(np.mean((v.std(axis=1, ddof=1) / v.mean(axis=1)) ** 2))
+            sd[q] = relative * means[q] / math.sqrt(len(seeds))
+    with open(out / "measured.csv", "w", newline="") as fh:
+        fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
+                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}"
+                 + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
+                 + " (tools/liggghts_blade_data.py)\n")
+        w = csv.writer(fh)
+        quantities = [q for q in ("draught", "vertical") for q in ([q, f"{q}_sd"] if sd else [q])]
+        w.writerow(factors + quantities)
+        w.writerow(["m", "deg", "m/s"] + ["N"] * len(quantities))
+        for k, c in enumerate(conditions):
+            cells = []
+            for q in ("draught", "vertical"):
+                cells += [f"{means[q][k]:.6g}"] + ([f"{sd[q][k]:.6g}"] if sd else [])
+            w.writerow(list(c) + cells)
+    with open(out / "runs.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "seeds": seeds,
+                      "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
+                                                 for q in sd},
+                      "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
+
+
+def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
+    """LIGGGHTS (and with ``--warpdem`` warpdem) on the bed of ``seed``, every condition of ``design``: rows."""
     from warpdem.calibration.synthetic import full_design
     from warpdem.scene.build import build_simulation, make_bed
     from warpdem.sweep.plan import scene_for
 
-    (out / "runs").mkdir(parents=True, exist_ok=True)
-    base = blade_scene()
-    base = dataclasses.replace(base, bed=dataclasses.replace(base.bed, seed=args.seed))
+    base = dataclasses.replace(base, bed=dataclasses.replace(base.bed, seed=seed))
     travel = base.tools[0].speed * base.run.duration  # [m], every condition travels it
     bed = make_bed(base, device="cpu")
     rows = []
-    for k, condition in enumerate(full_design(DESIGN)):
-        duration = travel / condition["tool.speed"]
-        scene = scene_for(base, {**condition, "run.duration": duration})
+    for k, condition in enumerate(full_design(design)):
+        scene = scene_for(base, {**condition, "run.duration": travel / condition["tool.speed"]})
         sim, tools, _ = build_simulation(scene, bed, device="cpu")
         tool = tools[0]
-        run = out / "runs" / f"run_{k:03d}"
-        run.mkdir(exist_ok=True)
+        run = out / "runs" / f"seed_{seed}" / f"run_{k:03d}"
+        run.mkdir(parents=True, exist_ok=True)
         vertices = np.asarray(tool.vertices, dtype=np.float64)
         # the domain holds the bin and the blade over its whole travel (a raked blade starts partly behind x = 0;
         # LIGGGHTS stops on a mesh outside its domain); the bin's walls are the planes x = 0, lx, y = 0, ly, z = 0
         box = ((min(0.0, float(vertices[:, 0].min()) - 0.01), scene.bin.length), (0.0, scene.bin.width),
                (0.0, max(scene.bin.height, float(vertices[:, 2].max()) + 0.01)))
-        model = sim.model
-        write_data_file(run / "bed.data", sim.positions(), model.particle_radius.numpy(), sim.velocities(),
-                        sim.angular_velocities(), scene.soil.density, box)
+        radii = sim.model.particle_radius.numpy()
+        write_data_file(run / "bed.data", sim.positions(), radii, sim.velocities(), sim.angular_velocities(),
+                        scene.soil.density, box)
         write_stl(run / "blade.stl", vertices, tool.triangles)
         # the run as warpdem makes it: whole output intervals (a duration of 0.085 s runs to 0.09 s), and the
         # sweep's window the second half of that travel (warpdem.sweep.measures.default_window)
@@ -165,7 +204,7 @@ def make_data(args, out: Path) -> None:
             subprocess.run(cmd, check=True, cwd=run, stdout=screen, stderr=subprocess.STDOUT)
         wall = time.perf_counter() - start
         means = window_means(run / "force.txt", scene.run.dt, duration)
-        row = {**condition, "spheres": len(model.particle_radius.numpy()), "steps": steps,
+        row = {**condition, "seed": seed, "spheres": len(radii), "steps": steps,
                "liggghts_draught": means["draught"], "liggghts_vertical": means["vertical"],
                "samples": means["samples"], "liggghts_wall_s": round(wall, 2)}
         if args.warpdem:
@@ -176,21 +215,7 @@ def make_data(args, out: Path) -> None:
             row["warpdem_draught"], row["warpdem_vertical"] = float(-f[sel, 0].mean()), float(f[sel, 2].mean())
         rows.append(row)
         print(json.dumps(row), flush=True)
-    factors = list(DESIGN)
-    with open(out / "measured.csv", "w", newline="") as fh:
-        fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's bed of seed "
-                 f"{args.seed}; soil-soil epsd2 rolling friction {args.mur:g} (tools/liggghts_blade_data.py)\n")
-        w = csv.writer(fh)
-        w.writerow(factors + ["draught", "vertical"])
-        w.writerow(["m", "deg", "m/s", "N", "N"])
-        for r in rows:
-            w.writerow([r[f] for f in factors] + [f"{r['liggghts_draught']:.6g}", f"{r['liggghts_vertical']:.6g}"])
-    with open(out / "runs.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
-    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "seed": args.seed,
-                      "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
+    return rows
 
 
 if __name__ == "__main__":
