@@ -277,7 +277,7 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
                    error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical"),
-                   free=(), data_friction=0.5, refuse_friction=None):
+                   free=(), data_friction=0.5, refuse_friction=None, intermittent=None, data_scale=None, **options):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
@@ -286,7 +286,10 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     sliding friction mu raises the draught exactly as rolling friction does (1 + 4 (mu - 0.5)^2 above the scene's
     0.5) and leaves the vertical force alone: by the draught alone the two are the same effect. ``free``: the
     loop's free parameters; ``data_friction``: the soil friction of the data; runs whose soil friction lies inside
-    the open interval ``refuse_friction`` fail with ``error`` too."""
+    the open interval ``refuse_friction`` fail with ``error`` too. ``intermittent`` = (k, spread): at the k-th
+    condition of the design the beds from seed 4 on scatter the forces by +-spread (seeds 4, 5, 6: +, -, +), as an
+    intermittent force does, while seeds 1-3 agree as everywhere; ``data_scale`` {k: factor} scales the data of the
+    k-th condition; ``options`` go to calibrate."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -312,8 +315,11 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
                 rows.append({"run": i, "status": "failed", "folder": f"runs/run_{i:03d}",
                              "error": f"{error} at mu_r = {mu_r:g}"})
                 continue
-            d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, int(c.get("bed.seed", 1)),
+            seed = int(c.get("bed.seed", 1))
+            d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, min(seed, 3),
                           float(c.get("soil.friction", 0.5)))
+            if intermittent is not None and seed >= 4 and _design_index(c) == intermittent[0]:
+                d, v = (x * (1.0 + intermittent[1] * (1 if seed % 2 == 0 else -1)) for x in (d, v))
             row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
                    measure_key("draught"): d, measure_key("vertical"): v}
             if on_row is not None:
@@ -325,10 +331,23 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     conditions = full_design(DESIGN)
     columns = [["draught", "vertical"].index(q) for q in quantities]
     values = np.array([forces(c, true, 0, data_friction) for c in conditions])[:, columns]
+    for k, factor in (data_scale or {}).items():
+        values[k] *= factor
     data = MeasuredData(list(DESIGN), conditions, list(quantities), values, uncertainty * values,
                         np.zeros(len(conditions), bool), sd_given=[True] * len(quantities))
     return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
-                     effects="rolling_resistance,cohesion,soil_friction", free=free)
+                     effects="rolling_resistance,cohesion,soil_friction", free=free, **options)
+
+
+def _design_index(condition: dict) -> int:
+    """The index of a run's condition in the CI blade's full design (warpdem.calibration.synthetic.full_design)."""
+    from warpdem.bench.blade_ci import DESIGN
+    from warpdem.calibration.synthetic import full_design
+
+    for k, c in enumerate(full_design(DESIGN)):
+        if all(abs(float(condition.get(f, DESIGN[f][0])) - float(v)) < 1e-12 for f, v in c.items()):
+            return k
+    return -1
 
 
 def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
@@ -512,3 +531,20 @@ def test_a_free_step_the_physics_refuses_is_tried_at_half_then_not_taken(tmp_pat
     assert len(refused) == 2, result.notes  # the whole step and the half step
     assert any("could not be run" in n and "keeps the parameters as given" in n for n in result.notes), result.notes
     assert result.parameters["soil.friction"]["value"] == 0.5, result.parameters
+
+
+def test_a_condition_whose_replicates_agree_by_chance_is_replicated_again(tmp_path, monkeypatch):
+    """LIGGGHTS-made data of the CI blade (docs/calibration.md, "Cross-code data"): at one condition warpdem's beds
+    1-3 gave 4.31, 4.82 and 4.90 N, its beds 11-13 10.98, 7.01 and 4.03 N, and the loop took that condition's
+    residual for an effect (rate, at p = 0.0097). The analytic response with the same shape: every condition's
+    beds 1-3 agree to 0.1 %, but at condition 7 the beds from seed 4 on scatter by +-20 %; the data are the
+    model itself except there, 8 % high (0.4 of the scatter the six beds show, 40 of the three first beds' spread).
+    The reference is the construction (the data hold no effect): with the recheck the verdict is nothing_to_add,
+    and the note names condition 8's noise (1-based) as understated; without it the loop adds an effect."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.0, intermittent=(7, 0.2), uncertainty=2e-3,
+                            data_scale={7: 1.08}, recheck_outliers=True)
+    assert result.verdict == "nothing_to_add", (result.verdict, result.design["chi2_null"], result.notes)
+    assert any("condition 8" in n and "understated" in n for n in result.notes), result.notes
+    without = _analytic_loop(tmp_path / "without", monkeypatch, 0.0, intermittent=(7, 0.2), uncertainty=2e-3,
+                             data_scale={7: 1.08}, recheck_outliers=False)
+    assert without.verdict != "nothing_to_add", (without.verdict, without.design["chi2_null"])

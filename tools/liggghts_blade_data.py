@@ -22,7 +22,8 @@ and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
 blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
-competing), into ``OUT/calibration``, and prints its verdict as a last JSON line.
+competing; ``--recheck-outliers``: its step-1 recheck), into ``OUT/calibration``, and prints its verdict as a last
+JSON line.
 """
 
 from __future__ import annotations
@@ -95,23 +96,25 @@ def main(argv=None) -> int:
     p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
     p.add_argument("--cache", help="the loop's run cache (default OUT/cache; share it between data sets)")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--recheck-outliers", action="store_true", help="the loop's outlier recheck (docs/calibration.md)")
     args = p.parse_args(argv)
     out = Path(args.out)
     if not (out / "measured.csv").exists():
         make_data(args, out)
     if args.calibrate:
-        calibrate_data(out, Path(args.cache) if args.cache else out / "cache", args.workers)
+        calibrate_data(out, Path(args.cache) if args.cache else out / "cache", args.workers, args.recheck_outliers)
     return 0
 
 
-def calibrate_data(out: Path, cache: Path, workers: int) -> None:
+def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool) -> None:
     """The calibration loop on ``out/measured.csv`` (see the module docstring)."""
     from warpdem.bench.blade_ci import blade_scene
     from warpdem.calibration import calibrate
 
     start = time.perf_counter()
     result = calibrate(out / "measured.csv", blade_scene(), out / "calibration", replicates=3, workers=workers,
-                       cache=cache, fit_top=2, overwrite=True, progress=lambda t: print("  ", t, flush=True))
+                       cache=cache, fit_top=2, overwrite=True, recheck_outliers=recheck,
+                       progress=lambda t: print("  ", t, flush=True))
     print(json.dumps({"verdict": result.verdict, "chosen_effect": result.chosen_effect,
                       "parameters": {p: v["value"] for p, v in result.parameters.items()},
                       "chi2_null": result.design["chi2_null"], "dof_null": result.design["dof_null"],

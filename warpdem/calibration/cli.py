@@ -29,6 +29,9 @@ def add_parser(sub) -> None:
     p.add_argument("--scheduler", help="address of a running Dask scheduler (needs warpdem[dask])")
     p.add_argument("--cache", help="run cache folder shared across data sets (default REPORT_DIR/cache)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier report in the folder")
+    p.add_argument("--recheck-outliers", action="store_true",
+                   help="run a condition the baseline misses by 3 or more uncertainties on as many beds again before "
+                        "believing it (docs/calibration.md, step 1; off by default for now)")
     p.set_defaults(handler=_calibrate)
 
 
@@ -64,7 +67,8 @@ def _calibrate(args) -> int:
         result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free,
                            settings=settings, window=window,
                            replicates=args.replicates, device=args.device, workers=args.workers,
-                           scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite, progress=progress)
+                           scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite,
+                           recheck_outliers=args.recheck_outliers, progress=progress)
     except (CalibrationError, EffectError) as exc:
         raise SceneError([str(exc)], source="warpdem calibrate") from None
     except (RunFailed, RunBroken, WorkerDied) as exc:

@@ -68,6 +68,12 @@ from .runs import RunCache, RunFailed, replicate_settings
 __all__ = ["calibrate", "Calibration", "CalibrationError"]
 
 
+OUTLIER_SIGMA = 3.0
+"""A measured point the baseline misses by this many combined uncertainties or more has its condition run on as
+many beds again before the residual is believed (``recheck_outliers``): three replicates can agree by chance where
+a force is intermittent (LIGGGHTS-made data of the CI blade: 4.31, 4.82, 4.90 N on warpdem's beds 1-3, 10.98, 7.01,
+4.03 N on its beds 11-13, the same condition; docs/calibration.md, "Cross-code data")."""
+
 CONSISTENT_DEVIANCE = 4.0
 """Where the verdict is ``nothing_to_add``: a candidate's value counts as consistent with the data while the
 deviance of the model with it stays within this of the model as given (the free parameters refitted at each value;
@@ -173,7 +179,7 @@ class _Problem:
     u² = sd² + var/R; models are compared by their deviance χ² + Σ ln u² (−2 ln L up to a constant)."""
 
     def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray, var_floor=0.0):
-        self.var_floor = var_floor  # (Q,) the least simulation variance a prediction is given
+        self.var_floor = var_floor  # (C, Q) or (Q,): the least simulation variance a prediction is given
         self.y = data.values
         self.sd = data.sd
         self.replicates = replicates
@@ -307,7 +313,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
               replicate_mode: str = "auto", replicate_shift: float | None = None, device: str = "cpu", workers: int = 0,
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
               loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
-              second_effect: bool = True, overwrite: bool = False, plots: bool = True,
+              second_effect: bool = True, overwrite: bool = False, plots: bool = True, recheck_outliers: bool = False,
               progress=None) -> Calibration:
     """Calibrate ``scene`` against ``measured`` data and write the report into ``out``.
 
@@ -340,6 +346,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fit_top: Candidates fitted with real runs (and any other whose interpolated ΔBIC is within ``bic_margin``
             of the best).
         second_effect: Try a second effect when one was added and the residual is still above noise.
+        recheck_outliers: Run a condition the baseline misses by :data:`OUTLIER_SIGMA` or more on as many beds
+            again, and give every model's prediction there at least the variance of all those runs. Off by
+            default until the CI-scale loop tests pass with it: on the soil-friction-0.2 data it let soil-tool
+            friction win (2026-12-23, docs/calibration.md).
         progress: Called with a line of text per stage (default: nothing).
     """
     from ..scene.usd_read import load_scene
@@ -432,6 +442,27 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         if not data.sd_given[j]:
             notes.append(f"{q}: the data give no uncertainty ({q}_sd); only the simulation's own noise is used, "
                          "so significance is overstated if the measurement scatters more")
+    # a condition that carries the residual is replicated again before the residual is believed: where the baseline
+    # misses a measured point by OUTLIER_SIGMA combined uncertainties or more, ``replicates`` more beds run it, and
+    # the variance of all 2R runs there is the least variance any model's prediction of that point is given (the
+    # means stay those of the first R, as every other model's: their differences share the beds)
+    var_floor = np.broadcast_to(0.5 * pooled, y_base.shape).copy()
+    if recheck_outliers:
+        whitened = np.where(measured_points, (data.values - y_base) / u_base, 0.0)
+        flagged = [int(c) for c in data.fitted if np.nanmax(np.abs(whitened[c])) >= OUTLIER_SIGMA]
+        if flagged:
+            more = replicate_settings(scene, 2 * replicates, mode=replicate_mode, shift=replicate_shift)[replicates:]
+            extra = runs.means([conditions[c] for c in flagged], more, allq, {}, "baseline-recheck")
+            both = np.concatenate([base_all[flagged][..., qi], extra[..., qi]], axis=1)
+            var_floor[flagged] = np.maximum(var_floor[flagged], both.var(axis=1, ddof=1))
+            rose = [(c, j) for c in flagged for j in range(len(Q))
+                    if measured_points[c, j] and var_floor[c, j] > 2.0 * v_base[c, j]]
+            notes.append(f"{len(flagged)} condition(s) missed by {OUTLIER_SIGMA:g} or more combined uncertainties "
+                         f"were run on {replicates} more beds: the noise of " + (", ".join(
+                             f"{Q[j]} of condition {c + 1}"
+                             f" (sd {math.sqrt(v_base[c, j]):.3g} -> {math.sqrt(var_floor[c, j]):.3g})"
+                             for c, j in rose) or "none of them") + " was understated by its first replicates")
+            u_base = np.sqrt(data.sd**2 + np.maximum(v_base, var_floor) / replicates)
 
     # 2. baseline, and the free parameters
     jac = np.zeros(y_base.shape + (len(free),))
@@ -441,7 +472,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         steps[path] = h
         shifted, _ = mean_var(simulate({path: float(get_parameter(scene, path)) + h}, f"free-{path}"))
         jac[..., k] = (shifted - y_base) / h
-    problem = _Problem(data, replicates, jac, var_floor=0.5 * pooled)
+    problem = _Problem(data, replicates, jac, var_floor=var_floor)
     N = problem.n
     chi2_before, _ = problem.chi2(y_base, v_base)
     free_values = {p: float(get_parameter(scene, p)) for p in free}
