@@ -548,3 +548,19 @@ def test_a_condition_whose_replicates_agree_by_chance_is_replicated_again(tmp_pa
     without = _analytic_loop(tmp_path / "without", monkeypatch, 0.0, intermittent=(7, 0.2), uncertainty=2e-3,
                              data_scale={7: 1.08}, recheck_outliers=False)
     assert without.verdict != "nothing_to_add", (without.verdict, without.design["chi2_null"])
+
+
+def test_a_residual_over_the_whole_design_is_not_rechecked(tmp_path, monkeypatch):
+    """The recheck is for a few points that carry the residual alone. Data with an effect (rolling friction 0.2 in
+    the analytic response: every condition 16-20 % above the model as given, at 0.2 % uncertainty) are missed
+    everywhere: the loop says so in a note, runs no recheck, and gives the same verdict and value as without it
+    (the reference: the construction, rolling friction 0.2)."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.2)
+    assert result.verdict == "effect_added" and result.chosen_effect == "rolling_resistance", result.verdict
+    assert any("a residual over the design, not rechecked" in n for n in result.notes), result.notes
+    assert not any("understated" in n for n in result.notes), result.notes
+    without = _analytic_loop(tmp_path / "without", monkeypatch, 0.2, recheck_outliers=False)
+    assert result.runs == without.runs, (result.runs, without.runs)
+    value = result.parameters["soil.rolling_friction"]["value"]
+    assert value == without.parameters["soil.rolling_friction"]["value"]
+    assert value == pytest.approx(0.2, rel=0.01)

@@ -8,14 +8,15 @@ from helpers import DEVICE
 from warpdem.engine.reduction import PairSum, SegmentedPairSum
 
 
+@pytest.mark.parametrize("first_stage", [None, 4])  # the device's first stage, and a GPU's shorter one on any device
 @pytest.mark.parametrize("count", [1, 31, 32, 33, 1025, 181_704])
-def test_pair_sum_matches_float64_and_repeats_bitwise(count):
+def test_pair_sum_matches_float64_and_repeats_bitwise(count, first_stage):
     rng = np.random.default_rng(count)
     first = rng.normal(size=(count, 3)).astype(np.float32)
     second = rng.uniform(-5.0, 5.0, size=(count, 3)).astype(np.float32)
     a = wp.array(first, dtype=wp.vec3, device=DEVICE)
     b = wp.array(second, dtype=wp.vec3, device=DEVICE)
-    total = PairSum(count, DEVICE)
+    total = PairSum(count, DEVICE, first_stage)
     total.launch(a, b)
     got_first, got_second = total.total_first.numpy()[0], total.total_second.numpy()[0]
     # float32 partial sums of at most 32 terms a stage: the error is a few ulp of sum |x| per stage
@@ -29,7 +30,8 @@ def test_pair_sum_matches_float64_and_repeats_bitwise(count):
     assert np.array_equal(total.total_second.numpy()[0], got_second)
 
 
-def test_segmented_sum_is_bitwise_each_segment_alone():
+@pytest.mark.parametrize("first_stage", [None, 4])
+def test_segmented_sum_is_bitwise_each_segment_alone(first_stage):
     # segments of unequal lengths (one stage to four), placed with gaps in one array: each total equals the
     # PairSum of that segment alone bit for bit, and the float64 sum within the same bound as above
     counts, gap = [1, 31, 33, 1025, 40_000], 7
@@ -38,11 +40,11 @@ def test_segmented_sum_is_bitwise_each_segment_alone():
     size = starts[-1] + counts[-1]
     first = rng.normal(size=(size, 3)).astype(np.float32)
     second = rng.uniform(-5.0, 5.0, size=(size, 3)).astype(np.float32)
-    total = SegmentedPairSum(counts, starts, DEVICE)
+    total = SegmentedPairSum(counts, starts, DEVICE, first_stage)
     total.launch(wp.array(first, dtype=wp.vec3, device=DEVICE), wp.array(second, dtype=wp.vec3, device=DEVICE))
     got_first, got_second = total.total_first.numpy(), total.total_second.numpy()
     for s, (c, s0) in enumerate(zip(counts, starts)):
-        alone = PairSum(c, DEVICE)
+        alone = PairSum(c, DEVICE, first_stage)
         alone.launch(wp.array(first[s0:s0 + c], dtype=wp.vec3, device=DEVICE),
                      wp.array(second[s0:s0 + c], dtype=wp.vec3, device=DEVICE))
         assert np.array_equal(got_first[s], alone.total_first.numpy()[0]), s

@@ -11,7 +11,8 @@
 # check (tests/test_worlds.py and test_pair_paths.py on cuda:0, the determinism checks), batchprof (per-kernel
 # times of the 16-world batch on both contact paths and of case T; the batch against the single run over
 # neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the contact kernels of T and
-# the batch), ab (the working tree against .base/, a copy of the baseline commit, alternated).
+# the batch), ab (the working tree against .base/, a copy of the baseline commit, alternated), reduction (the
+# tool force sum alone for each first-stage fan-in).
 # Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
 set -u
 OUT="${OUT:-/tmp/gpu_out}"
@@ -119,6 +120,10 @@ for stage in "$@"; do
             tests/test_reduction.py tests/test_pair_paths.py > "$OUT/after_tests.txt" 2>&1
         grep -E "^FAILED|^E  |passed|failed" "$OUT/after_tests.txt" | head -30
         $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 2>/dev/null | cut -c1-500
+        ;;
+    reduction)
+        # the tool force sum alone for each first-stage fan-in (tools/bench_reduction.py)
+        $py tools/bench_reduction.py --device cuda:0
         ;;
     ab)
         # the working tree against .base/ (a copy of the baseline commit's warpdem/ and tools/, carried), alternated

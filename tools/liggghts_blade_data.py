@@ -22,7 +22,7 @@ and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
 blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
-competing; ``--recheck-outliers``: its step-1 recheck), into ``OUT/calibration``, and prints its verdict as a last
+competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its verdict as a last
 JSON line.
 """
 
@@ -96,7 +96,8 @@ def main(argv=None) -> int:
     p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
     p.add_argument("--cache", help="the loop's run cache (default OUT/cache; share it between data sets)")
     p.add_argument("--workers", type=int, default=2)
-    p.add_argument("--recheck-outliers", action="store_true", help="the loop's outlier recheck (docs/calibration.md)")
+    p.add_argument("--recheck-outliers", action=argparse.BooleanOptionalAction, default=True,
+                   help="the loop's outlier recheck (docs/calibration.md; on by default, as in the loop)")
     args = p.parse_args(argv)
     out = Path(args.out)
     if not (out / "measured.csv").exists():

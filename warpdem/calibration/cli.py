@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import sys
 
@@ -29,9 +30,9 @@ def add_parser(sub) -> None:
     p.add_argument("--scheduler", help="address of a running Dask scheduler (needs warpdem[dask])")
     p.add_argument("--cache", help="run cache folder shared across data sets (default REPORT_DIR/cache)")
     p.add_argument("--overwrite", action="store_true", help="replace an earlier report in the folder")
-    p.add_argument("--recheck-outliers", action="store_true",
-                   help="run a condition the baseline misses by 3 or more uncertainties on as many beds again before "
-                        "believing it (docs/calibration.md, step 1; off by default for now)")
+    p.add_argument("--recheck-outliers", action=argparse.BooleanOptionalAction, default=True,
+                   help="run a condition the baseline misses by 3 or more uncertainties, where the others fit, on as "
+                        "many beds again before believing it (docs/calibration.md, step 1; on by default)")
     p.set_defaults(handler=_calibrate)
 
 

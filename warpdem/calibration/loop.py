@@ -74,6 +74,12 @@ many beds again before the residual is believed (``recheck_outliers``): three re
 a force is intermittent (LIGGGHTS-made data of the CI blade: 4.31, 4.82, 4.90 N on warpdem's beds 1-3, 10.98, 7.01,
 4.03 N on its beds 11-13, the same condition; docs/calibration.md, "Cross-code data")."""
 
+OUTLIER_SHARE = 0.25
+"""The recheck (:data:`OUTLIER_SIGMA`) is for a few points that carry the residual alone: at most this share of the
+fitted conditions, the others consistent with noise. More, or the others off too, is a residual over the design (an
+effect the model lacks moves every condition), not rechecked (on the CI blade's rate data 7 of 8 conditions were
+flagged by the baseline, and the one left fitted)."""
+
 CONSISTENT_DEVIANCE = 4.0
 """Where the verdict is ``nothing_to_add``: a candidate's value counts as consistent with the data while the
 deviance of the model with it stays within this of the model as given (the free parameters refitted at each value;
@@ -313,7 +319,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
               replicate_mode: str = "auto", replicate_shift: float | None = None, device: str = "cpu", workers: int = 0,
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
               loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
-              second_effect: bool = True, overwrite: bool = False, plots: bool = True, recheck_outliers: bool = False,
+              second_effect: bool = True, overwrite: bool = False, plots: bool = True, recheck_outliers: bool = True,
               progress=None) -> Calibration:
     """Calibrate ``scene`` against ``measured`` data and write the report into ``out``.
 
@@ -347,9 +353,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             of the best).
         second_effect: Try a second effect when one was added and the residual is still above noise.
         recheck_outliers: Run a condition the baseline misses by :data:`OUTLIER_SIGMA` or more on as many beds
-            again, and give every model's prediction there at least the variance of all those runs. Off by
-            default until the CI-scale loop tests pass with it: on the soil-friction-0.2 data it let soil-tool
-            friction win (2026-12-23, docs/calibration.md).
+            again, and give every model's prediction there at least the variance of all those runs; only where
+            the flagged points carry the residual alone (at most :data:`OUTLIER_SHARE` of the conditions, the
+            others consistent with noise: an effect the model lacks moves them all, and that is not rechecked).
         progress: Called with a line of text per stage (default: nothing).
     """
     from ..scene.usd_read import load_scene
@@ -446,10 +452,22 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     # misses a measured point by OUTLIER_SIGMA combined uncertainties or more, ``replicates`` more beds run it, and
     # the variance of all 2R runs there is the least variance any model's prediction of that point is given (the
     # means stay those of the first R, as every other model's: their differences share the beds)
+    # -- only where those points carry the residual alone: where the rest of the design is itself off (an effect the
+    # model lacks moves every condition), it is the model's residual, not a few points' noise, and is not rechecked
     var_floor = np.broadcast_to(0.5 * pooled, y_base.shape).copy()
     if recheck_outliers:
         whitened = np.where(measured_points, (data.values - y_base) / u_base, 0.0)
         flagged = [int(c) for c in data.fitted if np.nanmax(np.abs(whitened[c])) >= OUTLIER_SIGMA]
+        rest = np.array([c for c in data.fitted if c not in flagged], dtype=int)
+        rest_points = measured_points[rest] if len(rest) else np.zeros((0, len(Q)), dtype=bool)
+        chi2_rest = float(np.sum(whitened[rest][rest_points] ** 2)) if len(rest) else 0.0
+        few = len(flagged) <= OUTLIER_SHARE * len(data.fitted)
+        if flagged and not (few and stats.consistent_with_noise(chi2_rest, int(rest_points.sum()), alpha=alpha)):
+            others = (f"the others are off too (chi2 {chi2_rest:.4g} for {int(rest_points.sum())} points)" if few
+                      else f"more than {OUTLIER_SHARE:.0%} of them")
+            notes.append(f"{len(flagged)} of {len(data.fitted)} conditions are missed by {OUTLIER_SIGMA:g} or more "
+                         f"combined uncertainties, {others}: a residual over the design, not rechecked")
+            flagged = []
         if flagged:
             more = replicate_settings(scene, 2 * replicates, mode=replicate_mode, shift=replicate_shift)[replicates:]
             extra = runs.means([conditions[c] for c in flagged], more, allq, {}, "baseline-recheck")

@@ -1,11 +1,12 @@
 """Fixed-order sums of per-particle vectors on the device (orchestration of kernels/reduce.py).
 
 A :class:`PairSum` sums two vec3 arrays of length N (e.g. the force and torque of each
-particle on a tool) into one value each, in stages of ``FAN_IN`` elements a thread:
-N -> ceil(N / 32) -> ... -> 1. Each stage is one coalesced launch, so a million particles
-take four short launches (a single thread walking the whole array would be latency-bound:
-one dependent load per element). The order of the additions is fixed by N alone, so the
-total is the same run to run and on replay of a captured graph.
+particle on a tool) into one value each, in stages: the first of ``first_fan_in`` elements a
+thread (:func:`first_fan_in`: fewer on a GPU, where the first stage must have threads enough
+to keep the memory busy), the others of ``FAN_IN``: N -> ceil(N / first) -> ceil(. / 32) -> ... -> 1.
+Each stage is one coalesced launch (a single thread walking the whole array would be
+latency-bound: one dependent load per element). The order of the additions is fixed by N and
+the device kind alone, so the total is the same run to run and on replay of a captured graph.
 """
 
 from __future__ import annotations
@@ -15,19 +16,36 @@ import warp as wp
 
 from ..kernels.reduce import segmented_strided_sum_pair, strided_sum_pair
 
-__all__ = ["PairSum", "SegmentedPairSum", "FAN_IN"]
+__all__ = ["PairSum", "SegmentedPairSum", "FAN_IN", "FIRST_FAN_IN_GPU", "first_fan_in"]
 
 FAN_IN = 32
-"""Elements summed by one thread in each stage."""
+"""Elements summed by one thread in each stage after the first (and in the first on the CPU)."""
+
+FIRST_FAN_IN_GPU = 8
+"""Elements summed by one thread in the first stage on a GPU. tools/bench_reduction.py, H100, 2026-12-23: case T's
+181,704 elements 21.8 us a sum at 32, 19.3 at 16, 19.0 at 8, 22.4 at 4 (a fifth stage); 16 segments of 28,757 the
+same within 5 % at every fan-in (27.6-29.2 us). In the steps (tools/gpu_batch.sh ab, two rounds): case T 189.0 /
+189.7 -> 181.0 / 181.1 us a step, the 16-world batch 386.1 / 385.3 -> 378.9 / 378.8 us. A stage of a few threads
+still costs ~5 us (each a launch and a chain of loads): one launch with a block-level tree would be the next step."""
 
 
-def stage_sizes(count: int) -> list[int]:
-    """Partial counts of the stages of a sum of ``count`` elements: N -> ceil(N / FAN_IN) -> ... -> 1."""
+def first_fan_in(device) -> int:
+    """The first stage's elements a thread on ``device``: :data:`FIRST_FAN_IN_GPU` on CUDA, :data:`FAN_IN` on the
+    CPU (whose one thread gains nothing from more, shorter threads)."""
+    return FIRST_FAN_IN_GPU if wp.get_device(device).is_cuda else FAN_IN
+
+
+def stage_sizes(count: int, first: int = FAN_IN) -> list[int]:
+    """Partial counts of the stages of a sum of ``count`` elements: N -> ceil(N / first) -> ceil(. / FAN_IN) ...
+    -> 1."""
     sizes = []
-    n = max(int(count), 1)
+    n, fan_in = max(int(count), 1), int(first)
+    if fan_in < 2:
+        raise ValueError(f"stage_sizes: a stage must sum 2 or more elements a thread, not {first}")
     while n > 1:
-        n = -(-n // FAN_IN)
+        n = -(-n // fan_in)
         sizes.append(n)
+        fan_in = FAN_IN
     return sizes or [1]
 
 
@@ -37,12 +55,13 @@ class PairSum:
     Args:
         count: Length N of the inputs.
         device: Warp device.
+        first: Elements a thread of the first stage (default :func:`first_fan_in` of the device).
     """
 
-    def __init__(self, count: int, device):
+    def __init__(self, count: int, device, first: int | None = None):
         self.count = int(count)
         self.device = device
-        sizes = stage_sizes(self.count)
+        sizes = stage_sizes(self.count, first_fan_in(device) if first is None else first)
         self.stage_sizes = sizes
         self._stages = [(wp.zeros(size, dtype=wp.vec3, device=device), wp.zeros(size, dtype=wp.vec3, device=device))
                         for size in sizes]
@@ -76,9 +95,10 @@ class SegmentedPairSum:
         counts: Length of each segment, (S,) ints.
         starts: First element of each segment, (S,) ints.
         device: Warp device.
+        first: Elements a thread of the first stage (default :func:`first_fan_in` of the device).
     """
 
-    def __init__(self, counts, starts, device):
+    def __init__(self, counts, starts, device, first: int | None = None):
         counts = [int(c) for c in counts]
         starts = [int(s) for s in starts]
         if len(counts) != len(starts) or not counts:
@@ -86,7 +106,8 @@ class SegmentedPairSum:
                              "per segment, at least one")
         self.segments = S = len(counts)
         self.device = device
-        plans = [stage_sizes(c) for c in counts]
+        first = first_fan_in(device) if first is None else first
+        plans = [stage_sizes(c, first) for c in counts]
         depth = max(len(p) for p in plans)
         plans = [p + [1] * (depth - len(p)) for p in plans]  # a total carried through: one element, one partial
         self._stages = []
