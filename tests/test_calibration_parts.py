@@ -277,7 +277,8 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
                    error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical"),
-                   free=(), data_friction=0.5, refuse_friction=None, intermittent=None, data_scale=None, **options):
+                   free=(), data_friction=0.5, refuse_friction=None, intermittent=None, data_scale=None, jitter=0.0,
+                   **options):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
@@ -289,7 +290,9 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     the open interval ``refuse_friction`` fail with ``error`` too. ``intermittent`` = (k, spread): at the k-th
     condition of the design the beds from seed 4 on scatter the forces by +-spread (seeds 4, 5, 6: +, -, +), as an
     intermittent force does, while seeds 1-3 agree as everywhere; ``data_scale`` {k: factor} scales the data of the
-    k-th condition; ``options`` go to calibrate."""
+    k-th condition; ``jitter``: every run at a rolling friction mu_r > 0 is off by jitter * sin(1e4 mu_r) (the same
+    at every condition and bed), as runs at nearby parameter values scatter (DEM trajectories part); ``options`` go
+    to calibrate."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -318,6 +321,8 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
             seed = int(c.get("bed.seed", 1))
             d, v = forces({k: float(c.get(k, DESIGN[k][0])) for k in DESIGN}, mu_r, min(seed, 3),
                           float(c.get("soil.friction", 0.5)))
+            if jitter and mu_r > 0.0:
+                d, v = (x * (1.0 + jitter * math.sin(1e4 * mu_r)) for x in (d, v))
             if intermittent is not None and seed >= 4 and _design_index(c) == intermittent[0]:
                 d, v = (x * (1.0 + intermittent[1] * (1 if seed % 2 == 0 else -1)) for x in (d, v))
             row = {"run": i, "status": "done", "wall_time": 0.0, **{measure_key(q): math.nan for q in QUANTITIES},
@@ -564,3 +569,18 @@ def test_a_residual_over_the_whole_design_is_not_rechecked(tmp_path, monkeypatch
     value = result.parameters["soil.rolling_friction"]["value"]
     assert value == without.parameters["soil.rolling_friction"]["value"]
     assert value == pytest.approx(0.2, rel=0.01)
+
+
+def test_the_value_reported_lies_inside_its_interval(tmp_path, monkeypatch):
+    """Runs at nearby values scatter (here each run at mu_r off by 0.4 % sin(1e4 mu_r), twice the data's uncertainty):
+    the last run of the fit, made when its evaluations ran out, moved the interpolated optimum away from itself
+    (cross-code data: rolling friction kept at 0.1943 with an interval 0.1956 .. 0.2008). The value reported is the
+    simulated value inside the interval nearest the optimum, and a note says which run it replaced; the reference is
+    the construction (the data made at mu_r = 0.15)."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.15, jitter=0.004)
+    assert result.verdict == "effect_added", result.verdict
+    fitted = result.parameters["soil.rolling_friction"]
+    lo, hi = fitted["interval"]
+    assert lo <= fitted["value"] <= hi, fitted
+    assert any("its last run" in n and "is kept" in n for n in result.notes), result.notes
+    assert fitted["value"] == pytest.approx(0.15, rel=0.01)

@@ -29,7 +29,8 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); past a
    run set the physics refuses, the next try is at most half way from the last value that ran to the refused
    one (the limit bracketed; refusals count apart from ``max_evaluations``); an optimum pinned on the outermost
-   simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real ΔBIC against the null model is below
+   simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real
+   ΔBIC against the null model is below
    −``bic_margin`` (strong evidence), its leave-one-condition-out error is below ``loo_ratio`` × the
    null model's, and its value is inside its plausible range and not at a bound. Of the accepted ones, the
    lowest BIC is adopted, unless others are within ``bic_margin`` of it (no strong evidence between them):
@@ -525,7 +526,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                      if math.isfinite(tried[1][0]) else "could not be run (above)")
             notes.append("the free parameters' linear step (" + ", ".join(
                 f"{p} {free_values[p]:.4g} -> {free_values[p] + d:.4g}" for p, d in zip(free, null_delta))
-                + f") {worse}; the null model keeps " + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
+                + f") {worse}; the null model keeps "
+                + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
                 + f" (chi2 {best_try[0]:.4g}): the response to them is not linear over that range")
         _, null_delta, null_pred, null_var = best_try
     chi2_null, dev_null = problem.chi2(null_pred, null_var)
@@ -616,7 +618,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             theta, chi2, dev, _ = problem.best(response, response.bounds)
             explained = (model_chi2 - chi2) / max(model_chi2 - model_dof, 1e-9)
             pinned = beyond(response, e, theta, optimum_tolerance(e, theta)) is not None
-            ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta, "pinned": pinned,
+            ranking.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "value": theta,
+                            "pinned": pinned,
                             "chi2": chi2, "delta_bic": dev - model_dev + math.log(N),
                             "explained_fraction": float(min(max(explained, 0.0), 1.0)),
                             "cross_validated_rmse": problem.loo(response, response.bounds), "stage": "interpolated"})
@@ -726,15 +729,32 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         limit = dev.min() + max(1.0, chi2_min / max(dof, 1))
         inside = np.flatnonzero(dev <= limit)
         first, last = int(inside.min()), int(inside.max())
-        edges = []
-        for inner, outer in ((first, first - 1), (last, last + 1)):
-            if not 0 <= outer < len(grid):
-                edges.append(float(grid[inner]))
-                continue
-            fine = np.linspace(grid[inner], grid[outer], 101)
-            fine_dev = problem.profile(response, fine)
-            edges.append(float(fine[np.flatnonzero(fine_dev <= limit).max()]))
+        edges = [_refined_edge(problem, response, grid, inner, outer, limit)
+                 for inner, outer in ((first, first - 1), (last, last + 1))]
         return [min(edges), max(edges)]
+
+    def kept_inside(effect: Effect, response: _Response, fit: _Fit, value_interval: list, delta0) -> _Fit:
+        """The fit's simulated value, or, where it lies outside the interval of the optimum found with it (the last
+        run, made when the evaluations ran out, moved the interpolated optimum away from itself: runs at nearby
+        values scatter more than the replicates' spread between them), the simulated value inside that interval
+        nearest the optimum; with none inside, the value as it is and a note that says so."""
+        lo, hi = value_interval
+        if lo <= fit.value <= hi:
+            return fit
+        theta = problem.best(response, response.bounds)[0]
+        inside = [x for x in response.real if lo <= x <= hi]
+        if not inside:
+            notes.append(f"{effect.name}: the value kept, {fit.value:.4g} {effect.unit} (its last run), lies outside "
+                         f"the interval {lo:.4g} .. {hi:.4g} of the optimum interpolated with it ({theta:.4g}), and no "
+                         "simulated value lies inside: runs at nearby values scatter more than the replicates' spread")
+            return fit
+        x = min(inside, key=lambda v: abs(v - theta))
+        mean, var, delta, _ = response.real[x]
+        chi2, dev = problem.chi2(mean, var)
+        notes.append(f"{effect.name}: its last run, at {fit.value:.4g} {effect.unit}, lies outside the interval "
+                     f"{lo:.4g} .. {hi:.4g} of the optimum interpolated with it ({theta:.4g}); the simulated value "
+                     f"inside it nearest the optimum, {x:.4g}, is kept (chi2 {fit.chi2:.4g} -> {chi2:.4g})")
+        return _Fit(x, delta0 + delta if len(delta) else delta0, chi2, dev, mean, var)
 
     def evaluate(names: list, model, fixed: list, k_params: int, label: str) -> list:
         """Fit each named candidate with real runs on top of ``model`` (pred, var, bic, loo, delta)."""
@@ -750,6 +770,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             span = effect.bounds[1] - effect.bounds[0]
             lo, hi = response.bounds
             value_interval = interval(response, effect, fit.chi2, dof)
+            fit = kept_inside(effect, response, fit, value_interval, delta0)
             # a bound of the plausible range: within 2 % of its span; a limit of what runs (a refusal): where the
             # fit's interval reaches it (the data want more than can be run), not merely near it
             plausible_lo, plausible_hi = effect.bounds
@@ -828,7 +849,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)
         left_open = [c for c in consistent_ranges if c["open"]]
         if left_open:
-            notes.append("the data do not demand an effect, and they do not exclude, at a level of the library: " + "; ".join(
+            notes.append("the data do not demand an effect, and they do not exclude, at a level of the library: "
+                         + "; ".join(
                 f"{c['effect']} {c['consistent'][0]:.4g} – {c['consistent'][1]:.4g}"
                 + ("" if c["unit"] == "-" else f" {c['unit']}")
                 + (" (or more: nothing past it was simulated)" if c["upper_edge"] == "last simulated value" else "")
@@ -895,8 +917,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         noise=noise, residual_structure=structure[:6], runs=len(runs.runs_used), runs_made=runs.runs_made,
         wall_s=time.perf_counter() - start, dem_wall_s=runs.wall_time(), notes=notes, design=design, folder=out,
         calibrated_scene=calibrated, consistent_ranges=consistent_ranges,
-        tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred, "null": null_pred,
-                "rows": rows})
+        tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred,
+                "null": null_pred, "rows": rows})
     result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
     after = result.mohr_coulomb.get("after")
     if after and (abs(after["cohesion_error [-]"]) > 0.1 or abs(after["friction_angle_error [-]"]) > 0.1):
@@ -927,6 +949,17 @@ def _select(fitted: list, bic_margin: float) -> dict | None:
     lowest = min(f["bic"] for f in accepted)
     tied = [f for f in accepted if f["bic"] <= lowest + bic_margin]
     return min(tied, key=lambda f: (f["cross_validated_rmse"], f["bic"]))
+
+
+def _refined_edge(problem: _Problem, response: _Response, grid: np.ndarray, inner: int, outer: int,
+                  limit: float) -> float:
+    """An edge of a set of parameter values whose profile deviance is within ``limit``, found again on 101 values
+    between ``grid[inner]`` (the last grid value inside) and ``grid[outer]`` (the first outside; none past the grid's
+    end: the edge is ``grid[inner]``) [unit of the parameter]."""
+    if not 0 <= outer < len(grid):
+        return float(grid[inner])
+    fine = np.linspace(grid[inner], grid[outer], 101)
+    return float(fine[np.flatnonzero(problem.profile(response, fine) <= limit).max()])
 
 
 def _consistent_ranges(pairs: list, problem: _Problem) -> list:
@@ -960,16 +993,11 @@ def _consistent_ranges(pairs: list, problem: _Problem) -> list:
                 return "data"
             return "plausible range" if grid[k] == plausible else "last simulated value"
 
-        def refined(k: int, outer: int) -> float:
-            """The edge found again on 101 values between the last grid value inside and the first outside."""
-            if not 0 <= outer < len(grid):
-                return float(grid[k])
-            fine = np.linspace(grid[k], grid[outer], 101)
-            return float(fine[np.flatnonzero(problem.profile(response, fine) <= limit).max()])
-
-        lo, hi = refined(k_lo, k_lo - 1), refined(k_hi, k_hi + 1)
+        lo = _refined_edge(problem, response, grid, k_lo, k_lo - 1, limit)
+        hi = _refined_edge(problem, response, grid, k_hi, k_hi + 1, limit)
         out.append({"effect": e.name, "parameter": e.parameter, "unit": e.unit, "scene_value": float(e.off),
-                    "consistent": [lo, hi], "lower_edge": stop(k_lo, e.bounds[0]), "upper_edge": stop(k_hi, e.bounds[1]),
+                    "consistent": [lo, hi], "lower_edge": stop(k_lo, e.bounds[0]),
+                    "upper_edge": stop(k_hi, e.bounds[1]),
                     "open": any(lo <= v <= hi for v in map(float, e.levels) if v != e.off),
                     "separates_by": e.separates_by})
     return out
@@ -1043,9 +1071,10 @@ def _indistinguishable(best, fitted, problem, candidates, base_all, allq, Q, rep
                 if np.all(np.isfinite(d)):
                     seps.append((float(np.sqrt(np.sum(d**2))), q))
         seps.sort(reverse=True)
-        measure = (f"measure {seps[0][1]} ({QUANTITIES[seps[0][1]][2]}): the two models' predictions of it differ "
-                   f"by {seps[0][0]:.1f} standard uncertainties over this design") if seps and seps[0][0] >= separation \
-            else None
+        measure = None
+        if seps and seps[0][0] >= separation:
+            measure = (f"measure {seps[0][1]} ({QUANTITIES[seps[0][1]][2]}): the two models' predictions of it differ "
+                       f"by {seps[0][0]:.1f} standard uncertainties over this design")
         out.append({"effects": [best["effect"], other["effect"]], "delta_bic": dbic, "prediction_separation": apart,
                     "pattern_cosine": cosine, "both_fit_the_noise": bool(both_fit),
                     "separating_measurement": measure, "separating_test": [a.separates_by, b.separates_by],
