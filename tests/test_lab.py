@@ -110,8 +110,12 @@ def test_lab_outputs(lab_run):
         assert 0.1 < float(r["shear_strength [Pa]"]) / float(r["lab.normal_stress [Pa]"]) < math.tan(math.radians(60))
         mine = [c for c in curves if c["lab.normal_stress [Pa]"] == r["lab.normal_stress [Pa]"]]
         measured = np.array([float(c["normal_stress [Pa]"]) for c in mine])
-        late = measured[int(math.ceil(0.1 * len(measured))):] / float(r["lab.normal_stress [Pa]"]) - 1.0
-        assert float(r["servo_error [-]"]) == pytest.approx(np.abs(late).max(), rel=1e-4)  # the curves' own
+        relative = measured / float(r["lab.normal_stress [Pa]"]) - 1.0
+        start = int(math.ceil(0.1 * len(measured)))
+        peak = int(np.argmax([float(c["shear_stress [Pa]"]) for c in mine]))
+        # the curves' own: to the peak (the refusal's criterion), and over the whole shear
+        assert float(r["servo_error [-]"]) == pytest.approx(np.abs(relative[start:peak + 1]).max(), rel=1e-4)
+        assert float(r["servo_error_whole_test [-]"]) == pytest.approx(np.abs(relative[start:]).max(), rel=1e-4)
     fit = _csv(lab_run / "mohr_coulomb.csv")[0]
     assert set(fit) >= {"cohesion [Pa]", "cohesion_se [Pa]", "friction_angle [deg]", "friction_angle_se [deg]"}
     assert (lab_run / "curves.png").stat().st_size > 1000
@@ -243,6 +247,31 @@ def test_a_test_whose_servo_did_not_hold_is_refused_with_the_reason():
     assert "servo" in row["error"] and "lab.settle_time" in row["error"]
     lifted = run_lab(scene, {**rushed, "lab.servo_error_limit": 10.0}, device=DEVICE)
     assert lifted["status"] == "done" and lifted["servo_error"] == row["servo_error"]
+
+
+def test_the_servo_error_that_refuses_a_test_is_the_one_up_to_its_peak():
+    """A slip after the peak that the servo follows a row late (seed 000's shear data, 66.7 kPa at friction 0.66: the
+    last row of 40, 2.9 mm after the peak, 10.7 % off, every row before within 1.2 %) does not change the strength
+    measured at the peak: the refusal's error is the one up to the peak row, the whole test's is kept beside it
+    (analytic rows, no simulation; the reference is the construction)."""
+    from warpdem.lab.shear_box import ShearResult
+
+    d = np.linspace(0.0, 0.005, 41)
+    area, sigma = 0.0016, 66.7e3
+    tau = 70e3 * np.exp(-((d - 0.002) / 0.0015) ** 2)  # peak at 2 mm
+    relative = np.full_like(d, 0.01)
+    relative[-1] = -0.107  # the last row: after the peak
+    result = ShearResult(normal_stress=sigma, area=area, time=d / 0.02, displacement=d, shear_stress=tau,
+                         lid_force=sigma * area * (1.0 + relative), lid_height=np.full_like(d, 0.03),
+                         shearing=np.ones_like(d, dtype=bool), particles=1, steps=1, wall_seconds=0.0)
+    assert result.peak_normal_stress_error() == pytest.approx(0.01, rel=1e-9)
+    assert result.normal_stress_error() == pytest.approx(0.107, rel=1e-9)
+    before = relative.copy()
+    before[16] = -0.107  # the same excursion before the peak (row 16 = 2 mm): refused
+    early = ShearResult(normal_stress=sigma, area=area, time=d / 0.02, displacement=d, shear_stress=tau,
+                        lid_force=sigma * area * (1.0 + before), lid_height=np.full_like(d, 0.03),
+                        shearing=np.ones_like(d, dtype=bool), particles=1, steps=1, wall_seconds=0.0)
+    assert early.peak_normal_stress_error() == pytest.approx(0.107, rel=1e-9)
 
 
 def test_a_peak_at_the_end_of_the_shear_is_called_so():

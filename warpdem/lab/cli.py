@@ -110,13 +110,14 @@ def run_shear_series(scene, normal_stresses, folder, *, box=None, device=None, s
     with open(folder / "lab.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["lab.normal_stress [Pa]", "lab.seed", "shear_strength [Pa]", "peak_displacement [m]",
-                    "measured_normal_stress [Pa]", "servo_error [-]", "peak_at_end", "particles", "steps",
-                    "wall_time [s]"])
+                    "measured_normal_stress [Pa]", "servo_error [-]", "servo_error_whole_test [-]", "peak_at_end",
+                    "particles", "steps", "wall_time [s]"])
         for r, (_, seed) in zip(results, tests):
             sel = r.shearing
             w.writerow([f"{r.normal_stress:.9g}", seed, f"{r.peak_shear_stress:.9g}", f"{r.peak_displacement:.9g}",
-                        f"{r.measured_normal_stress[sel].mean():.9g}", f"{r.normal_stress_error():.6g}",
-                        int(r.peak_at_end), r.particles, r.steps, f"{r.wall_seconds:.3f}"])
+                        f"{r.measured_normal_stress[sel].mean():.9g}", f"{r.peak_normal_stress_error():.6g}",
+                        f"{r.normal_stress_error():.6g}", int(r.peak_at_end), r.particles, r.steps,
+                        f"{r.wall_seconds:.3f}"])
     fit = None
     if len({r.normal_stress for r in results}) >= 2:
         fit = fit_mohr_coulomb([r.normal_stress for r in results], [r.peak_shear_stress for r in results])
@@ -332,15 +333,16 @@ def _shear(args) -> int:
     fit = out["fit"]
     for r in out["results"]:
         print(f"sigma_n {r.normal_stress:.6g} Pa: shear strength {r.peak_shear_stress:.6g} Pa "
-              f"(servo error {100 * r.normal_stress_error():.2f} %, {r.wall_seconds:.1f} s)")
+              f"(servo error {100 * r.peak_normal_stress_error():.2f} % to the peak, "
+              f"{100 * r.normal_stress_error():.2f} % over the shear, {r.wall_seconds:.1f} s)")
     if fit is not None:
         print(f"c = {fit.cohesion:.6g} +- {fit.cohesion_se:.3g} Pa, phi = {fit.friction_angle:.4g} +- "
               f"{fit.friction_angle_se:.3g} deg")
     print(f"results in {folder}")
     _warn_peaks_at_end([(f"sigma_n {r.normal_stress:.6g} Pa: the shear stress ({1e3 * r.peak_displacement:.3g} mm)",
                          r.peak_at_end) for r in out["results"]], "--displacement")
-    return _servo_verdict([(f"sigma_n {r.normal_stress:.6g} Pa", r.normal_stress_error()) for r in out["results"]],
-                          box.servo_error_limit, "normal stress")
+    return _servo_verdict([(f"sigma_n {r.normal_stress:.6g} Pa", r.peak_normal_stress_error())
+                           for r in out["results"]], box.servo_error_limit, "normal stress")
 
 
 def _seeds(text: str, option: str, command: str = "warpdem lab calibrate") -> list[int]:

@@ -115,7 +115,8 @@ def run_lab(scene, settings: dict, device: str = "cpu") -> dict:
 
 def _measures(result, wall_time: float, servo_error_limit: float) -> dict:
     """The lab measures of a ShearResult (see :func:`run_lab`); status "failed" with the reason where the servo did
-    not hold the normal stress within ``servo_error_limit`` [-] (the measures are kept for the record)."""
+    not hold the normal stress within ``servo_error_limit`` [-] up to the peak (the measures are kept for the record;
+    ``servo_error_whole_test``: the same over the whole shear, after the peak too)."""
     from .sample import servo_problem
 
     sel = result.shearing
@@ -123,12 +124,13 @@ def _measures(result, wall_time: float, servo_error_limit: float) -> dict:
     tail = max(1, len(tau) // 10)
     i_peak = int(tau.argmax())
     lid = result.lid_height[sel]
-    error = result.normal_stress_error()
+    error = result.peak_normal_stress_error()  # to the peak: the strength's own condition
     problem = servo_problem(error, servo_error_limit)
     return {"status": "done" if problem is None else "failed", **({} if problem is None else {"error": problem}),
             "shear_strength": float(tau[i_peak]), "residual_shear_stress": float(tau[-tail:].mean()),
             "peak_displacement": float(result.displacement[sel][i_peak]),
-            "dilation": float(lid[i_peak] - lid[0]), "servo_error": error, "peak_at_end": result.peak_at_end,
+            "dilation": float(lid[i_peak] - lid[0]), "servo_error": error,
+            "servo_error_whole_test": result.normal_stress_error(), "peak_at_end": result.peak_at_end,
             "particles": int(result.particles), "steps": int(result.steps), "wall_time": wall_time}
 
 

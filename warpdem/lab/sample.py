@@ -74,12 +74,16 @@ def servo_problem(error: float, limit: float, what: str = "normal stress") -> st
             f"servo could not follow it; lengthen lab.settle_time or lower the speed")
 
 
-def servo_error(measured: np.ndarray, target: float, testing: np.ndarray, start_up: float = 0.1) -> float:
+def servo_error(measured: np.ndarray, target: float, testing: np.ndarray, start_up: float = 0.1,
+                last: int | None = None) -> float:
     """Largest |measured / target - 1| [-] over the rows of the test proper (``testing``, bool per row) after the first
-    ``start_up`` fraction of them (the servo's start-up); ``measured`` (S,) or (S, k) in the target's unit."""
+    ``start_up`` fraction of them (the servo's start-up) and up to row ``last`` (default: to the end; rows after it
+    do not count); ``measured`` (S,) or (S, k) in the target's unit."""
     sel = np.flatnonzero(testing)
     sel = sel[int(math.ceil(start_up * len(sel))):]
-    return float(np.abs(measured[sel] / target - 1.0).max())
+    if last is not None:
+        sel = sel[sel <= last]
+    return float(np.abs(measured[sel] / target - 1.0).max()) if len(sel) else 0.0
 
 
 def lattice_sample(scene, side: float, height: float, fill: float, seed: int) -> tuple[np.ndarray, np.ndarray]:

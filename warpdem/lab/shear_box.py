@@ -217,6 +217,14 @@ class ShearResult:
         """Largest |sigma_measured / sigma_target - 1| over the shear after the first ``start_up`` of its rows [-]."""
         return servo_error(self.measured_normal_stress, self.normal_stress, self.shearing, start_up)
 
+    def peak_normal_stress_error(self, start_up: float = 0.1) -> float:
+        """:meth:`normal_stress_error` up to the row of the peak shear stress [-]: whether the strength was measured
+        at the normal stress asked for. What the sample does after its peak (a slip that the servo follows a row
+        late) does not change the peak: a test is refused by this error, its whole-test error kept beside it."""
+        sel = np.flatnonzero(self.shearing)
+        peak_row = int(sel[np.argmax(self.shear_stress[sel])])
+        return servo_error(self.measured_normal_stress, self.normal_stress, self.shearing, start_up, last=peak_row)
+
     def curve(self) -> dict:
         """The shear part of the run: displacement [m], shear stress [Pa], normal stress [Pa], lid height [m]."""
         s = self.shearing
