@@ -536,6 +536,13 @@ def test_a_free_step_the_physics_refuses_is_tried_at_half_then_not_taken(tmp_pat
     assert len(refused) == 2, result.notes  # the whole step and the half step
     assert any("could not be run" in n and "keeps the parameters as given" in n for n in result.notes), result.notes
     assert result.parameters["soil.friction"]["value"] == 0.5, result.parameters
+    # a candidate fitted at its own off value, the free step refitted there, is refused for the free parameters'
+    # values, not its own: its search is not limited by it (it was limited to "0 .. -0.01", an empty range)
+    for note in result.notes:
+        if "its search is limited to" in note:
+            low, high = (float(v) for v in note.split("its search is limited to ")[1].split(" ")[0:3:2])
+            assert low <= high, note
+    assert any("the scene's own" in n and "not limited" in n for n in result.notes), result.notes
 
 
 def test_a_condition_whose_replicates_agree_by_chance_is_replicated_again(tmp_path, monkeypatch):
