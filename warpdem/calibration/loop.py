@@ -542,8 +542,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         """Runs at ``theta`` failed: search only values nearer ``off`` from now on (and remember the refused
         value: :func:`toward_refusal` then bisects between it and the nearest value that ran)."""
         if theta == effect.off:  # the effect is off there: the runs were refused for the free parameters' values
-            notes.append(f"{effect.name} at the scene's own {theta:.4g} {effect.unit}, the free parameters refitted: runs "
-                         f"failed ({str(exc)[:300]}); its search is not limited by it")
+            notes.append(f"{effect.name} at the scene's own {theta:.4g} {effect.unit}, the free parameters refitted: "
+                         f"runs failed ({str(exc)[:300]}); its search is not limited by it")
             return
         lo, hi = response.bounds
         span = effect.bounds[1] - effect.bounds[0]
