@@ -13,33 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import warp as wp
 
+from warpdem.bench.profile import seconds_per_launch
 from warpdem.engine.reduction import PairSum, SegmentedPairSum
-
-
-def _time(launch, device, repeats: int) -> float:
-    """Seconds per ``launch()``: captured ``repeats`` times in a graph on CUDA, looped on the CPU."""
-    launch()
-    wp.synchronize_device(device)
-    if device.is_cuda:
-        with wp.ScopedCapture(device=device) as capture:
-            for _ in range(repeats):
-                launch()
-        wp.capture_launch(capture.graph)
-        wp.synchronize_device(device)
-        t0 = time.perf_counter()
-        for _ in range(5):
-            wp.capture_launch(capture.graph)
-        wp.synchronize_device(device)
-        return (time.perf_counter() - t0) / (5 * repeats)
-    t0 = time.perf_counter()
-    for _ in range(repeats):
-        launch()
-    return (time.perf_counter() - t0) / repeats
 
 
 def main(argv=None) -> int:
@@ -63,7 +42,7 @@ def main(argv=None) -> int:
         for fan_in in (int(v) for v in args.fan_in.split(",")):
             total = (PairSum(size, device, fan_in) if len(counts) == 1
                      else SegmentedPairSum(counts, starts, device, fan_in))
-            seconds = _time(lambda: total.launch(a, b), device, args.repeats)
+            seconds = seconds_per_launch(lambda: total.launch(a, b), device, args.repeats)
             got = total.total_first.numpy().reshape(-1, 3)
             error = max(float(np.max(np.abs(g - e))) for g, e in zip(got, exact))
             stages = total.stage_sizes if len(counts) == 1 else [w for w, _, _ in total._stages]

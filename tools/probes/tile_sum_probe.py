@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 
 import numpy as np
 import warp as wp
@@ -79,22 +78,8 @@ class TreeSum:
         return self.stages[-1][2][0]
 
 
-def _graph_time(launch, device, repeats=200) -> float:
-    launch()
-    wp.synchronize_device(device)
-    with wp.ScopedCapture(device=device) as capture:
-        for _ in range(repeats):
-            launch()
-    wp.capture_launch(capture.graph)
-    wp.synchronize_device(device)
-    t0 = time.perf_counter()
-    for _ in range(5):
-        wp.capture_launch(capture.graph)
-    wp.synchronize_device(device)
-    return (time.perf_counter() - t0) / (5 * repeats)
-
-
 def main(argv=None) -> int:
+    from warpdem.bench.profile import seconds_per_launch
     from warpdem.engine.reduction import PairSum, SegmentedPairSum
 
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -117,7 +102,7 @@ def main(argv=None) -> int:
         tree = TreeSum(counts, starts, device)
         out = {"shape": name, "elements": size, "segments": len(counts), "device": device.name}
         for label, s in (("engine", engine), ("tree", tree)):
-            us = _graph_time(lambda: s.launch(a, b), device) * 1e6
+            us = seconds_per_launch(lambda: s.launch(a, b), device) * 1e6
             s.launch(a, b)
             got = s.total_first.numpy().reshape(-1, 3).copy()
             s.launch(a, b)

@@ -1,5 +1,5 @@
-"""What the profilers and GPU benchmarks share: a launch timer, the case arguments and one builder of
-the benchmark cases (S, T, T_narrow, the paper-sized sweep)."""
+"""What the profilers and GPU benchmarks share: a launch timer, the time of a captured launch, the case arguments
+and one builder of the benchmark cases (S, T, T_narrow, the paper-sized sweep)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,30 @@ import warp as wp
 from .case_s import build_case_s
 from .case_t import build_case_t
 
-__all__ = ["LaunchTimer", "PAIRS_ONCE", "add_case_arguments", "build_case"]
+__all__ = ["LaunchTimer", "PAIRS_ONCE", "add_case_arguments", "build_case", "seconds_per_launch"]
+
+
+def seconds_per_launch(launch, device, repeats: int = 200) -> float:
+    """Seconds per ``launch()`` (a function that only launches): on CUDA captured ``repeats`` times in one graph and
+    the graph replayed 5 times (inputs stay in L2, as between the kernels of a step), on the CPU looped; one call
+    before either (module loads)."""
+    launch()
+    wp.synchronize_device(device)
+    if wp.get_device(device).is_cuda:
+        with wp.ScopedCapture(device=device) as capture:
+            for _ in range(repeats):
+                launch()
+        wp.capture_launch(capture.graph)
+        wp.synchronize_device(device)
+        t0 = time.perf_counter()
+        for _ in range(5):
+            wp.capture_launch(capture.graph)
+        wp.synchronize_device(device)
+        return (time.perf_counter() - t0) / (5 * repeats)
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        launch()
+    return (time.perf_counter() - t0) / repeats
 
 
 class LaunchTimer:
