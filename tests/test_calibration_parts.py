@@ -163,6 +163,37 @@ def test_a_run_the_physics_refused_is_not_made_again(tmp_path, monkeypatch):
     assert runs.run([{"soil.friction": 0.4}], "cached")[0]["draught"] == 1.0 and len(made) == 5
 
 
+
+def test_a_lab_test_the_servo_refused_is_not_made_again(tmp_path, monkeypatch):
+    """A lab test refused for its servo error (warpdem.lab.sample.servo_problem: the normal stress off its target
+    past lab.servo_error_limit) is kept as refused, as a run refused by a guard: the same settings fail again at
+    once, with the error, and are not run again (seed 000's shear data: a refused test reran 11 s a stage)."""
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.lab import conditions
+    from warpdem.lab.sample import servo_problem
+    from warpdem.scene.usd import load_scene
+
+    made = []
+    refusal = servo_problem(0.107, 0.02)
+
+    def run_lab_many(scene, settings_list, **options):
+        made.extend(s["lab.normal_stress"] for s in settings_list)
+        return [{"status": "failed", "error": refusal} if s["lab.normal_stress"] > 6e4 else
+                {"status": "done", "wall_time": 0.1, **{measure_key(q): 1.0 for q in QUANTITIES}}
+                for s in settings_list]
+
+    monkeypatch.setattr(conditions, "run_lab_many", run_lab_many)
+    runs = RunCache(load_scene("scenes/lab_shear_ci.usda"), tmp_path)
+    tests = [{"lab.normal_stress": 6.67e4, "soil.friction": 0.66}, {"lab.normal_stress": 4.87e4, "soil.friction": 0.66}]
+    with pytest.raises(RunFailed, match="servo: the normal stress was off its target by 10.7 %"):
+        runs.run(tests, "first")
+    assert made == [6.67e4, 4.87e4] and runs.runs_made == 1
+    with pytest.raises(RunFailed, match="1 of 1 runs of stage 'again' failed.*servo: the normal stress"):
+        runs.run(tests[:1], "again")
+    assert made == [6.67e4, 4.87e4]
+    assert runs.run(tests[1:], "cached")[0]["shear_strength"] == 1.0 and len(made) == 2
+
+
 def test_a_stage_stopped_half_way_keeps_the_runs_it_made(tmp_path, monkeypatch):
     """Each run of a stage is kept in the cache as its row comes (run_sweep's on_row), so that a stage stopped
     half way (a killed process, a device call's time limit) makes only the runs it had not made when run again."""
@@ -278,11 +309,11 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
                    error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical"),
                    free=(), data_friction=0.5, refuse_friction=None, intermittent=None, data_scale=None, jitter=0.0,
-                   **options):
+                   bed_spread=1e-3, **options):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
-    -0.1 %; runs with mu_r above ``refuse_above`` fail with ``error`` (as a time-step guard refuses them). The data: the
+    -0.1 % (``bed_spread``); runs with mu_r above ``refuse_above`` fail with ``error`` (as a time-step guard refuses them). The data: the
     response at mu_r = ``true``, with a relative ``uncertainty`` (0.2 %), of ``quantities``. With ``twin`` the soil's
     sliding friction mu raises the draught exactly as rolling friction does (1 + 4 (mu - 0.5)^2 above the scene's
     0.5) and leaves the vertical force alone: by the draught alone the two are the same effect. ``free``: the
@@ -303,7 +334,7 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
 
     def forces(c, mu_r, seed, mu=0.5):
         base = (1.0 + c["tool.depth"] / 0.02) * (1.0 + c["tool.geometry.rake_deg"] / 90.0) * (1.0 + 0.3 * c["tool.speed"])
-        shift = 1.0 + 1e-3 * (2 - seed) if seed else 1.0
+        shift = 1.0 + bed_spread * (2 - seed) if seed else 1.0
         sliding = 4.0 * max(mu - 0.5, 0.0) ** 2 if twin else 0.0
         return (10.0 * base * (1.0 + 4.0 * mu_r ** 2 + sliding) * shift,
                 4.0 * base * (1.0 + 2.0 * mu_r ** 2) * shift)
@@ -591,3 +622,38 @@ def test_the_value_reported_lies_inside_its_interval(tmp_path, monkeypatch):
     assert lo <= fitted["value"] <= hi, fitted
     assert any("its last run" in n and "is kept" in n for n in result.notes), result.notes
     assert fitted["value"] == pytest.approx(0.15, rel=0.01)
+
+
+def test_runs_that_scatter_within_their_noise_give_an_interval_of_the_noise(tmp_path, monkeypatch):
+    """Runs at nearby values scatter as much as their replicates say (DEM trajectories part; CI blade runs: 0.75-1.8
+    of the replicate noise about a quadratic, tools/BENCHMARKS.md 2026-12-23): here the beds shift the forces by +-1 %
+    and every run at mu_r > 0 is off by 0.8 % sin(1e4 mu_r) (the same at every condition), the data known to 1 %. A
+    piecewise-linear interpolation through such points has local slopes steeper than the response's: the interval
+    was a fraction of what the noise allows (CI rolling data: 0.197-0.206 about 0.205, the truth 0.18). Reference:
+    the standard uncertainty of mu_r from linear error propagation through the analytic response (draught
+    10 b (1 + 4 mu_r^2), vertical 4 b (1 + 2 mu_r^2)) with the loop's documented noise (u^2 = u_meas^2 + s^2/R, s^2
+    half-way to the pooled variance): the interval's half-width must be at least 0.7 of it, and the value within
+    two half-widths of the truth (0.15)."""
+    from warpdem.bench.blade_ci import DESIGN
+    from warpdem.calibration.synthetic import full_design
+
+    true, spread, meas = 0.15, 0.01, 0.01
+    result = _analytic_loop(tmp_path, monkeypatch, true, uncertainty=meas, jitter=0.008, bed_spread=spread)
+    assert result.verdict == "effect_added" and result.chosen_effect == "rolling_resistance", result.ranking[:3]
+    fitted = result.parameters["soil.rolling_friction"]
+    lo, hi = fitted["interval"]
+    half = 0.5 * (hi - lo)
+    # the analytic standard uncertainty at the truth
+    base = np.array([(1.0 + c["tool.depth"] / 0.02) * (1.0 + c["tool.geometry.rake_deg"] / 90.0)
+                     * (1.0 + 0.3 * c["tool.speed"]) for c in full_design(DESIGN)])
+    information = 0.0
+    for scale, k in ((10.0, 4.0), (4.0, 2.0)):
+        y = scale * base * (1.0 + k * true ** 2)
+        slope = scale * base * 2.0 * k * true
+        replicate_var = (spread * y) ** 2  # beds at +1, 0, -1 %: the sample variance of the three
+        s2 = 0.5 * (replicate_var + replicate_var.mean())
+        information += float(np.sum(slope ** 2 / ((meas * y) ** 2 + s2 / 3)))
+    sigma = information ** -0.5
+    assert half >= 0.7 * sigma, (fitted, sigma, result.notes)
+    assert abs(fitted["value"] - true) <= 2.0 * half, (fitted, sigma)
+    assert any("scatter about a quadratic" in n for n in result.notes), result.notes

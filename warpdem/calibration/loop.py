@@ -26,7 +26,12 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    (χ²_null − χ²_k)/(χ²_null − dof) and the leave-one-condition-out error.
 4. **Fit and select.** The leading candidates (``fit_top``, and any within ``bic_margin`` of the best) are
    fitted with real runs: the interpolated optimum is simulated, added to the interpolation, and the optimum
-   found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``); past a
+   found again, until it lands on a simulated value inside the optimum's interval (``max_evaluations``). Runs
+   at nearby values scatter (DEM trajectories part), so once the fit's runs and the values either side of them
+   scatter about a quadratic in the parameter by at most :data:`SMOOTH_SCATTER` (χ²/dof in their replicate
+   noise), that quadratic stands for the response there (:meth:`_Response.smooth`): a piecewise-linear
+   interpolation through scattered points has local slopes steeper than the response's, and its interval was
+   too narrow; the interval is read with the simulation noise scaled by the scatter (where above 1). Past a
    run set the physics refuses, the next try is at most half way from the last value that ran to the refused
    one (the limit bracketed; refusals count apart from ``max_evaluations``); an optimum pinned on the outermost
    simulated value, the plausible range going on, is first simulated past. An effect is accepted when its real
@@ -95,6 +100,16 @@ blade data made with a rate effect, rolling resistance fitted to chi2 9.0 and th
 dof, patterns at cosine 0.95: 2026-12-22)."""
 
 
+SMOOTH_SCATTER = 4.0
+"""The most scatter of a fit's runs about a quadratic in its parameter (χ²/dof, each point in the variance of its
+replicate mean) for the quadratic to stand for the response between them (:meth:`_Response.smooth`); more, and the
+response there has structure a quadratic misses (or the runs are far more precise than the quadratic): the runs
+are interpolated piecewise-linearly. Measured on the CI blade's runs (2026-12-23, tools/BENCHMARKS.md): a fit's
+runs scatter about a quadratic by 0.75 (cohesion, 12 values), 1.04 (soil friction, 6) and 1.82 (rolling
+resistance, 5) of their replicate noise; an analytic response known to 0.1 % misses a quadratic by orders of
+magnitude more unless it is one."""
+
+
 class CalibrationError(ValueError):
     """A calibration that cannot start (bad options), named with what to do."""
 
@@ -149,12 +164,66 @@ class _Response:
     levels_real: bool = True  # the points are runs of this very model (not shifted onto another model)
     bounds: tuple | None = None  # the searched range: the effect's plausible range, less values whose runs failed
     refused: tuple = (None, None)  # the nearest values below / above the scene's own whose runs were refused
+    replicates: int = 0  # runs a point's mean is made of (its variance is var / replicates); 0: never smoothed
+    _smoothed: tuple = (None, None)  # (the points it was fitted to, the _Smooth or None)
 
     def values(self) -> list:
         return sorted(self.points)
 
-    def at(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and variance at ``theta``: piecewise-linear between the simulated values, linear beyond."""
+    def smooth(self) -> _Smooth | None:
+        """The quadratic in the parameter that stands for the response about the fit's real runs, or None.
+
+        The window: the values from the one below the fit's least real run to the one above its greatest (else the
+        real runs' own span), at least 4 values; per (condition, quantity) a least-squares quadratic through their
+        means, each point weighted by the variance of its replicate mean (var/R averaged over the window's values).
+        Adopted where the scatter about it, χ²/dof over every fitted cell, is at most :data:`SMOOTH_SCATTER`."""
+        key = (tuple(sorted(self.points)), tuple(sorted(self.real)))
+        if self._smoothed[0] != key:
+            self._smoothed = (key, self._fit_smooth())
+        return self._smoothed[1]
+
+    def _fit_smooth(self) -> _Smooth | None:
+        real = [x for x in self.real if x in self.points]
+        if self.replicates < 2 or len(real) < 2:
+            return None
+        xs = self.values()
+        first, last = xs.index(min(real)), xs.index(max(real))
+        for a, b in ((max(first - 1, 0), min(last + 1, len(xs) - 1)), (first, last)):
+            window = np.array(xs[a:b + 1])
+            if len(window) < 4:
+                continue
+            means = np.stack([self.points[x][0] for x in window])  # (n, C, Q)
+            var = np.stack([self.points[x][1] for x in window]).mean(axis=0) / self.replicates  # (C, Q) of a mean
+            cells = np.all(np.isfinite(means), axis=0) & (var > 0.0)
+            if not cells.any():
+                continue
+            centre, span = float(window.mean()), float(window[-1] - window[0])
+            basis = np.vander((window - centre) / span, 3)  # (n, 3): t², t, 1
+            flat = means[:, cells]
+            coefficients = np.linalg.lstsq(basis, flat, rcond=None)[0]  # (3, cells)
+            scatter = float(np.sum((flat - basis @ coefficients) ** 2 / var[cells])
+                            / (cells.sum() * (len(window) - 3)))
+            if scatter <= SMOOTH_SCATTER:
+                full = np.full((3,) + means.shape[1:], np.nan)
+                full[:, cells] = coefficients
+                return _Smooth(float(window[0]), float(window[-1]), centre, span, full, scatter, len(window))
+        return None
+
+    def at(self, theta: float, scaled: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """Mean and variance at ``theta``: the quadratic of :meth:`smooth` inside its window (its variance, with
+        ``scaled``, times the scatter where that is above 1), else piecewise-linear between the simulated values,
+        linear beyond."""
+        mean, var = self._interpolated(theta)
+        smooth = self.smooth()
+        if smooth is not None and smooth.low <= theta <= smooth.high:
+            t = (theta - smooth.centre) / smooth.span
+            fitted = (smooth.coefficients[0] * t + smooth.coefficients[1]) * t + smooth.coefficients[2]
+            mean = np.where(np.isfinite(fitted), fitted, mean)
+            if scaled:
+                var = var * max(smooth.scatter, 1.0)
+        return mean, var
+
+    def _interpolated(self, theta: float) -> tuple[np.ndarray, np.ndarray]:
         xs = self.values()
         if len(xs) == 1:
             return self.points[xs[0]]
@@ -167,6 +236,20 @@ class _Response:
         t = (theta - xs[i]) / (xs[i + 1] - xs[i])
         (m0, v0), (m1, v1) = self.points[xs[i]], self.points[xs[i + 1]]
         return m0 + t * (m1 - m0), np.maximum(v0 + t * (v1 - v0), 0.0)
+
+
+@dataclasses.dataclass
+class _Smooth:
+    """A quadratic response over [low, high] [unit of the parameter]: mean = (a t + b) t + c with t = (θ − centre) /
+    span, coefficients (3, C, Q) (NaN where a cell is not fitted); its scatter (χ²/dof) over ``values`` points."""
+
+    low: float
+    high: float
+    centre: float
+    span: float
+    coefficients: np.ndarray
+    scatter: float
+    values: int
 
 
 @dataclasses.dataclass
@@ -224,9 +307,10 @@ class _Problem:
     def shifted(self, predicted: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return predicted + (self.J @ delta if len(delta) else 0.0)
 
-    def profile(self, response: _Response, grid: np.ndarray, mask=None) -> np.ndarray:
-        """Deviance of the interpolated response at every value of ``grid`` (free step refitted each)."""
-        return np.array([self.fit_free(*response.at(t), mask)[2] for t in grid])
+    def profile(self, response: _Response, grid: np.ndarray, mask=None, scaled: bool = False) -> np.ndarray:
+        """Deviance of the interpolated response at every value of ``grid`` (free step refitted each; ``scaled``:
+        the simulation noise scaled by the scatter of the runs, :meth:`_Response.at`)."""
+        return np.array([self.fit_free(*response.at(t, scaled), mask)[2] for t in grid])
 
     def best(self, response: _Response, bounds, mask=None) -> tuple[float, float, float, np.ndarray]:
         """The value within ``bounds`` minimising the deviance of the interpolated response (a grid of 401
@@ -586,13 +670,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             notes.append(f"{e.name}: no level of it ran; not a candidate here")
             candidates.remove(e)
             continue
-        responses[e.name] = _Response(e, points, {}, bounds=tuple(limits))
+        responses[e.name] = _Response(e, points, {}, bounds=tuple(limits), replicates=replicates)
 
     def on_model(e: Effect, model_pred, model_var) -> _Response:
         """The library response of ``e`` added to a model's prediction (its sensitivity, not its runs)."""
         base = responses[e.name]
         return _Response(e, {v: (model_pred + (m - y_base), np.maximum(model_var + (var - v_base), 0.0))
-                             for v, (m, var) in base.points.items()}, {}, levels_real=False, bounds=base.bounds)
+                             for v, (m, var) in base.points.items()}, {}, levels_real=False, bounds=base.bounds,
+                         replicates=replicates)
 
     def optimum_tolerance(effect: Effect, theta: float) -> float:
         """How near [unit of the parameter] a simulated value must be to stand for the optimum ``theta``: 3 % of
@@ -729,11 +814,11 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             theta = problem.best(response, response.bounds)[0]
         grid = np.unique(np.concatenate([np.linspace(lo, hi, 801), response.values(), [theta]]))
         grid = grid[(grid >= lo) & (grid <= hi)]
-        dev = problem.profile(response, grid)
+        dev = problem.profile(response, grid, scaled=True)
         limit = dev.min() + max(1.0, chi2_min / max(dof, 1))
         inside = np.flatnonzero(dev <= limit)
         first, last = int(inside.min()), int(inside.max())
-        edges = [_refined_edge(problem, response, grid, inner, outer, limit)
+        edges = [_refined_edge(problem, response, grid, inner, outer, limit, scaled=True)
                  for inner, outer in ((first, first - 1), (last, last + 1))]
         return [min(edges), max(edges)]
 
@@ -775,6 +860,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             lo, hi = response.bounds
             value_interval = interval(response, effect, fit.chi2, dof)
             fit = kept_inside(effect, response, fit, value_interval, delta0)
+            smooth = response.smooth()
+            if smooth is not None:
+                notes.append(f"{name}: its runs from {smooth.low:.4g} to {smooth.high:.4g} {effect.unit} "
+                             f"({smooth.values} values) scatter about a quadratic in it by {smooth.scatter:.2f} of "
+                             "their replicate noise (chi2/dof): the search, the leave-one-out error and the interval "
+                             "read that quadratic"
+                             + (f", the interval with the simulation noise scaled by {smooth.scatter:.2f}"
+                                if smooth.scatter > 1.0 else ""))
             # a bound of the plausible range: within 2 % of its span; a limit of what runs (a refusal): where the
             # fit's interval reaches it (the data want more than can be run), not merely near it
             plausible_lo, plausible_hi = effect.bounds
@@ -799,6 +892,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                            "chi2_per_dof": fit.chi2 / max(dof, 1), "bic": bic, "delta_bic": bic - model_bic,
                            "cross_validated_rmse": loo, "accepted": not reasons, "rejected_because": reasons,
                            "free_values": free_settings(fit.delta), "evaluations": len(response.real),
+                           "smoothed": None if smooth is None else {"over": [smooth.low, smooth.high],
+                                                                    "values": smooth.values,
+                                                                    "scatter": smooth.scatter},
                            "_fit": fit, "_response": response})
         fitted.sort(key=lambda f: f["bic"])
         return fitted
@@ -956,14 +1052,14 @@ def _select(fitted: list, bic_margin: float) -> dict | None:
 
 
 def _refined_edge(problem: _Problem, response: _Response, grid: np.ndarray, inner: int, outer: int,
-                  limit: float) -> float:
+                  limit: float, scaled: bool = False) -> float:
     """An edge of a set of parameter values whose profile deviance is within ``limit``, found again on 101 values
     between ``grid[inner]`` (the last grid value inside) and ``grid[outer]`` (the first outside; none past the grid's
     end: the edge is ``grid[inner]``) [unit of the parameter]."""
     if not 0 <= outer < len(grid):
         return float(grid[inner])
     fine = np.linspace(grid[inner], grid[outer], 101)
-    return float(fine[np.flatnonzero(problem.profile(response, fine) <= limit).max()])
+    return float(fine[np.flatnonzero(problem.profile(response, fine, scaled=scaled) <= limit).max()])
 
 
 def _consistent_ranges(pairs: list, problem: _Problem) -> list:

@@ -63,9 +63,10 @@ def code_digest(lab: bool = True) -> str:
     return h.hexdigest()[:16]
 
 
-# the errors of a run the physics refuses (an overlap or time-step guard): the same settings and code fail
-# again, so they are kept beside the finished runs (``<key>.refused``) and not run a second time
-_REFUSALS = ("SimulationError:", "TimeStepError:")
+# the errors of a run the physics refuses (an overlap or time-step guard, a lab test whose servo lost its target,
+# warpdem.lab.sample.servo_problem): the same settings and code fail again, so they are kept beside the finished
+# runs (``<key>.refused``) and not run a second time
+_REFUSALS = ("SimulationError:", "TimeStepError:", "servo:")
 
 
 class RunFailed(RuntimeError):
@@ -332,6 +333,8 @@ class RunCache:
                     f"{todo[k]}: {row.get('error')}")
                 if _is_bug(row.get("error", "")):
                     broken.append(f"{todo[k]}: {row.get('error')}")
+                if str(row.get("error", "")).startswith(_REFUSALS):
+                    self._store_refusal(k, f"lab test {todo[k]}: {row.get('error')}")
                 continue
             out = {q: float(row.get(measure_key(q), math.nan)) for q in QUANTITIES}
             out["wall_time"] = float(row["wall_time"])
