@@ -122,7 +122,7 @@ for stage in "$@"; do
         $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 2>/dev/null | cut -c1-500
         ;;
     reduction)
-        # the tool force sum alone for each first-stage fan-in (tools/bench_reduction.py)
+        # the tool force sum alone: the tree method and the strided one for each first-stage fan-in (tools/bench_reduction.py)
         $py tools/bench_reduction.py --device cuda:0
         ;;
     ab)
@@ -133,11 +133,11 @@ for stage in "$@"; do
                 tag=$([ "$tree" = . ] && echo new || echo base)
                 (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/gpu_kernel_times.py --case T --warm 200 --steps 1000 \
                     > "$OUT/ab_T_${tag}_$round.json" 2> "$OUT/ab_T_${tag}_$round.md")
-                echo "-- $tag T round $round"; grep "^| contact\|graph" "$OUT/ab_T_${tag}_$round.md"
+                echo "-- $tag T round $round"; grep "^| contact\|^| strided\|^| tree\|graph" "$OUT/ab_T_${tag}_$round.md"
                 (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/gpu_kernel_times.py --case batch --worlds 16 \
                     --contact-path particle --warm 200 --steps 300 > "$OUT/ab_b16_${tag}_$round.json" \
                     2> "$OUT/ab_b16_${tag}_$round.md")
-                echo "-- $tag batch16 round $round"; grep "^| contact\|^| segmented\|^| strided\|graph" "$OUT/ab_b16_${tag}_$round.md"
+                echo "-- $tag batch16 round $round"; grep "^| contact\|^| segmented\|^| strided\|^| tree\|graph" "$OUT/ab_b16_${tag}_$round.md"
             done
         done
         for tree in .base .; do

@@ -1,9 +1,11 @@
 """Warp kernels of a fixed-order parallel sum (reproducible run to run, no float atomics).
 
-One stage: thread k of P sums the elements k, k + P, k + 2P, ... of its input in that order
-(adjacent threads read adjacent memory), giving P partial sums; stages repeat until one sum
-is left (warpdem.engine.reduction owns the launches). The order of the additions depends only on
-the length of the input, never on thread timing.
+Strided stages (any device): thread k of P sums the elements k, k + P, k + 2P, ... of its input in that
+order (adjacent threads read adjacent memory), giving P partial sums; stages repeat until one sum
+is left. Tree stages (a GPU): each block of :data:`TREE_BLOCK` threads sums 2,048 consecutive elements,
+its lanes' partial sums added by ``wp.tile_sum`` (:func:`tree_sum_pair`); two stages hold a segment of up
+to 4.2 M elements. warpdem.engine.reduction owns the launches. The order of the additions depends only
+on the length of the input, never on thread timing.
 """
 
 import warp as wp
@@ -93,3 +95,48 @@ def segmented_strided_sum_pair(
     a, b = strided_pair_sum(first_in, second_in, segment_start[s], k, segment_count[s], partials)
     first_out[segment_out[s] + k] = a
     second_out[segment_out[s] + k] = b
+
+
+TREE_BLOCK = 256
+"""Threads a block of :func:`tree_sum_pair` (its tile; a GPU only: Warp's CPU backend runs a tiled launch with one
+thread a block)."""
+TREE_PER_THREAD = 8
+"""Elements each thread of :func:`tree_sum_pair` adds before the block's tree: a block sums 2,048 elements."""
+
+
+@wp.kernel
+def tree_sum_pair(
+    segment_count: wp.array(dtype=wp.int32),
+    segment_start: wp.array(dtype=wp.int32),
+    block_segment: wp.array(dtype=wp.int32),
+    segment_first_block: wp.array(dtype=wp.int32),
+    # In:
+    first_in: wp.array(dtype=wp.vec3),
+    second_in: wp.array(dtype=wp.vec3),
+    # Out:
+    first_out: wp.array(dtype=wp.vec3),
+    second_out: wp.array(dtype=wp.vec3),
+):
+    """One block-level tree stage over S segments (a tiled launch, block b, lane l of TREE_BLOCK): block b of segment
+    s = ``block_segment[b]`` is that segment's block j = b - ``segment_first_block[s]``; lane l adds the segment's
+    elements j TREE_BLOCK TREE_PER_THREAD + e TREE_BLOCK + l, e = 0 .. TREE_PER_THREAD - 1 (< ``segment_count[s]``,
+    from ``segment_start[s]``), in that order, then ``wp.tile_sum`` adds the block's lanes in its fixed tree (warp
+    shuffles, then the warps in order) into ``first_out[b]`` (the same for second). The order depends only on the
+    segment's own length: a segment's sum is bitwise that of the segment alone."""
+    b, lane = wp.tid()
+    s = block_segment[b]
+    base = (b - segment_first_block[s]) * TREE_BLOCK * TREE_PER_THREAD
+    start = segment_start[s]
+    count = segment_count[s]
+    a = wp.vec3(0.0)
+    c = wp.vec3(0.0)
+    for e in range(TREE_PER_THREAD):
+        k = base + e * TREE_BLOCK + lane
+        if k < count:
+            a = a + first_in[start + k]
+            c = c + second_in[start + k]
+    total_a = wp.tile_sum(wp.tile(a, preserve_type=True))
+    total_c = wp.tile_sum(wp.tile(c, preserve_type=True))
+    if lane == 0:
+        first_out[b] = total_a[0]
+        second_out[b] = total_c[0]
