@@ -98,7 +98,8 @@ def test_library_of_the_blade_scene_and_merged_settings():
     assert "wall_friction" not in names  # walls and blade are one material (steel): not separable
     by = {e.name: e for e in library(scene)}
     merged = settings_of(scene, [(by["cohesion"], 5e5), (by["rate"], 0.5)])
-    assert merged["contact.cohesion"] == "sjkr,liquid_bridge"
+    # a scene without SJKR takes LIGGGHTS' default friction cap (tangential_reduce off; effects.py)
+    assert merged["contact.cohesion"] == "sjkr_reduce_off,liquid_bridge"
     assert merged["soil.cohesion_energy_density"] == 5e5 and merged["contact.fluid_viscosity"] == 0.5
     assert merged["pairs.soil_steel.cohesion_energy_density"] == 0.0  # the soil-tool pair keeps its own
     assert settings_of(scene, [(by["soil_friction"], scene.soil.friction)]) == {}  # off: no change

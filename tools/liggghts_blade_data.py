@@ -1,6 +1,7 @@
 """Cross-code data for the calibration loop: the CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS.
 
-    python tools/liggghts_blade_data.py -o out/lig_plain [--seeds 11,12,13] [--mur 0.0] [--warpdem] [--liggghts liggghts]
+    python tools/liggghts_blade_data.py -o out/lig_plain [--seeds 11,12,13] [--mur 0.0] [--ced 0.0] [--warpdem] \
+        [--liggghts liggghts]
     python tools/liggghts_blade_data.py -o out/lig_plain --calibrate [--cache DIR] [--workers 2]
 
 For each bed (settled by warpdem from ``bed.seed`` = each of ``--seeds``, seeds the loop's replicates do not use)
@@ -11,7 +12,10 @@ per type pair as the scene: soil 1, steel 2 for the bin walls and the blade), dt
 condition's speed over the scene's own travel (0.17 m), its force the mean of each block of 10 steps (as warpdem
 records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
 mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation (PHYSICS.md: LIGGGHTS' epsd2 keeps
-the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
+the stored torque in the world frame; warpdem's rotates it onto the tangent plane). ``--ced`` > 0 adds LIGGGHTS'
+``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0 against steel), with LIGGGHTS'
+default ``tangential_reduce off`` (friction capped by the elastic normal force alone), where the loop's cohesion
+effect is warpdem's ``sjkr`` (capped by the normal force after cohesion, LIGGGHTS' ``tangential_reduce on``).
 
 Writes ``measured.csv`` (the loop's data format: conditions, units row, draught and vertical force [N] as the
 sweep measures them, means over the second half of the travel; the mean over the beds, and where there are more
@@ -91,6 +95,8 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", default="11,12,13", help="bed.seed of the data's beds, comma separated (the loop's "
                    "replicates use 1-3); the data are their mean, with _sd from their spread where more than one")
     p.add_argument("--mur", type=float, default=0.0, help="soil-soil rolling friction of LIGGGHTS' epsd2 (0: none)")
+    p.add_argument("--ced", type=float, default=0.0,
+                   help="soil-soil cohesion energy density of LIGGGHTS' cohesion sjkr [J/m^3] (0: none)")
     p.add_argument("--liggghts", default="liggghts")
     p.add_argument("--warpdem", action="store_true", help="also run warpdem on each start state (runs.csv)")
     p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
@@ -147,7 +153,7 @@ def make_data(args, out: Path) -> None:
             sd[q] = relative * means[q] / math.sqrt(len(seeds))
     with open(out / "measured.csv", "w", newline="") as fh:
         fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
-                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}"
+                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}, soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
                  + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
                  + " (tools/liggghts_blade_data.py)\n")
         w = csv.writer(fh)
@@ -163,7 +169,7 @@ def make_data(args, out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "seeds": seeds,
+    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "ced": args.ced, "seeds": seeds,
                       "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
                                                  for q in sd},
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
@@ -201,7 +207,7 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
         cmd = [args.liggghts, "-in", str(INPUT), "-log", "log.liggghts"]  # (LIGGGHTS 3.8.0 crashes with -screen none)
         for name, value in (("datafile", "bed.data"), ("stlfile", "blade.stl"), ("forcefile", "force.txt"),
                             ("nsteps", steps), ("vtool", condition["tool.speed"]), ("lx", scene.bin.length),
-                            ("ly", scene.bin.width), ("mur", args.mur)):
+                            ("ly", scene.bin.width), ("mur", args.mur), ("ced", args.ced)):
             cmd += ["-var", name, str(value)]
         start = time.perf_counter()
         with open(run / "screen.txt", "w") as screen:

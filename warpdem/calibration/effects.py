@@ -13,8 +13,10 @@ The library (:func:`library`), with the scene's material names filled in:
 =====================  ==========================================  ===============  ==========================
 name                   parameter (path)                            unit             part it adds / changes
 =====================  ==========================================  ===============  ==========================
-cohesion               soil.cohesion_energy_density                J/m^3            cohesion ``sjkr`` (soil–soil)
-adhesion               pairs.<soil>_<tool>.cohesion_energy_density J/m^3            cohesion ``sjkr`` (soil–tool)
+cohesion               soil.cohesion_energy_density                J/m^3            cohesion ``sjkr_reduce_off``
+                                                                                    (soil–soil)
+adhesion               pairs.<soil>_<tool>.cohesion_energy_density J/m^3            cohesion ``sjkr_reduce_off``
+                                                                                    (soil–tool)
 rolling_resistance     soil.rolling_friction                       -                rolling ``epsd2`` if none
 rate                   contact.fluid_viscosity                     Pa s             cohesion ``liquid_bridge``, no
                                                                                     capillary term (viscous only)
@@ -28,7 +30,14 @@ bond_strength          bonds.normal_strength (and shear_strength)  Pa           
 
 Cohesion and adhesion are candidates only beside a spring that lets SJKR hold a tension (Hertz, hysteretic):
 beside the linear spring k A only softens the contact (docs/effects/sjkr.md), so a linear-law scene's library
-lacks them. Beside Hertz the cohesion levels follow the scene's soil (:func:`cohesion_levels`).
+lacks them. Beside Hertz the cohesion levels follow the scene's soil (:func:`cohesion_levels`). Their SJKR part is
+the scene's own where it has one (its friction cap kept), else ``sjkr_reduce_off``: friction capped by the spring's
+force alone, LIGGGHTS' default (``cohesion sjkr``, ``tangential_reduce off``) and EDEM's linear cohesion, so that
+data made by those codes' SJKR are met in their own formulation. Measured (tools/BENCHMARKS.md, 2026-12-23): the CI
+blade design run by LIGGGHTS with cohesionEnergyDensity 1.2e6 J/m³ is met by warpdem's ``sjkr_reduce_off`` at the
+same k (draught 1.00 of LIGGGHTS', χ² 28.9 for 16 points, the plain data's own 25.8) and not by ``sjkr`` (draught
+1.11, vertical force 1.87 of LIGGGHTS', χ² 185): with ``sjkr`` as the candidate the loop found no effect that
+explains those data (rate added, unexplained).
 
 Plausible ranges are those of the calibrated tillage DEM literature (../shared/CASES.md and the
 seed papers: SJKR energy densities up to ~1e7 J/m³ for moist soil (more on steel), rolling friction ≤ 0.5,
@@ -171,8 +180,8 @@ def library(scene: Scene) -> list[Effect]:
     tension = scene.contact.normal != "linear"  # SJKR beside the linear spring holds no tension (no cohesion)
     from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF
 
-    # the scene's SJKR part where it has one (its friction-cap variant kept), else sjkr
-    sjkr = next((p for p in cohesion_parts if p in SJKR_AREA_OF), "sjkr")
+    # the scene's SJKR part where it has one (its friction-cap variant kept), else LIGGGHTS' default (module docstring)
+    sjkr = next((p for p in cohesion_parts if p in SJKR_AREA_OF), "sjkr_reduce_off")
     if tension:
         out.append(Effect(
             "cohesion", "soil–soil cohesion: SJKR attraction k A between soil particles", "soil.cohesion_energy_density",

@@ -38,9 +38,10 @@ from .measured import QUANTITIES, measure_key
 __all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "WorkerDied"]
 
 
-# modules that do not shape a run's numbers (the loop's statistics, its report, the command lines)
+# modules that do not shape a run's numbers (the loop's statistics, its report, the command lines; the effect
+# library, which reaches a run only as its settings, and those are in the key)
 _NOT_IN_RUNS = {"calibration/loop.py", "calibration/stats.py", "calibration/report.py", "calibration/cli.py",
-                "calibration/synthetic.py", "cli.py"}
+                "calibration/synthetic.py", "calibration/effects.py", "cli.py"}
 
 
 _NOT_IN_TOOL_RUNS = ("lab/", "bench/")
