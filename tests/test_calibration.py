@@ -54,7 +54,8 @@ def _loop(data, cache, out, **options):
 # effect -> (its parameter path, the data-generating value): none of the values is a level of the library.
 # At this scale (about 1,300 spheres, 10-30 % noise between realisations) these four are found and recovered
 # (2026-12-23, the fits' scattered runs read through a quadratic: rolling resistance 0.1879 (chi2 29.7 for 15
-# dof, p 0.013), cohesion 1.226e6, rate 1.266 Pa s, soil friction 0.2063; before it 0.205, 1.2e6, 1.266, 0.2007).
+# dof, p 0.013), cohesion 1.266e6 (as sjkr_reduce_off, the library's cohesion since 013f704; 1.226e6 as sjkr),
+# rate 1.266 Pa s, soil friction 0.2063; before it 0.205, 1.2e6, 1.266, 0.2007).
 # Measured and not passing here (tools/BENCHMARKS.md): soil-tool adhesion (even 8e6 J/m^3), soil friction 0.3 or
 # 0.35 and soil-tool friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content
 # 0.1) barely above it (unexplained). Soil-tool friction 0.2 passes too (0.227, reported indistinguishable from
