@@ -21,7 +21,8 @@ Writes ``measured.csv`` (the loop's data format: conditions, units row, draught 
 sweep measures them, means over the second half of the travel; the mean over the beds, and where there are more
 than one, ``_sd`` columns: the pooled relative sd between the beds of a condition, of their mean: the data's own
 realisation noise, which a single realisation would leave out and the loop could then take for a signal),
-``runs.csv`` (every run; with ``--warpdem`` warpdem's own means on the very same start states beside LIGGGHTS')
+``runs.csv`` (every run; with ``--warpdem`` warpdem's own means on the very same start states beside LIGGGHTS', with
+the same effect switched on: :func:`same_physics`)
 and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
@@ -175,6 +176,19 @@ def make_data(args, out: Path) -> None:
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
 
 
+def same_physics(scene, args) -> dict:
+    """The scene settings that give warpdem the effects LIGGGHTS is given (``--mur``: epsd2 rolling friction between
+    soil particles; ``--ced``: SJKR cohesion between soil particles with LIGGGHTS' default friction cap,
+    ``sjkr_reduce_off``, none against steel), for ``--warpdem``'s runs on the same start states."""
+    out = {}
+    if args.mur > 0.0:
+        out.update({"contact.rolling": "epsd2", "soil.rolling_friction": args.mur})
+    if args.ced > 0.0:
+        out.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": args.ced,
+                    f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.cohesion_energy_density": 0.0})
+    return out
+
+
 def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
     """LIGGGHTS (and with ``--warpdem`` warpdem) on the bed of ``seed``, every condition of ``design``: rows."""
     from warpdem.calibration.synthetic import full_design
@@ -186,7 +200,8 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
     bed = make_bed(base, device="cpu")
     rows = []
     for k, condition in enumerate(full_design(design)):
-        scene = scene_for(base, {**condition, "run.duration": travel / condition["tool.speed"]})
+        scene = scene_for(base, {**condition, "run.duration": travel / condition["tool.speed"],
+                                 **(same_physics(base, args) if args.warpdem else {})})
         sim, tools, _ = build_simulation(scene, bed, device="cpu")
         tool = tools[0]
         run = out / "runs" / f"seed_{seed}" / f"run_{k:03d}"
