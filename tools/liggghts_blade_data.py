@@ -11,11 +11,11 @@ start, and the blade's triangles at that start, are written as a LIGGGHTS data f
 per type pair as the scene: soil 1, steel 2 for the bin walls and the blade), dt 5e-5 s, the blade moved at the
 condition's speed over the scene's own travel (0.17 m), its force the mean of each block of 10 steps (as warpdem
 records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
-mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation (PHYSICS.md: LIGGGHTS' epsd2 keeps
-the stored torque in the world frame; warpdem's rotates it onto the tangent plane). ``--ced`` > 0 adds LIGGGHTS'
+mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation
+(PHYSICS.md: LIGGGHTS' epsd2 keeps the stored torque in the world frame; warpdem's rotates it onto the tangent plane). ``--ced`` > 0 adds LIGGGHTS'
 ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0 against steel), with LIGGGHTS'
-default ``tangential_reduce off`` (friction capped by the elastic normal force alone), where the loop's cohesion
-effect is warpdem's ``sjkr`` (capped by the normal force after cohesion, LIGGGHTS' ``tangential_reduce on``).
+default ``tangential_reduce off`` (friction capped by the normal model's force alone): warpdem's ``sjkr_reduce_off``,
+the loop's cohesion effect where a scene has no SJKR part (warpdem.calibration.effects).
 
 Writes ``measured.csv`` (the loop's data format: conditions, units row, draught and vertical force [N] as the
 sweep measures them, means over the second half of the travel; the mean over the beds, and where there are more
@@ -27,8 +27,8 @@ and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
 blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
-competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its verdict as a last
-JSON line.
+competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its verdict as
+a last JSON line.
 """
 
 from __future__ import annotations
@@ -154,7 +154,8 @@ def make_data(args, out: Path) -> None:
             sd[q] = relative * means[q] / math.sqrt(len(seeds))
     with open(out / "measured.csv", "w", newline="") as fh:
         fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
-                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}, soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
+                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}, "
+                 f"soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
                  + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
                  + " (tools/liggghts_blade_data.py)\n")
         w = csv.writer(fh)

@@ -123,7 +123,7 @@ class PairSum:
         if self.method == "tree":
             self._tree = _TreeStages([self.count], [0], device)
             self.stage_sizes = self._tree.stage_sizes
-            self._stages = [self._tree.outputs]
+            self._stages = [self._tree.outputs]  # the last stage's (first, second) outputs, as a strided sum's
             return
         sizes = stage_sizes(self.count, first_fan_in(device) if first is None else first)
         self.stage_sizes = sizes
@@ -183,7 +183,7 @@ class SegmentedPairSum:
         self.method = _method(device, method, first)
         if self.method == "tree":
             self._tree = _TreeStages(counts, starts, device)
-            self._stages = [(None, None, self._tree.outputs)]
+            self._stages = [(None, None, self._tree.outputs)]  # (width, arrays, outputs) as a strided stage's
             return
         first = first_fan_in(device) if first is None else first
         plans = [stage_sizes(c, first) for c in counts]
