@@ -13,7 +13,8 @@ condition's speed over the scene's own travel (0.17 m), its force the mean of ea
 records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
 mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation
 (PHYSICS.md: LIGGGHTS' epsd2 keeps the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
-``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0 against steel), with LIGGGHTS'
+``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
+against steel), with LIGGGHTS'
 default ``tangential_reduce off`` (friction capped by the normal model's force alone): warpdem's ``sjkr_reduce_off``,
 the loop's cohesion effect where a scene has no SJKR part (warpdem.calibration.effects).
 
