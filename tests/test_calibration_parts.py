@@ -658,3 +658,25 @@ def test_runs_that_scatter_within_their_noise_give_an_interval_of_the_noise(tmp_
     assert half >= 0.7 * sigma, (fitted, sigma, result.notes)
     assert abs(fitted["value"] - true) <= 2.0 * half, (fitted, sigma)
     assert any("scatter about a quadratic" in n for n in result.notes), result.notes
+
+
+def test_an_unexplained_cohesive_fit_names_the_tangential_rule_that_parts_from_liggghts():
+    """Beside SJKR cohesion under LIGGGHTS' friction cap (``sjkr_reduce_off``) the tangential dashpot rule moves the
+    blade's vertical force by about a quarter against LIGGGHTS on the same start states (12 beds: ``history`` 1.24,
+    ``history_stick`` 0.98 of LIGGGHTS'; tools/BENCHMARKS.md, 2026-12-24): an unexplained verdict with that pairing
+    says so and names the rule to declare; LIGGGHTS' own rule, another verdict or no such cohesion says nothing."""
+    import dataclasses
+
+    from warpdem.calibration.loop import formulation_notes
+    from warpdem.contact.law import ContactLaw
+
+    def model(tangential, cohesion):
+        return dataclasses.replace(blade_scene(), contact=ContactLaw(tangential=tangential, cohesion=cohesion))
+
+    notes = formulation_notes("unexplained", model("history", "sjkr_reduce_off"))
+    assert len(notes) == 1 and "history_stick" in notes[0] and "contact.tangential" in notes[0], notes
+    assert formulation_notes("unexplained", model("history_compressive", "sjkr2_reduce_off"))
+    assert formulation_notes("unexplained", model("history_stick", "sjkr_reduce_off")) == []
+    assert formulation_notes("effect_added", model("history", "sjkr_reduce_off")) == []
+    assert formulation_notes("unexplained", model("history", "sjkr")) == []
+    assert formulation_notes("unexplained", model("history", "none")) == []

@@ -4,6 +4,7 @@
         [--liggghts liggghts]
     python tools/liggghts_blade_data.py -o out/lig_plain --calibrate [--cache DIR] [--workers 2]
 
+The scene is the CI blade's with LIGGGHTS' tangential rule, ``history_stick`` (:func:`liggghts_law_scene`).
 For each bed (settled by warpdem from ``bed.seed`` = each of ``--seeds``, seeds the loop's replicates do not use)
 and each of the 8 conditions (depth x rake x speed of ``DESIGN``), the bed less the spheres the blade overlaps at its
 start, and the blade's triangles at that start, are written as a LIGGGHTS data file and an STL, and LIGGGHTS
@@ -26,8 +27,8 @@ realisation noise, which a single realisation would leave out and the loop could
 the same effect switched on: :func:`same_physics`)
 and each run's files in ``runs/``.
 
-``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with the CI
-blade scene, as tests/test_calibration.py does (3 replicates, fit_top 2, every candidate of the library
+``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with that
+scene, as tests/test_calibration.py does with the CI blade's own (3 replicates, fit_top 2, every candidate of the library
 competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its verdict as
 a last JSON line.
 """
@@ -117,11 +118,10 @@ def main(argv=None) -> int:
 
 def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool) -> None:
     """The calibration loop on ``out/measured.csv`` (see the module docstring)."""
-    from warpdem.bench.blade_ci import blade_scene
     from warpdem.calibration import calibrate
 
     start = time.perf_counter()
-    result = calibrate(out / "measured.csv", blade_scene(), out / "calibration", replicates=3, workers=workers,
+    result = calibrate(out / "measured.csv", liggghts_law_scene(), out / "calibration", replicates=3, workers=workers,
                        cache=cache, fit_top=2, overwrite=True, recheck_outliers=recheck,
                        progress=lambda t: print("  ", t, flush=True))
     print(json.dumps({"verdict": result.verdict, "chosen_effect": result.chosen_effect,
@@ -139,10 +139,10 @@ def make_data(args, out: Path) -> None:
     import warp as wp
 
     wp.config.quiet = True
-    from warpdem.bench.blade_ci import DESIGN, blade_scene
+    from warpdem.bench.blade_ci import DESIGN
 
     seeds = [int(v) for v in str(args.seeds).split(",") if v.strip()]
-    rows = [row for seed in seeds for row in run_bed(args, out, blade_scene(), DESIGN, seed)]
+    rows = [row for seed in seeds for row in run_bed(args, out, liggghts_law_scene(), DESIGN, seed)]
     factors = list(DESIGN)
     conditions = list(dict.fromkeys(tuple(r[f] for f in factors) for r in rows))  # in the design's order
     values = {q: np.array([[r[f"liggghts_{q}"] for r in rows if tuple(r[f] for f in factors) == c] for c in conditions])
@@ -178,11 +178,25 @@ def make_data(args, out: Path) -> None:
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
 
 
+def liggghts_law_scene():
+    """The CI blade scene (warpdem.bench.blade_ci) with LIGGGHTS' tangential rule, ``history_stick`` (its
+    ``tangential history``: the dashpot while sticking only; the scene's own is ``history``, the contact law's
+    default): the scene the beds are settled with and the loop calibrates. With cohesion the two rules part by a
+    quarter in the blade's vertical force on the same start states (tools/BENCHMARKS.md, 2026-12-24), so the
+    scene states the law of the code whose data it meets."""
+    from warpdem.bench.blade_ci import blade_scene
+    from warpdem.sweep.plan import scene_for
+
+    return scene_for(blade_scene(), {"contact.tangential": "history_stick"})
+
+
 def same_physics(scene, args) -> dict:
-    """The scene settings that give warpdem the effects LIGGGHTS is given (``--mur``: epsd2 rolling friction between
-    soil particles; ``--ced``: SJKR cohesion between soil particles with LIGGGHTS' default friction cap,
-    ``sjkr_reduce_off``, none against steel), for ``--warpdem``'s runs on the same start states."""
-    out = {}
+    """The scene settings that give warpdem LIGGGHTS' contact law and the effects LIGGGHTS is given, for
+    ``--warpdem``'s runs on the same start states: the tangential part ``history_stick`` (LIGGGHTS' ``tangential
+    history``: the dashpot while sticking only), ``--mur``: epsd2 rolling friction between soil particles;
+    ``--ced``: SJKR cohesion between soil particles with LIGGGHTS' default friction cap, ``sjkr_reduce_off``,
+    none against steel."""
+    out = {"contact.tangential": "history_stick"}
     if args.mur > 0.0:
         out.update({"contact.rolling": "epsd2", "soil.rolling_friction": args.mur})
     if args.ced > 0.0:

@@ -985,6 +985,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     from ..sweep.plan import scene_for
 
     calibrated = scene_for(scene, final_settings)
+    notes.extend(formulation_notes(verdict, calibrated))
 
     rows = data.fitted
     held = np.flatnonzero(data.holdout)
@@ -1036,6 +1037,28 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     write_report(result, data, scene, plots=plots)
     result.wall_s = time.perf_counter() - start
     return result
+
+
+# tangential parts whose dashpot always acts, and cohesion parts whose friction cap is the spring's force alone: the
+# pairing whose cohesive vertical force parts from LIGGGHTS' (docs/effects/tangential.md)
+_DASHPOT_ALWAYS = ("history", "history_compressive")
+_CAP_BY_SPRING = ("sjkr_reduce_off", "sjkr2_reduce_off")
+
+
+def formulation_notes(verdict: str, model: Scene) -> list:
+    """What the report says about the final model's contact-law formulation where the residual is left
+    unexplained: beside SJKR cohesion under LIGGGHTS' friction cap, a tangential dashpot that always acts
+    (``history``) gives a cohesive vertical force about a quarter above LIGGGHTS' own rule (``history_stick``) on
+    the same start states (tools/BENCHMARKS.md, 2026-12-24), a difference no effect of the library stands for."""
+    if verdict != "unexplained" or model.contact.tangential not in _DASHPOT_ALWAYS:
+        return []
+    if not any(part in _CAP_BY_SPRING for part in model.contact.cohesion.split(",")):
+        return []
+    return [f"the model's tangential part is '{model.contact.tangential}' (the dashpot always) beside SJKR cohesion "
+            "with friction capped by the spring's force: LIGGGHTS' own rule, 'history_stick' (the dashpot while "
+            "sticking only), gives a vertical force about a quarter lower on the same start states "
+            "(docs/effects/tangential.md); where the data come from LIGGGHTS or a code with its rule, set "
+            "contact.tangential = history_stick in the scene and calibrate again"]
 
 
 def _select(fitted: list, bic_margin: float) -> dict | None:
