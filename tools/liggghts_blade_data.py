@@ -28,9 +28,9 @@ the same effect switched on: :func:`same_physics`)
 and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with that
-scene, as tests/test_calibration.py does with the CI blade's own (3 replicates, fit_top 2, every candidate of the library
-competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its verdict as
-a last JSON line.
+scene, as tests/test_calibration.py does with the CI blade's own (3 replicates, fit_top 2, every candidate of the
+library competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its
+verdict as a last JSON line.
 """
 
 from __future__ import annotations
