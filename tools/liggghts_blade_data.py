@@ -4,7 +4,8 @@
         [--liggghts liggghts]
     python tools/liggghts_blade_data.py -o out/lig_plain --calibrate [--cache DIR] [--workers 2]
 
-The scene is the CI blade's with LIGGGHTS' tangential rule, ``history_stick`` (:func:`liggghts_law_scene`).
+The scene is the CI blade's with LIGGGHTS' tangential rule, ``history_stick``
+(warpdem.bench.blade_ci.liggghts_law_scene).
 For each bed (settled by warpdem from ``bed.seed`` = each of ``--seeds``, seeds the loop's replicates do not use)
 and each of the 8 conditions (depth x rake x speed of ``DESIGN``), the bed less the spheres the blade overlaps at its
 start, and the blade's triangles at that start, are written as a LIGGGHTS data file and an STL, and LIGGGHTS
@@ -118,6 +119,7 @@ def main(argv=None) -> int:
 
 def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool) -> None:
     """The calibration loop on ``out/measured.csv`` (see the module docstring)."""
+    from warpdem.bench.blade_ci import liggghts_law_scene
     from warpdem.calibration import calibrate
 
     start = time.perf_counter()
@@ -139,7 +141,7 @@ def make_data(args, out: Path) -> None:
     import warp as wp
 
     wp.config.quiet = True
-    from warpdem.bench.blade_ci import DESIGN
+    from warpdem.bench.blade_ci import DESIGN, liggghts_law_scene
 
     seeds = [int(v) for v in str(args.seeds).split(",") if v.strip()]
     rows = [row for seed in seeds for row in run_bed(args, out, liggghts_law_scene(), DESIGN, seed)]
@@ -178,18 +180,6 @@ def make_data(args, out: Path) -> None:
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
 
 
-def liggghts_law_scene():
-    """The CI blade scene (warpdem.bench.blade_ci) with LIGGGHTS' tangential rule, ``history_stick`` (its
-    ``tangential history``: the dashpot while sticking only; the scene's own is ``history``, the contact law's
-    default): the scene the beds are settled with and the loop calibrates. With cohesion the two rules part by a
-    quarter in the blade's vertical force on the same start states (tools/BENCHMARKS.md, 2026-12-24), so the
-    scene states the law of the code whose data it meets."""
-    from warpdem.bench.blade_ci import blade_scene
-    from warpdem.sweep.plan import scene_for
-
-    return scene_for(blade_scene(), {"contact.tangential": "history_stick"})
-
-
 def same_physics(scene, args) -> dict:
     """The scene settings that give warpdem LIGGGHTS' contact law and the effects LIGGGHTS is given, for
     ``--warpdem``'s runs on the same start states: the tangential part ``history_stick`` (LIGGGHTS' ``tangential
@@ -207,17 +197,15 @@ def same_physics(scene, args) -> dict:
 
 def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
     """LIGGGHTS (and with ``--warpdem`` warpdem) on the bed of ``seed``, every condition of ``design``: rows."""
+    from warpdem.bench.blade_ci import condition_scene, run_second_half_means
     from warpdem.calibration.synthetic import full_design
     from warpdem.scene.build import build_simulation, make_bed
-    from warpdem.sweep.plan import scene_for
 
     base = dataclasses.replace(base, bed=dataclasses.replace(base.bed, seed=seed))
-    travel = base.tools[0].speed * base.run.duration  # [m], every condition travels it
     bed = make_bed(base, device="cpu")
     rows = []
     for k, condition in enumerate(full_design(design)):
-        scene = scene_for(base, {**condition, "run.duration": travel / condition["tool.speed"],
-                                 **(same_physics(base, args) if args.warpdem else {})})
+        scene = condition_scene(base, condition, same_physics(base, args) if args.warpdem else None)
         sim, tools, _ = build_simulation(scene, bed, device="cpu")
         tool = tools[0]
         run = out / "runs" / f"seed_{seed}" / f"run_{k:03d}"
@@ -249,11 +237,8 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
                "liggghts_draught": means["draught"], "liggghts_vertical": means["vertical"],
                "samples": means["samples"], "liggghts_wall_s": round(wall, 2)}
         if args.warpdem:
-            sim.step(steps)
-            history = tool.force_history()
-            t, f = np.asarray(history["time"]), np.asarray(history["force"])
-            sel = (t > 0.5 * duration + 1e-12) & (t <= duration + 1e-12)
-            row["warpdem_draught"], row["warpdem_vertical"] = float(-f[sel, 0].mean()), float(f[sel, 2].mean())
+            own = run_second_half_means(sim, tool, scene)
+            row["warpdem_draught"], row["warpdem_vertical"] = own["draught"], own["vertical"]
         rows.append(row)
         print(json.dumps(row), flush=True)
     return rows

@@ -14,7 +14,8 @@ from ..contact.law import ContactLaw
 from ..contact.materials import Material
 from ..scene.tree import BedSpec, BinSpec, PairSpec, RunSpec, Scene, ToolSpec
 
-__all__ = ["blade_scene", "DESIGN"]
+__all__ = ["blade_scene", "liggghts_law_scene", "condition_scene",
+           "run_second_half_means", "DESIGN"]
 
 # the tested conditions: depth [m], rake [deg], speed [m/s]
 DESIGN = {"tool.depth": [0.02, 0.03], "tool.geometry.rake_deg": [30.0, 60.0], "tool.speed": [1.0, 2.0]}
@@ -35,3 +36,38 @@ def blade_scene() -> Scene:
         pairs=[PairSpec("soil", "steel", friction=0.5, restitution=0.3, rolling_friction=0.0)],
         contact=ContactLaw(normal="hertz", tangential="history", rolling="none"),
         run=RunSpec(dt=5e-5, duration=0.17, output_interval=0.01, frames_per_chunk=4, skin=0.003))
+
+
+def liggghts_law_scene() -> Scene:
+    """The CI blade scene with LIGGGHTS' tangential rule, ``history_stick`` (its ``tangential history``: the
+    dashpot while sticking only; the scene's own is ``history``, the contact law's default): the scene that meets
+    data LIGGGHTS makes on this design (tools/liggghts_blade_data.py). With cohesion the two rules part by a quarter
+    in the blade's vertical force on the same start states (docs/effects/tangential.md)."""
+    from ..sweep.plan import scene_for
+
+    return scene_for(blade_scene(), {"contact.tangential": "history_stick"})
+
+
+def condition_scene(base: Scene, condition: dict, settings: dict | None = None) -> Scene:
+    """``base`` at one ``condition`` of the design (scene path -> value), the blade driven over the base scene's
+    own travel (speed x duration [m]: a slower blade runs longer), with ``settings`` (scene path -> value) on top."""
+    from ..sweep.plan import scene_for
+
+    travel = base.tools[0].speed * base.run.duration
+    return scene_for(base, {**condition, "run.duration": travel / condition["tool.speed"], **(settings or {})})
+
+
+def run_second_half_means(sim, tool, scene: Scene) -> dict:
+    """Runs ``sim`` over ``scene``'s whole output intervals (a duration of 0.085 s runs to 0.09 s) and returns the
+    draught (-F_x) and vertical force (F_z) [N] of the particles on ``tool``, means over the second half of that
+    time, the sweep's default window (warpdem.sweep.measures.default_window), with the steps and duration [s]."""
+    import numpy as np
+
+    steps = scene.run.frame_count * scene.run.steps_per_frame
+    duration = steps * scene.run.dt
+    sim.step(steps)
+    history = tool.force_history()
+    t, f = np.asarray(history["time"]), np.asarray(history["force"])
+    sel = (t > 0.5 * duration + 1e-12) & (t <= duration + 1e-12)
+    return {"draught": float(-f[sel, 0].mean()), "vertical": float(f[sel, 2].mean()), "steps": steps,
+            "duration": duration}
