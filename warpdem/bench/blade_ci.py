@@ -27,7 +27,8 @@ def blade_scene() -> Scene:
                     rolling_friction=0.0, restitution=0.3)
     steel = Material("steel", density=7850.0, youngs_modulus=2e11, poisson_ratio=0.3, friction=0.5, restitution=0.5)
     return Scene(
-        name="blade_ci", description="CI-scale soil bin and flat blade for the calibration loop (warpdem.bench.blade_ci)",
+        name="blade_ci",
+        description="CI-scale soil bin and flat blade for the calibration loop (warpdem.bench.blade_ci)",
         soil=soil, wall=steel, bin=BinSpec(0.24, 0.08, 0.1),
         bed=BedSpec(kind="poured", fill_height=0.05, radius_min=0.004, radius_max=0.005, target_porosity=0.45,
                     seed=1, settle_time=0.15),
