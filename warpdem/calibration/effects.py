@@ -192,11 +192,13 @@ def library(scene: Scene) -> list[Effect]:
             "its intercept there, the curved envelope of a dense cohesionless soil falls toward zero"))
     pair = f"pairs.{soil}_{tool}" if tool else None
     if tension and pair and _has(scene, pair + ".friction"):
+        # the cohesion levels: against a rigid wall R* = r and E* doubles, so the same k gives the same pull-off
+        # force a contact (docs/calibration.md; fixed levels up to 1.2e7 could not run on a soft soil)
         out.append(Effect(
             "adhesion", "soil–tool adhesion: SJKR attraction between soil and the tool's surface",
             pair + ".cohesion_energy_density", "J/m^3",
             float(get_parameter(scene, pair + ".cohesion_energy_density")) if sjkr in cohesion_parts else 0.0,
-            (1.0e6, 4.0e6, 1.2e7), (0.0, 3.0e7), switch=(("contact.cohesion", sjkr),),
+            cohesion_levels(scene), (0.0, 3.0e7), switch=(("contact.cohesion", sjkr),),
             separates_by="a direct shear box test, or soil left on the tool: adhesion acts only on the tool"))
     rolling = str(scene.contact.rolling)
     mu_r = float(scene.soil.rolling_friction)
