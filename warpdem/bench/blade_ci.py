@@ -64,11 +64,14 @@ def run_second_half_means(sim, tool, scene: Scene) -> dict:
     time, the sweep's default window (warpdem.sweep.measures.default_window), with the steps and duration [s]."""
     import numpy as np
 
+    from ..sweep.measures import default_window
+
     steps = scene.run.frame_count * scene.run.steps_per_frame
     duration = steps * scene.run.dt
     sim.step(steps)
     history = tool.force_history()
     t, f = np.asarray(history["time"]), np.asarray(history["force"])
-    sel = (t > 0.5 * duration + 1e-12) & (t <= duration + 1e-12)
+    start, end = (x / scene.tools[0].speed for x in default_window(scene))  # travel [m] -> time [s]
+    sel = (t > start + 1e-12) & (t <= end + 1e-12)
     return {"draught": float(-f[sel, 0].mean()), "vertical": float(f[sel, 2].mean()), "steps": steps,
             "duration": duration}
