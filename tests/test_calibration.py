@@ -17,8 +17,10 @@ run at half the declared speed gives unexplained with the factor the residual fo
 patterns coincide on this design (soil and soil-tool friction, on the soil-friction data) give
 indistinguishable, naming both and the tests that separate them.
 
-Cost (tools/BENCHMARKS.md, "Calibration loop"): about 13 min on 2 CPU cores, most of it the first test
-(the baseline and the library's 456 runs); fewer replicates or a shorter travel each broke a verdict here.
+Cost (tools/BENCHMARKS.md, "Calibration loop"): about 12 min on 2 CPU cores, about half of it the first test
+(the baseline and the library's 456 runs); fewer replicates or a shorter travel each broke a verdict here. The
+tests fit the leading candidate only (and those within the BIC margin of it), the pair test the two leading ones:
+about 170 fewer runs than two everywhere (2026-12-24), every verdict and value the same.
 """
 
 import json
@@ -45,10 +47,12 @@ def _data(cache, effects=None, settings=None, seed=0):
                             relative_noise=NOISE, realisations=2, seed=seed, workers=WORKERS)
 
 
-def _loop(data, cache, out, **options):
-    # the two leading candidates are fitted with real runs (the default is three; two keep the suite short and
-    # every verdict below had its answer among the top two when three were fitted)
-    return calibrate(data, blade_scene(), out, replicates=3, workers=WORKERS, cache=cache, fit_top=2, **options)
+def _loop(data, cache, out, fit_top=1, **options):
+    # the leading candidate is fitted with real runs, and every other whose interpolated ΔBIC is within the BIC
+    # margin of it (the default fits three; 2026-12-24 every verdict below but the pair's had its answer first in
+    # the interpolated ranking, its values the same to four digits as with two fitted: rolling resistance 0.1879,
+    # cohesion 1.266e6 (rate fitted beside it, 4.8 ΔBIC behind), rate 1.2662, soil friction 0.2063)
+    return calibrate(data, blade_scene(), out, replicates=3, workers=WORKERS, cache=cache, fit_top=fit_top, **options)
 
 
 # effect -> (its parameter path, the data-generating value): none of the values is a level of the library.
@@ -114,8 +118,10 @@ def test_coinciding_patterns_are_indistinguishable(cache, tmp_path):
     # 0.98, both fits within the noise, 1 BIC apart): on the soil-friction data the loop adds one (the smaller
     # leave-one-out error decides where BIC cannot) and must say that the data cannot tell them apart, naming
     # the tests that would. The runs are those of the soil-friction test (the module's cache).
+    # Soil-tool friction ranks second, 17.9 ΔBIC behind (interpolated) but consistent with noise once fitted: the
+    # two leading candidates are fitted here (the default fits three)
     path, value = EFFECTS["soil_friction"]
-    result = _loop(_data(cache, {"soil_friction": value}, seed=0), cache, tmp_path / "pair")
+    result = _loop(_data(cache, {"soil_friction": value}, seed=0), cache, tmp_path / "pair", fit_top=2)
     assert result.verdict == "effect_added"
     pairs = [set(i["effects"]) for i in result.indistinguishable]
     assert {"soil_friction", "tool_friction"} in pairs, (result.ranking, result.indistinguishable)
@@ -135,7 +141,7 @@ def test_command_line_report(cache, tmp_path):
     data = write_measured(tmp_path / "data.csv", _data(cache, {"rolling_resistance": 0.18}, seed=0))
     out = tmp_path / "cal"
     code = main(["calibrate", "--measured", str(data), "--scene", str(scene_path), "-o", str(out),
-                 "--replicates", "3", "--workers", str(WORKERS), "--cache", str(cache)])
+                 "--replicates", "3", "--fit-top", "1", "--workers", str(WORKERS), "--cache", str(cache)])
     assert code == 0
     report = json.loads((out / "report.json").read_text())
     assert report["verdict"] == "effect_added" and report["chosen_effect"] == "rolling_resistance"

@@ -73,6 +73,18 @@ def test_measured_condition_outside_the_bin_is_refused_before_any_run(tmp_path):
     assert "data row 0" in str(err.value)
 
 
+def test_replicates_and_fitted_candidates_below_their_minimum_are_refused_before_any_run(tmp_path):
+    from warpdem.calibration import calibrate
+    from warpdem.calibration.loop import CalibrationError
+
+    path = _write(tmp_path / "one.csv", [["tool.depth", "draught"], ["m", "N"], ["0.02", "5"]])
+    with pytest.raises(CalibrationError, match="replicates must be >= 2"):
+        calibrate(path, blade_scene(), tmp_path / "r1", replicates=1)
+    with pytest.raises(CalibrationError, match="--fit-top 1 or more"):
+        calibrate(path, blade_scene(), tmp_path / "f0", fit_top=0)
+    assert not (tmp_path / "r1" / "cache").exists() and not (tmp_path / "f0" / "cache").exists()
+
+
 def test_chi2_tail_against_tabulated_values():
     # quantiles of the chi-square distribution (NIST/SEMATECH e-Handbook, table 1.3.6.7.4)
     for x, dof, p in [(3.841, 1, 0.05), (6.635, 1, 0.01), (18.307, 10, 0.05), (23.209, 10, 0.01),

@@ -25,6 +25,9 @@ def add_parser(sub) -> None:
                         "lab.* path, e.g. --set lab.displacement=0.005")
     p.add_argument("--window", help="travel window FROM,TO [m] of the force statistics (default: the second half)")
     p.add_argument("--replicates", type=int, default=3, help="realisations per condition (>= 2; default 3)")
+    p.add_argument("--fit-top", type=int, default=3, metavar="N",
+                   help="candidates fitted with real runs: the N leading ones by their interpolated ΔBIC, and every "
+                        "other within the BIC margin of the best (default 3; fewer cost fewer runs)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: in this process; default 1)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (needs warpdem[dask])")
@@ -67,7 +70,7 @@ def _calibrate(args) -> int:
     try:
         result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free,
                            settings=settings, window=window,
-                           replicates=args.replicates, device=args.device, workers=args.workers,
+                           replicates=args.replicates, fit_top=args.fit_top, device=args.device, workers=args.workers,
                            scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite,
                            recheck_outliers=args.recheck_outliers, progress=progress)
     except (CalibrationError, EffectError) as exc:

@@ -464,6 +464,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             raise CalibrationError(f"--set: {exc}") from None
     if replicates < 2:
         raise CalibrationError("replicates must be >= 2: the simulation's noise is measured from them")
+    if fit_top < 1:
+        raise CalibrationError(f"fit_top = {fit_top}: at least the leading candidate must be fitted with real runs "
+                               "(--fit-top 1 or more)")
     free = tuple(free or ())
     for path in free:
         try:
