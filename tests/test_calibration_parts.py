@@ -692,3 +692,28 @@ def test_an_unexplained_cohesive_fit_names_the_tangential_rule_that_parts_from_l
     assert formulation_notes("effect_added", model("history", "sjkr_reduce_off")) == []
     assert formulation_notes("unexplained", model("history", "sjkr")) == []
     assert formulation_notes("unexplained", model("history", "none")) == []
+
+
+def test_an_effect_whose_part_the_library_chose_says_its_value_is_that_formulations():
+    """LIGGGHTS' constant-torque rolling friction (cdt) 0.2 on the CI blade was named rolling resistance and fitted
+    at 0.149 as the library's epsd2 (tools/BENCHMARKS.md, 2026-12-24): the report says whose parameter the value is,
+    and how to meet another formulation; not where the scene declared the part itself (its own formulation fitted),
+    nor for an effect without a part of its own (a friction coefficient)."""
+    import dataclasses
+
+    from warpdem.calibration.loop import library_part_notes
+    from warpdem.contact.law import ContactLaw
+
+    plain = blade_scene()
+    by = {e.name: e for e in library(plain)}
+    notes = library_part_notes([(by["rolling_resistance"], 0.1485)], plain)
+    assert len(notes) == 1 and "'epsd2'" in notes[0] and "constant_torque" in notes[0], notes
+    assert "contact.rolling" in notes[0]
+    declared = dataclasses.replace(plain, contact=ContactLaw(rolling="constant_torque"))
+    own = {e.name: e for e in library(declared)}["rolling_resistance"]
+    assert library_part_notes([(own, 0.19)], declared) == []
+    assert library_part_notes([(by["soil_friction"], 0.2)], plain) == []
+    cohesion = library_part_notes([(by["cohesion"], 1.2e6)], plain)
+    assert len(cohesion) == 1 and "'sjkr_reduce_off'" in cohesion[0] and "sjkr," in cohesion[0], cohesion
+    rate = library_part_notes([(by["rate"], 1.3)], plain)  # its switch holds settings too (surface tension 0)
+    assert len(rate) == 1 and "'liquid_bridge'" in rate[0], rate

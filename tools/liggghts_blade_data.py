@@ -15,7 +15,10 @@ condition's speed over the scene's own travel (0.17 m), its force the mean of ea
 records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
 mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation
 (PHYSICS.md: LIGGGHTS' epsd2 keeps the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
-``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
+``--rolling-model cdt`` takes LIGGGHTS' constant directional torque model instead (warpdem's ``constant_torque``):
+the loop's rolling resistance is epsd2, so such data ask it to name the effect across formulations.
+``--tool-mu`` sets the soil-steel friction (the blade's and the walls', one material in both codes; the scene's 0.5
+else). ``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
 against steel), with LIGGGHTS'
 default ``tangential_reduce off`` (friction capped by the normal model's force alone): warpdem's ``sjkr_reduce_off``,
 the loop's cohesion effect where a scene has no SJKR part (warpdem.calibration.effects).
@@ -29,7 +32,9 @@ the same effect switched on: :func:`same_physics`)
 and each run's files in ``runs/``.
 
 ``--calibrate`` then runs the calibration loop on ``measured.csv`` (made first if it is not there) with that
-scene, as tests/test_calibration.py does with the CI blade's own (3 replicates, fit_top 2, every candidate of the
+scene (``--declare PATH=VALUE``: a setting of it, e.g. ``contact.rolling=constant_torque`` to declare the data's
+rolling formulation; ``--report``: the report folder's name), as tests/test_calibration.py does with the CI blade's
+own (3 replicates, fit_top 2, every candidate of the
 library competing; ``--no-recheck-outliers``: without its step-1 recheck), into ``OUT/calibration``, and prints its
 verdict as a last JSON line.
 """
@@ -53,6 +58,7 @@ ROOT = HERE.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 INPUT = HERE / "peers" / "blade_ci" / "in.blade"
+ROLLING_MODELS = {"epsd2": "epsd2", "cdt": "constant_torque"}  # LIGGGHTS' rolling_friction model -> warpdem's part
 
 
 def write_data_file(path: Path, positions, radii, velocities, angular_velocities, density: float, box) -> None:
@@ -99,6 +105,12 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", default="11,12,13", help="bed.seed of the data's beds, comma separated (the loop's "
                    "replicates use 1-3); the data are their mean, with _sd from their spread where more than one")
     p.add_argument("--mur", type=float, default=0.0, help="soil-soil rolling friction of LIGGGHTS' epsd2 (0: none)")
+    p.add_argument("--rolling-model", choices=ROLLING_MODELS, default="epsd2",
+                   help="LIGGGHTS' rolling friction model of --mur: epsd2 (default) or cdt (constant directional "
+                        "torque)")
+    p.add_argument("--tool-mu", type=float, default=None,
+                   help="soil-steel friction (the blade's and the bin walls', one material in LIGGGHTS as in the "
+                        "scene; default the scene's)")
     p.add_argument("--ced", type=float, default=0.0,
                    help="soil-soil cohesion energy density of LIGGGHTS' cohesion sjkr [J/m^3] (0: none)")
     p.add_argument("--liggghts", default="liggghts")
@@ -106,6 +118,10 @@ def main(argv=None) -> int:
     p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
     p.add_argument("--cache", help="the loop's run cache (default OUT/cache; share it between data sets)")
     p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--declare", action="append", default=[], metavar="PATH=VALUE",
+                   help="with --calibrate: a setting of the scene the loop is given (repeatable), e.g. "
+                        "contact.rolling=constant_torque to declare the data's rolling formulation at mu_r 0")
+    p.add_argument("--report", default="calibration", help="with --calibrate: the report's folder under OUT")
     p.add_argument("--recheck-outliers", action=argparse.BooleanOptionalAction, default=True,
                    help="the loop's outlier recheck (docs/calibration.md; on by default, as in the loop)")
     args = p.parse_args(argv)
@@ -113,17 +129,25 @@ def main(argv=None) -> int:
     if not (out / "measured.csv").exists():
         make_data(args, out)
     if args.calibrate:
-        calibrate_data(out, Path(args.cache) if args.cache else out / "cache", args.workers, args.recheck_outliers)
+        declared = dict(text.split("=", 1) for text in args.declare)
+        calibrate_data(out, Path(args.cache) if args.cache else out / "cache", args.workers, args.recheck_outliers,
+                       declared, args.report)
     return 0
 
 
-def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool) -> None:
-    """The calibration loop on ``out/measured.csv`` (see the module docstring)."""
+def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool, declared: dict | None = None,
+                   report: str = "calibration") -> None:
+    """The calibration loop on ``out/measured.csv`` (see the module docstring), with the scene's ``declared``
+    settings (scene path -> value as text), into ``out/report``."""
     from warpdem.bench.blade_ci import liggghts_law_scene
     from warpdem.calibration import calibrate
+    from warpdem.sweep.plan import _current, coerce, scene_for
 
+    scene = liggghts_law_scene()
+    if declared:
+        scene = scene_for(scene, {path: coerce(text, _current(scene, path), path) for path, text in declared.items()})
     start = time.perf_counter()
-    result = calibrate(out / "measured.csv", liggghts_law_scene(), out / "calibration", replicates=3, workers=workers,
+    result = calibrate(out / "measured.csv", scene, out / report, replicates=3, workers=workers,
                        cache=cache, fit_top=2, overwrite=True, recheck_outliers=recheck,
                        progress=lambda t: print("  ", t, flush=True))
     print(json.dumps({"verdict": result.verdict, "chosen_effect": result.chosen_effect,
@@ -157,7 +181,9 @@ def make_data(args, out: Path) -> None:
             sd[q] = relative * means[q] / math.sqrt(len(seeds))
     with open(out / "measured.csv", "w", newline="") as fh:
         fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
-                 f"{','.join(map(str, seeds))}, their mean; soil-soil epsd2 rolling friction {args.mur:g}, "
+                 f"{','.join(map(str, seeds))}, their mean; soil-soil {args.rolling_model} rolling friction "
+                 f"{args.mur:g}, "
+                 f"soil-steel friction {tool_friction(liggghts_law_scene(), args):g}, "
                  f"soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
                  + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
                  + " (tools/liggghts_blade_data.py)\n")
@@ -174,7 +200,9 @@ def make_data(args, out: Path) -> None:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
-    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "ced": args.ced, "seeds": seeds,
+    print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "rolling": args.rolling_model,
+                      "ced": args.ced,
+                      "tool_mu": tool_friction(liggghts_law_scene(), args), "seeds": seeds,
                       "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
                                                  for q in sd},
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
@@ -188,11 +216,23 @@ def same_physics(scene, args) -> dict:
     none against steel."""
     out = {"contact.tangential": "history_stick"}
     if args.mur > 0.0:
-        out.update({"contact.rolling": "epsd2", "soil.rolling_friction": args.mur})
+        out.update({"contact.rolling": ROLLING_MODELS[args.rolling_model], "soil.rolling_friction": args.mur})
+    if args.tool_mu is not None:
+        out[f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.friction"] = args.tool_mu
     if args.ced > 0.0:
         out.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": args.ced,
                     f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.cohesion_energy_density": 0.0})
     return out
+
+
+def tool_friction(scene, args) -> float:
+    """The soil-steel friction LIGGGHTS is given: ``--tool-mu``, else the scene's soil-tool pair's (that of the bin
+    walls too: one material, steel, in both codes)."""
+    from warpdem.scene.paths import get_parameter
+
+    if args.tool_mu is not None:
+        return float(args.tool_mu)
+    return float(get_parameter(scene, f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.friction"))
 
 
 def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
@@ -226,7 +266,8 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
         cmd = [args.liggghts, "-in", str(INPUT), "-log", "log.liggghts"]  # (LIGGGHTS 3.8.0 crashes with -screen none)
         for name, value in (("datafile", "bed.data"), ("stlfile", "blade.stl"), ("forcefile", "force.txt"),
                             ("nsteps", steps), ("vtool", condition["tool.speed"]), ("lx", scene.bin.length),
-                            ("ly", scene.bin.width), ("mur", args.mur), ("ced", args.ced)):
+                            ("ly", scene.bin.width), ("mur", args.mur), ("rolling", args.rolling_model),
+                            ("ced", args.ced), ("mut", tool_friction(base, args))):
             cmd += ["-var", name, str(value)]
         start = time.perf_counter()
         with open(run / "screen.txt", "w") as screen:

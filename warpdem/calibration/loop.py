@@ -989,6 +989,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
 
     calibrated = scene_for(scene, final_settings)
     notes.extend(formulation_notes(verdict, calibrated))
+    notes.extend(library_part_notes(added, scene))
 
     rows = data.fitted
     held = np.flatnonzero(data.holdout)
@@ -1062,6 +1063,33 @@ def formulation_notes(verdict: str, model: Scene) -> list:
             "sticking only), gives a vertical force about a quarter lower on the same start states "
             "(docs/effects/tangential.md); where the data come from LIGGGHTS or a code with its rule, set "
             "contact.tangential = history_stick in the scene and calibrate again"]
+
+
+def library_part_notes(added: list, scene: Scene) -> list:
+    """What the report says of an added effect whose contact part the library chose (the scene had another, or none,
+    of that kind): its fitted value is that part's parameter, and data made with another formulation of the effect
+    have their own value in that formulation. LIGGGHTS' constant-torque rolling friction (``cdt``) 0.2 on the CI blade
+    was named rolling resistance and fitted at 0.149 as the library's ``epsd2`` (tools/BENCHMARKS.md, 2026-12-24).
+    ``added``: (effect, value) pairs; ``scene``: the scene the loop was given."""
+    from ..contact.registry import parts_of
+
+    notes = []
+    for effect, value in added:
+        for path, part in effect.switch:
+            kind = path.split(".", 1)[1] if path.startswith("contact.") else ""
+            try:
+                others = [name for name in parts_of(kind) if name != part]
+            except ValueError:  # not a kind of part (e.g. contact.surface_tension, a setting)
+                continue
+            if not isinstance(part, str) or part in str(getattr(scene.contact, kind)).split(","):
+                continue
+            unit = "" if effect.unit == "-" else f" {effect.unit}"
+            notes.append(f"{effect.name}: {value:.4g}{unit} is {effect.parameter} of the {kind} part '{part}', which "
+                         f"the library adds where the scene has {getattr(scene.contact, kind)!r}; data made with "
+                         f"another formulation of the effect (the {kind} parts {', '.join(others)}, or another code's) "
+                         f"have their own value in it: declare that part in the scene (contact.{kind}, with "
+                         f"{effect.parameter} left at the scene's {effect.off:g}) and calibrate again to get it")
+    return notes
 
 
 def _select(fitted: list, bic_margin: float) -> dict | None:
