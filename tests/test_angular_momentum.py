@@ -61,7 +61,7 @@ def angular_momentum(sim):
     return (mass * np.cross(x, v) + inertia * w).sum(axis=0)
 
 
-@pytest.mark.parametrize("rolling", ["none", "constant_torque", "epsd"])
+@pytest.mark.parametrize("rolling", ["none", "constant_torque", "constant_torque_liggghts", "epsd"])
 @pytest.mark.parametrize("tangential", ["history", "none"])
 @pytest.mark.parametrize("normal", ["hertz", "linear"])
 def test_collision_of_unequal_spheres_conserves_angular_momentum(normal, tangential, rolling):

@@ -145,6 +145,13 @@ class Law:
             size = np.minimum(mu_r * load * r_eff, i_spin * w / dt)
             self.steps_spin_capped += int((size < mu_r * load * r_eff).sum())
             torque[moving] = -(size[moving] / w[moving])[:, None] * w_roll[moving]
+        elif self.rolling == "constant_torque_liggghts":
+            # LIGGGHTS rolling_model_cdt.h: mu_r k_n delta R* along the whole relative spin w_rel / |w_rel|, its
+            # component along n removed after; k_n delta the elastic normal force; no cap
+            w = np.linalg.norm(w_rel, axis=1)
+            moving = w > 0
+            arm = np.broadcast_to(r_eff, w.shape)
+            torque[moving] = -(mu_r * elastic[moving] * arm[moving] / w[moving])[:, None] * w_roll[moving]
         elif self.rolling == "epsd":
             k_r = 2.25 * secant * mu_r**2 * r_eff**2
             spring = _onto_plane(roll, n) - k_r[:, None] * w_roll * dt
@@ -506,7 +513,7 @@ def unequal_pair(spins_a, spins_b, offset_z, speed=1.0):
 
 
 @pytest.mark.parametrize("tangential", ["none", "history"])
-@pytest.mark.parametrize("rolling", ["constant_torque", "epsd", "epsd2"])
+@pytest.mark.parametrize("rolling", ["constant_torque", "constant_torque_liggghts", "epsd", "epsd2"])
 def test_rolling_torques_between_unequal_spheres_match_reference(rolling, tangential):
     """Oblique impacts of a 4 mm and a 7 mm sphere at 1 m/s, both spinning about every axis
     (mu_r = 0.3, e = 0.5): velocities and r w of both spheres equal the reference's to 2e-5 m/s.
@@ -532,6 +539,8 @@ def test_rolling_torques_between_unequal_spheres_match_reference(rolling, tangen
     assert r["touch"].any(axis=0).all() and not r["touch"][-1].any()
     if rolling == "constant_torque":
         assert law.steps_spin_capped == 0
+    elif rolling == "constant_torque_liggghts":
+        pass  # (no cap, no spring: nothing to count)
     else:
         assert law.steps_at_limit > 0 and law.steps_elastic > 0
     dv, dw = largest_difference(e, r, [RA, RB])

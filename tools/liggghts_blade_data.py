@@ -58,7 +58,7 @@ ROOT = HERE.parent
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 INPUT = HERE / "peers" / "blade_ci" / "in.blade"
-ROLLING_MODELS = {"epsd2": "epsd2", "cdt": "constant_torque"}  # LIGGGHTS' rolling_friction model -> warpdem's part
+ROLLING_MODELS = {"epsd2": "epsd2", "cdt": "constant_torque_liggghts"}  # LIGGGHTS' rolling model -> warpdem's part
 
 
 def write_data_file(path: Path, positions, radii, velocities, angular_velocities, density: float, box) -> None:

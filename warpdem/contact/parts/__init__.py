@@ -7,6 +7,7 @@ from . import hertz  # noqa: F401
 from . import linear  # noqa: F401
 from . import tangential_history  # noqa: F401
 from . import rolling_constant_torque  # noqa: F401
+from . import rolling_constant_torque_liggghts  # noqa: F401
 from . import rolling_epsd  # noqa: F401
 from . import cohesion_sjkr  # noqa: F401
 from . import liquid_bridge  # noqa: F401
