@@ -1,7 +1,7 @@
 """Rolling part ``constant_torque`` (type A, EDEM; ../shared/PHYSICS.md, "Rolling resistance"; LIGGGHTS' ``cdt``
 differs from it in three ways and is ``constant_torque_liggghts``): a torque of magnitude mu_r |F_n| R* against the
-rolling part of the relative spin, equal and opposite on the two bodies (one common arm R*; r against a wall or a tool). It never
-reverses the relative spin within one step: the torque is capped at I_c |omega_r| / dt, with I_c the
+rolling part of the relative spin, equal and opposite on the two bodies (one common arm R*; r against a wall or a
+tool). It never reverses the relative spin within one step: the torque is capped at I_c |omega_r| / dt, with I_c the
 centroidal moments of the two bodies in series (the inertia the torque turns: Delta omega_r =
 tau dt (1/I_a + 1/I_b)), so that a spin comes to rest instead of flipping sign every step."""
 
