@@ -1069,7 +1069,8 @@ def library_part_notes(added: list, scene: Scene) -> list:
     """What the report says of an added effect whose contact part the library chose (the scene had another, or none,
     of that kind): its fitted value is that part's parameter, and data made with another formulation of the effect
     have their own value in that formulation. LIGGGHTS' constant-torque rolling friction (``cdt``) 0.2 on the CI blade
-    was named rolling resistance and fitted at 0.149 as the library's ``epsd2`` (tools/BENCHMARKS.md, 2026-12-24).
+    was named rolling resistance and fitted at 0.149 as the library's ``epsd2``, at 0.212 with LIGGGHTS' own form
+    declared in the scene (``constant_torque_liggghts``; tools/BENCHMARKS.md, 2026-12-24).
     ``added``: (effect, value) pairs; ``scene``: the scene the loop was given."""
     from ..contact.registry import parts_of
 
