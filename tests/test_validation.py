@@ -74,7 +74,8 @@ def test_unlike_materials_need_a_pair_entry():
 
 
 def test_unknown_contact_part_is_named():
-    with pytest.raises(ValueError, match=r"unknown rolling contact part 'viscous' \(choose one of: none, constant_torque, epsd, epsd2\)"):
+    with pytest.raises(ValueError, match=r"unknown rolling contact part 'viscous' \(choose one of: none, "
+                                         r"constant_torque, constant_torque_liggghts, epsd, epsd2\)"):
         ContactLaw(rolling="viscous")
 
 
