@@ -539,9 +539,7 @@ def test_rolling_torques_between_unequal_spheres_match_reference(rolling, tangen
     assert r["touch"].any(axis=0).all() and not r["touch"][-1].any()
     if rolling == "constant_torque":
         assert law.steps_spin_capped == 0
-    elif rolling == "constant_torque_liggghts":
-        pass  # (no cap, no spring: nothing to count)
-    else:
+    elif rolling != "constant_torque_liggghts":  # (that one has no cap and no spring: nothing to count)
         assert law.steps_at_limit > 0 and law.steps_elastic > 0
     dv, dw = largest_difference(e, r, [RA, RB])
     assert dv <= 2e-5 and dw <= 2e-5, f"|dv| {dv:.3g} m/s, |r dw| {dw:.3g} m/s"

@@ -15,8 +15,9 @@ condition's speed over the scene's own travel (0.17 m), its force the mean of ea
 records it). ``--mur`` > 0 adds LIGGGHTS' ``rolling_friction epsd2`` between soil particles (coefficientRollingFriction
 mu_r soil-soil, 0 against steel): an effect the scene does not declare, in another code's own formulation
 (PHYSICS.md: LIGGGHTS' epsd2 keeps the stored torque in the world frame; warpdem's rotates it onto the tangent plane).
-``--rolling-model cdt`` takes LIGGGHTS' constant directional torque model instead (warpdem's ``constant_torque``):
-the loop's rolling resistance is epsd2, so such data ask it to name the effect across formulations.
+``--rolling-model cdt`` takes LIGGGHTS' constant directional torque model instead (``--warpdem`` runs warpdem's
+``constant_torque_liggghts``, that formulation): the loop's rolling resistance is epsd2, so such data ask it to name
+the effect across formulations.
 ``--tool-mu`` sets the soil-steel friction (the blade's and the walls', one material in both codes; the scene's 0.5
 else). ``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
 against steel), with LIGGGHTS'
@@ -141,13 +142,14 @@ def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool, declared
     settings (scene path -> value as text), into ``out/report``."""
     from warpdem.bench.blade_ci import liggghts_law_scene
     from warpdem.calibration import calibrate
-    from warpdem.sweep.plan import _current, coerce, scene_for
+    from warpdem.sweep.plan import plan_of
 
     scene = liggghts_law_scene()
-    if declared:
-        scene = scene_for(scene, {path: coerce(text, _current(scene, path), path) for path, text in declared.items()})
+    # the declared settings checked and typed as a sweep's are (errors name the path), then given to the loop as the
+    # settings of every run: they are part of the scene it calibrates
+    settings = plan_of(scene, list(declared), [declared]).conditions[0] if declared else None
     start = time.perf_counter()
-    result = calibrate(out / "measured.csv", scene, out / report, replicates=3, workers=workers,
+    result = calibrate(out / "measured.csv", scene, out / report, settings=settings, replicates=3, workers=workers,
                        cache=cache, fit_top=2, overwrite=True, recheck_outliers=recheck,
                        progress=lambda t: print("  ", t, flush=True))
     print(json.dumps({"verdict": result.verdict, "chosen_effect": result.chosen_effect,
@@ -168,7 +170,9 @@ def make_data(args, out: Path) -> None:
     from warpdem.bench.blade_ci import DESIGN, liggghts_law_scene
 
     seeds = [int(v) for v in str(args.seeds).split(",") if v.strip()]
-    rows = [row for seed in seeds for row in run_bed(args, out, liggghts_law_scene(), DESIGN, seed)]
+    base = liggghts_law_scene()
+    tool_mu = tool_friction(base, args)
+    rows = [row for seed in seeds for row in run_bed(args, out, base, DESIGN, seed)]
     factors = list(DESIGN)
     conditions = list(dict.fromkeys(tuple(r[f] for f in factors) for r in rows))  # in the design's order
     values = {q: np.array([[r[f"liggghts_{q}"] for r in rows if tuple(r[f] for f in factors) == c] for c in conditions])
@@ -183,7 +187,7 @@ def make_data(args, out: Path) -> None:
         fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
                  f"{','.join(map(str, seeds))}, their mean; soil-soil {args.rolling_model} rolling friction "
                  f"{args.mur:g}, "
-                 f"soil-steel friction {tool_friction(liggghts_law_scene(), args):g}, "
+                 f"soil-steel friction {tool_mu:g}, "
                  f"soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
                  + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
                  + " (tools/liggghts_blade_data.py)\n")
@@ -202,7 +206,7 @@ def make_data(args, out: Path) -> None:
         w.writerows(rows)
     print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "rolling": args.rolling_model,
                       "ced": args.ced,
-                      "tool_mu": tool_friction(liggghts_law_scene(), args), "seeds": seeds,
+                      "tool_mu": tool_mu, "seeds": seeds,
                       "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
                                                  for q in sd},
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))

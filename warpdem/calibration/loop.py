@@ -1072,18 +1072,16 @@ def library_part_notes(added: list, scene: Scene) -> list:
     was named rolling resistance and fitted at 0.149 as the library's ``epsd2``, at 0.212 with LIGGGHTS' own form
     declared in the scene (``constant_torque_liggghts``; tools/BENCHMARKS.md, 2026-12-24).
     ``added``: (effect, value) pairs; ``scene``: the scene the loop was given."""
-    from ..contact.registry import parts_of
+    from ..contact.registry import KINDS, parts_of
 
+    kinds = {f"contact.{k.name}": k.name for k in KINDS}  # (a switch also holds settings, e.g. surface tension)
     notes = []
     for effect, value in added:
         for path, part in effect.switch:
-            kind = path.split(".", 1)[1] if path.startswith("contact.") else ""
-            try:
-                others = [name for name in parts_of(kind) if name != part]
-            except ValueError:  # not a kind of part (e.g. contact.surface_tension, a setting)
+            kind = kinds.get(path)
+            if kind is None or part in str(getattr(scene.contact, kind)).split(","):
                 continue
-            if not isinstance(part, str) or part in str(getattr(scene.contact, kind)).split(","):
-                continue
+            others = [name for name in parts_of(kind) if name != part]
             unit = "" if effect.unit == "-" else f" {effect.unit}"
             notes.append(f"{effect.name}: {value:.4g}{unit} is {effect.parameter} of the {kind} part '{part}', which "
                          f"the library adds where the scene has {getattr(scene.contact, kind)!r}; data made with "
