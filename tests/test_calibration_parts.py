@@ -106,7 +106,7 @@ def test_residual_structure_names_the_factor_it_follows():
 def test_library_of_the_blade_scene_and_merged_settings():
     scene = blade_scene()
     names = [e.name for e in library(scene)]
-    assert names[:4] == ["cohesion", "adhesion", "rolling_resistance", "rate"]
+    assert names[:5] == ["cohesion", "adhesion", "cohesion_gradient", "rolling_resistance", "rate"]
     assert "wall_friction" not in names  # walls and blade are one material (steel): not separable
     by = {e.name: e for e in library(scene)}
     merged = settings_of(scene, [(by["cohesion"], 5e5), (by["rate"], 0.5)])

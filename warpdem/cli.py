@@ -195,8 +195,20 @@ def _info(args) -> int:
         print(f"bonds     parallel_bond({params.describe()} gap={scene.bonds.bonding_gap:g} m), made "
               f"{'after settling' if scene.bonds.create_time == 0 else f'at t = {scene.bonds.create_time:g} s'}; "
               f"dt = {fractions} bonds of the bond critical time of the lightest sphere")
+    if scene.profile.active:
+        from .scene import profile
+
+        p, count = scene.profile, profile.layer_count(scene)
+        print(f"profile   soil-soil cohesion rising {p.cohesion_gradient:g} J/m^3 per m below the surface"
+              f"{'' if p.depth_max is None else f' to {p.depth_max:g} m'}: {count} layers of "
+              f"{profile.layer_thickness(scene):g} m, k {profile.layer_energy_density(scene, 0):.3g} to "
+              f"{profile.layer_energy_density(scene, count - 1):.3g} J/m^3; the bed settles again in them for "
+              f"{profile.profile_settle_time(scene):g} s")
     print(f"dt        {run.dt:g} s = {run.dt / t_crit:.1%} of the critical time {t_crit:.3g} s ({how})")
-    print(f"steps     settle {round(scene.bed.settle_time / run.dt)} + run {run.frame_count * run.steps_per_frame}; "
+    layered = "" if not scene.profile.active else \
+        f" + {round(profile.profile_settle_time(scene) / run.dt)} in the layers"
+    print(f"steps     settle {round(scene.bed.settle_time / run.dt)}{layered} + run "
+          f"{run.frame_count * run.steps_per_frame}; "
           f"{run.frame_count + 1} frames every {run.steps_per_frame} steps, {run.frames_per_chunk} per chunk")
     print(f"memory    about {(state_bytes + chunk_bytes) / 2**20:.0f} MiB (state {state_bytes / 2**20:.0f} MiB with "
           f"{slots} neighbour slots, output chunk {chunk_bytes / 2**20:.0f} MiB)")

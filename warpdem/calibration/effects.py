@@ -17,6 +17,9 @@ cohesion               soil.cohesion_energy_density                J/m^3        
                                                                                     (soil–soil)
 adhesion               pairs.<soil>_<tool>.cohesion_energy_density J/m^3            cohesion ``sjkr_reduce_off``
                                                                                     (soil–tool)
+cohesion_gradient      profile.cohesion_gradient                   J/m^3 per m      cohesion ``sjkr_reduce_off``,
+                                                                                    the soil in depth layers to
+                                                                                    twice the tool's depth
 rolling_resistance     soil.rolling_friction                       -                rolling ``epsd2`` if none
 rate                   contact.fluid_viscosity                     Pa s             cohesion ``liquid_bridge``, no
                                                                                     capillary term (viscous only)
@@ -79,6 +82,7 @@ class Effect:
             box, :mod:`warpdem.lab`) sees it; tool, wall and bond effects do not act there.
         separates_in_lab: Where the data are lab tests already, the test that would tell it apart (empty:
             ``separates_by``).
+        assumes: What its switch settings fix that the data did not (said in the report where it is added).
     """
 
     name: str
@@ -93,6 +97,7 @@ class Effect:
     separates_by: str = ""
     in_lab: bool = False
     separates_in_lab: str = ""
+    assumes: str = ""
 
     def settings(self, value: float) -> dict:
         """The scene settings (path -> value) of this effect at ``value`` (none at ``off``)."""
@@ -200,6 +205,27 @@ def library(scene: Scene) -> list[Effect]:
             float(get_parameter(scene, pair + ".cohesion_energy_density")) if sjkr in cohesion_parts else 0.0,
             cohesion_levels(scene), (0.0, 3.0e7), switch=(("contact.cohesion", sjkr),),
             separates_by="a direct shear box test, or soil left on the tool: adhesion acts only on the tool"))
+    if tension and scene.bonds is None:
+        # k rising from the surface to twice the scene's tool depth (the soil the tool's failure zone reaches), constant
+        # below; levels: the upper two cohesion levels reached there (the largest k anywhere: as safe as the cohesion's
+        # own; the lowest adds about 1 N to the CI blade's draught, within its noise); a scene with a profile keeps its
+        # own depth
+        depth = float(scene.tools[0].depth) if scene.tools else 0.25 * float(scene.bin.height)
+        profile = scene.profile
+        depth_max = float(profile.depth_max) if profile.active and profile.depth_max is not None else \
+            (float(scene.bin.height) if profile.active else 2.0 * depth)
+        g0 = float(profile.cohesion_gradient)
+        out.append(Effect(
+            "cohesion_gradient", "soil–soil cohesion rising with depth below the surface (a stronger, denser "
+            "subsoil): SJKR k(z) = k + g min(z, z_max), the soil in layers (warpdem.scene.profile)",
+            "profile.cohesion_gradient", "J/m^3 per m", g0,
+            tuple(float(f"{g0 + k / depth_max:.2g}") for k in cohesion_levels(scene)[1:]), (0.0, 1.0e7 / depth_max),
+            switch=(("contact.cohesion", sjkr),) + (() if profile.active else (("profile.depth_max", depth_max),)),
+            separates_by="tests at more depths (a uniform cohesion adds to the draught about in proportion to the "
+            "depth, one rising with depth about as its square), or shear-box tests of soil sampled at two depths",
+            assumes="" if profile.active else f"k rises to profile.depth_max = {depth_max:g} m (twice the scene's tool "
+            "depth) and stays constant below: an assumption, not fitted (the forces of these tools hardly see deeper "
+            "soil); declare the soil's profile in the scene where it is known"))
     rolling = str(scene.contact.rolling)
     mu_r = float(scene.soil.rolling_friction)
     out.append(Effect(

@@ -392,7 +392,8 @@ def preflight(scene: Scene, settings_list: list, *, lab: bool = False) -> list[s
 
                 builder = sample_builder(changed, centre, np.array([r]))
             else:
-                builder = model_builder(changed, centre, np.array([r]))
+                builder = model_builder(changed, centre, np.array([r]),  # (the profile's layers, where it has one)
+                                        layers=np.zeros(1, dtype=np.int32) if changed.profile.active else None)
             part_set = changed.contact.part_set
             builder.pair_table.columns(part_set.columns, part_set.pair_properties)
         except (ValueError, KeyError) as exc:
@@ -990,6 +991,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     calibrated = scene_for(scene, final_settings)
     notes.extend(formulation_notes(verdict, calibrated))
     notes.extend(library_part_notes(added, scene))
+    notes.extend(f"{effect.name}: {effect.assumes}" for effect, _ in added if effect.assumes)
 
     rows = data.fitted
     held = np.flatnonzero(data.holdout)

@@ -59,6 +59,12 @@ def write_report(result, data, scene, *, plots: bool = True) -> None:
     payload["calibrated_scene"] = "calibrated.usda"
     payload["calibrated_material"] = {"file": "calibrated_soil.usda", "material": calibrated.soil.name,
                                       "contact_parts": calibrated_with(calibrated.contact)}
+    if calibrated.profile.active:  # a scene's prim, not the material's: say where it is
+        payload["calibrated_material"]["profile"] = (
+            "the soil's cohesion rises with depth (profile.cohesion_gradient "
+            f"{calibrated.profile.cohesion_gradient:.4g} "
+            "J/m^3 per m): the Profile prim of calibrated.usda, not part of the material file; a scene referencing "
+            "the material needs that prim too")
     _atomic_text(folder / "report.json", json.dumps(payload, indent=2))
     _atomic_text(folder / "report.md", _markdown(payload, pngs))
 
@@ -172,6 +178,8 @@ def _markdown(r: dict, pngs: list) -> str:
                       f"material prim, with no values of its own: `def Material \"{material['material']}\" (prepend "
                       f"references = @{material['file']}@) {{}}`; that scene must choose the same contact-law parts "
                       f"({material['contact_parts'].replace(';', ', ')}), or it is refused."]
+        if material.get("profile"):
+            lines += ["", f"Also: {material['profile']}."]
     lines += [""]
     return "\n".join(lines)
 

@@ -176,7 +176,7 @@ class ModelBuilder:
         Args:
             positions: (N, 3) centres [m].
             radii: (N,) radii [m], or one radius for all.
-            material: Material (object, name or index).
+            material: Material (object, name or index), or one per sphere (N,) (a layered soil).
             velocities, angular_velocities: (N, 3) [m/s], [rad/s]; zero if omitted.
             fixed: (N,) booleans; fixed spheres are not moved by forces.
             lock_rotation: (N,) booleans; such spheres translate but keep their angular velocity.
@@ -184,7 +184,13 @@ class ModelBuilder:
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         n = len(positions)
         radii = np.broadcast_to(np.asarray(radii, dtype=np.float64), (n,)).copy()
-        mat = self.pair_table.index(material)
+        if isinstance(material, (str, int, np.integer)) or not hasattr(material, "__len__"):
+            mat = np.full(n, self.pair_table.index(material), dtype=np.int32)
+        else:
+            if len(material) != n:
+                raise ModelError([f"{len(material)} materials for {n} spheres: give one material, or one a sphere"])
+            index = {m: self.pair_table.index(m) for m in dict.fromkeys(material)}
+            mat = np.array([index[m] for m in material], dtype=np.int32)
         zeros = np.zeros((n, 3))
         velocities = zeros if velocities is None else np.asarray(velocities, dtype=np.float64).reshape(n, 3)
         angular = zeros if angular_velocities is None else np.asarray(angular_velocities, dtype=np.float64).reshape(n, 3)
@@ -195,7 +201,7 @@ class ModelBuilder:
             dynamic[np.asarray(fixed, dtype=bool).reshape(n)] = 0
         self._positions.append(positions)
         self._radii.append(radii)
-        self._materials.append(np.full(n, mat, dtype=np.int32))
+        self._materials.append(mat)
         self._velocities.append(velocities)
         self._angular_velocities.append(angular)
         self._dynamic.append(dynamic)

@@ -32,6 +32,7 @@ from .build import bed_key, make_bed, make_tool, model_builder
 from .files import atomic_write_text
 from .folder import claim_folder
 from .placement import placement_problems
+from .profile import particle_materials, run_layers
 from .results import ResultsWriter
 from .runner import RunResult, _frame_loads, _previews, _report, _tool_tracks, pose_matrix
 from .tree import Scene, SceneError
@@ -123,11 +124,12 @@ def _run(scenes, folders, device, previews, progress):
         tools.append(own)
     first = scenes[0]
     builder = model_builder(first, beds[0].positions, beds[0].radii, velocities=beds[0].velocities,
-                            angular_velocities=beds[0].angular_velocities, open_start=first.bin.open_start)
-    for b in beds[1:]:
+                            angular_velocities=beds[0].angular_velocities, open_start=first.bin.open_start,
+                            layers=run_layers(first, beds[0]))
+    for b in beds[1:]:  # each world's bed in its own layers (the layers' materials are the scenes' own)
         builder.begin_world()
-        builder.add_particles(b.positions, b.radii, first.soil.name, velocities=b.velocities,
-                              angular_velocities=b.angular_velocities)
+        builder.add_particles(b.positions, b.radii, particle_materials(first, run_layers(first, b)),
+                              velocities=b.velocities, angular_velocities=b.angular_velocities)
     model = builder.finalize(device)
     groups = [ToolGroup([tools[k][j] for k in range(len(scenes))], name=f"tools{j}") for j in range(len(first.tools))]
     sim = Simulation(model, dt=first.run.dt, contact=first.contact, allow_large_dt=first.run.allow_large_dt,

@@ -29,6 +29,7 @@ from ..engine.packing import lattice_bed
 from ..measure.soil import bed_surface
 from .file_bed import bed_radius_range, bed_spheres
 from .placement import placed_mesh, placement_problems
+from .profile import add_profile_materials, particle_materials, run_layers
 from .tree import PairSpec, Scene, SceneError, ToolSpec
 from .validate import validate
 
@@ -47,12 +48,13 @@ class Bed:
     angular_velocities: np.ndarray
     settled_for: float = 0.0  # [s]
     surface: float = 0.0  # height of the settled surface [m] (bed_surface), kept when particles are carved out
+    layers: np.ndarray | None = None  # (N,) each particle's profile layer (warpdem.scene.profile); None: uniform soil
 
     def without(self, remove: np.ndarray) -> "Bed":
         """The bed less the particles where ``remove`` (N,) is true."""
         keep = ~np.asarray(remove, dtype=bool)
         return Bed(self.positions[keep], self.radii[keep], self.velocities[keep], self.angular_velocities[keep],
-                   self.settled_for, self.surface)
+                   self.settled_for, self.surface, None if self.layers is None else self.layers[keep])
 
 
 def bed_placement(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
@@ -81,10 +83,11 @@ def bed_placement(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
 
 
 def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_velocities=None,
-                  open_start: bool = False) -> ModelBuilder:
+                  open_start: bool = False, layers=None) -> ModelBuilder:
     """A ModelBuilder with the scene's materials, pairs, gravity, bin walls and the given particles.
 
-    ``open_start``: leave out the wall at x = 0 (``bin.open_start``, for the tool run).
+    ``open_start``: leave out the wall at x = 0 (``bin.open_start``, for the tool run). ``layers``: each particle's
+    layer of the soil profile (``Bed.layers``, :mod:`warpdem.scene.profile`), None: the uniform soil.
     """
     builder = ModelBuilder(gravity=scene.run.gravity)
     for m in scene.materials():
@@ -92,7 +95,9 @@ def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_ve
     for pair in scene.pairs:
         builder.set_pair(pair.a, pair.b, friction=pair.friction, restitution=pair.restitution,
                          rolling_friction=pair.rolling_friction, **pair.properties)
-    builder.add_particles(positions, radii, scene.soil.name, velocities=velocities,
+    if layers is not None:
+        add_profile_materials(builder, scene)
+    builder.add_particles(positions, radii, particle_materials(scene, layers), velocities=velocities,
                           angular_velocities=angular_velocities)
     top = max(scene.bin.height, float((positions[:, 2] + radii).max()) + 1e-9)  # a pour may start above the walls
     wall = scene.wall_material.name
@@ -117,8 +122,9 @@ def bed_parameters(scene: Scene) -> tuple:
     bed = scene.bed
     if bed.kind == "file":
         bed = dataclasses.replace(bed, file=f"sha256:{bed_spheres(bed).digest}")
-    return (bed, dataclasses.replace(scene.bin, open_start=False), scene.soil, scene.wall_material, pairs,
-            scene.contact, scene.run.dt, tuple(scene.run.gravity), scene.run.allow_large_dt)
+    out = (bed, dataclasses.replace(scene.bin, open_start=False), scene.soil, scene.wall_material, pairs,
+           scene.contact, scene.run.dt, tuple(scene.run.gravity), scene.run.allow_large_dt)
+    return out + (scene.profile,) if scene.profile.active else out  # (a uniform soil's key as before profiles)
 
 
 def bed_key(scene: Scene) -> str:
@@ -144,7 +150,17 @@ def make_bed(scene: Scene, *, device=None, cache_dir=None, progress=None) -> Bed
     if cache is not None and cache.exists():
         with np.load(cache) as data:
             return Bed(*(data[k] for k in ("positions", "radii", "velocities", "angular_velocities")),
-                       settled_for=float(data["settled_for"]), surface=float(data["surface"]))
+                       settled_for=float(data["settled_for"]), surface=float(data["surface"]),
+                       layers=data["layers"] if "layers" in data.files else None)
+    if scene.profile.active:  # the uniform soil's bed (cached as such), then settled again in its layers
+        uniform = make_bed(dataclasses.replace(scene, profile=type(scene.profile)()), device=device,
+                           cache_dir=cache_dir, progress=progress)
+        bed = _settle_in_layers(scene, uniform, device=device, progress=progress)
+        if cache is not None:
+            cache.parent.mkdir(parents=True, exist_ok=True)
+            atomic_save_npz(cache, {**{k: v for k, v in dataclasses.asdict(bed).items() if v is not None},
+                                    "settled_for": np.float64(bed.settled_for), "surface": np.float64(bed.surface)})
+        return bed
     positions, radii = bed_placement(scene)
     steps = int(round(scene.bed.settle_time / scene.run.dt))
     if scene.bed.porosity_tolerance is not None and scene.bed.kind == "poured" and steps > 0:
@@ -153,7 +169,8 @@ def make_bed(scene: Scene, *, device=None, cache_dir=None, progress=None) -> Bed
         bed = _settle(scene, positions, radii, scene.bed.settle_friction, device=device, progress=progress)
     if cache is not None:
         cache.parent.mkdir(parents=True, exist_ok=True)
-        atomic_save_npz(cache, {**dataclasses.asdict(bed), "settled_for": np.float64(bed.settled_for),
+        atomic_save_npz(cache, {**{k: v for k, v in dataclasses.asdict(bed).items() if v is not None},
+                                "settled_for": np.float64(bed.settled_for),
                                 "surface": np.float64(bed.surface)})
     return bed
 
@@ -192,6 +209,28 @@ def _settle(scene: Scene, positions, radii, friction, *, device=None, progress=N
     settled = sim.positions()
     return Bed(settled, model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
                settled_for=steps * scene.run.dt, surface=bed_surface(settled, model.host["radius"]))
+
+
+def _settle_in_layers(scene: Scene, uniform: Bed, *, device=None, progress=None) -> Bed:
+    """``uniform`` (the bed settled as one soil) with each particle in its depth's layer of the soil profile
+    (:func:`warpdem.scene.profile.particle_layers` on its surface), settled again for ``profile.settle_time`` with the
+    layers' values, so that the tool run starts from a bed at rest in its profile (switched on at rest, the
+    attraction pulls the contacts to their new equilibrium and past it)."""
+    from ..engine.simulation import Simulation
+    from .profile import particle_layers, profile_settle_time
+
+    layers = particle_layers(scene, uniform.positions, uniform.surface)
+    steps = int(round(profile_settle_time(scene) / scene.run.dt))
+    settling = dataclasses.replace(scene, tools=[], bonds=None)
+    model = model_builder(settling, uniform.positions, uniform.radii, velocities=uniform.velocities,
+                          angular_velocities=uniform.angular_velocities, layers=layers).finalize(device)
+    sim = Simulation(model, dt=scene.run.dt, contact=scene.contact, allow_large_dt=scene.run.allow_large_dt,
+                     skin=scene.run.skin)
+    sim.step(steps, progress=None if progress is None else (lambda s, done: progress(s, done, steps)))
+    settled = sim.positions()
+    return Bed(settled, model.host["radius"].copy(), sim.velocities(), sim.angular_velocities(),
+               settled_for=uniform.settled_for + steps * scene.run.dt,
+               surface=bed_surface(settled, model.host["radius"]), layers=layers)
 
 
 def placed_bed(positions, radii) -> Bed:
@@ -348,7 +387,8 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
         remove |= particles_overlapping(tool.vertices, tool.triangles, bed.positions, bed.radii, device=device)
     bed = bed.without(remove)
     builder = model_builder(scene, bed.positions, bed.radii, velocities=bed.velocities,
-                            angular_velocities=bed.angular_velocities, open_start=scene.bin.open_start)
+                            angular_velocities=bed.angular_velocities, open_start=scene.bin.open_start,
+                            layers=run_layers(scene, bed))
     model = builder.finalize(device)
     saved_slots = None if state is None or "bond_partner" not in state else state["bond_partner"].shape[0]
     bonds = make_bonds(scene, capacity=saved_slots)

@@ -16,7 +16,7 @@ from pxr import Sdf
 
 __all__ = ["Attr", "SCENE_PRIM", "PRIMS", "MATERIAL", "PAIR", "PAIR_MATERIALS", "BIN", "BED", "bed_attributes", "TOOL",
            "TOOL_GEOMETRY_PREFIX", "contact_attributes", "material_attributes", "pair_attributes", "BONDS", "RUN", "SCENE_NAME", "BINDING_PURPOSE", "UNIT_KINDS",
-           "RESULTS", "geometry_unit"]
+           "RESULTS", "geometry_unit", "PROFILE"]
 
 
 @dataclass(frozen=True)
@@ -60,6 +60,7 @@ PRIMS = {
     "tools": "Tools",
     "contact": "Contact",
     "bonds": "Bonds",
+    "profile": "Profile",
     "run": "Run",
 }
 BINDING_PURPOSE = "physics"  # material:binding:physics names a prim's material (UsdShade)
@@ -203,6 +204,14 @@ BONDS = {
     "shear_strength_spread": Attr("warpdem:bond:shearStrengthSpread", D, "pressure", required=False),
     "seed": Attr("warpdem:bond:seed", I, required=False),
     "create_time": Attr("warpdem:bond:createTime", D, "time", required=False),
+}
+
+# ProfileSpec fields -> attributes (a Profile prim, written only where the soil changes with depth)
+PROFILE = {
+    "cohesion_gradient": Attr("warpdem:profile:cohesionGradient", D, "stiffness_per_area"),  # J/m^3 per m = Pa/m
+    "depth_max": Attr("warpdem:profile:depthMax", D, "length", required=False),
+    "layer_thickness": Attr("warpdem:profile:layerThickness", D, "length", required=False),
+    "settle_time": Attr("warpdem:profile:settleTime", D, "time", required=False),
 }
 
 RUN = {

@@ -35,7 +35,7 @@ from ..contact.law import ContactLaw
 from ..contact.materials import Material
 
 __all__ = [
-    "Scene", "BinSpec", "BedSpec", "ToolSpec", "PairSpec", "BondSpec", "RunSpec", "Problem",
+    "Scene", "BinSpec", "BedSpec", "ProfileSpec", "ToolSpec", "PairSpec", "BondSpec", "RunSpec", "Problem",
     "SceneError",
     "BED_KINDS", "BED_FILE_FORMATS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "MEASUREMENTS",
 ]
@@ -131,6 +131,36 @@ class BedSpec:
 _GENERATED_ONLY = ("fill_height", "radius_min", "radius_max", "size_distribution", "target_porosity", "seed",
                    "porosity_tolerance")
 _FILE_ONLY = ("file", "file_format", "file_length_unit")
+
+
+@dataclass
+class ProfileSpec:
+    """How the soil's properties change with depth below the settled bed's surface (a soil profile: a stronger
+    subsoil under a loosened topsoil; :mod:`warpdem.scene.profile`). The bed settles as one soil, then each
+    particle joins the layer of its centre's depth and the bed settles again in its layers for ``settle_time``;
+    the layers, copies of the soil that differ in the values below, travel with their particles.
+
+    Attributes:
+        cohesion_gradient: Rise of the soil-soil cohesion energy density k with depth [J/m^3 per m = Pa/m]:
+            k(z) = k_soil + cohesion_gradient min(z, depth_max) at depth z [m] below the surface (k_soil: the
+            soil's own ``cohesion_energy_density``); needs an SJKR cohesion part. 0: no profile (a uniform soil).
+        depth_max: Depth below which k stays at its value there [m] (a firm subsoil under the worked layer); None:
+            k rises to the bin's floor.
+        layer_thickness: Thickness of one layer [m]; None: the bed's largest sphere diameter. A contact between two
+            layers takes the mean of their k (the linear profile's value at their mean depth).
+        settle_time: Time the bed settles in its layers before the tools start [s]; None: half the bed's
+            ``settle_time``.
+    """
+
+    cohesion_gradient: float = 0.0
+    depth_max: float | None = None
+    layer_thickness: float | None = None
+    settle_time: float | None = None
+
+    @property
+    def active(self) -> bool:
+        """Whether the soil's properties change with depth (else the scene's soil is uniform)."""
+        return self.cohesion_gradient != 0.0
 
 
 @dataclass
@@ -331,7 +361,7 @@ class Scene:
         description: What the scene is and where its values come from.
         soil: Material of the bed particles.
         wall: Material of the bin walls.
-        bin, bed, tools, pairs, contact, bonds, run: See their classes; ``bonds`` None = unbonded.
+        bin, bed, profile, tools, pairs, contact, bonds, run: See their classes; ``bonds`` None = unbonded.
     """
 
     name: str = "scene"
@@ -340,6 +370,7 @@ class Scene:
     wall: Material | None = None
     bin: BinSpec = field(default_factory=BinSpec)
     bed: BedSpec = field(default_factory=BedSpec)
+    profile: ProfileSpec = field(default_factory=ProfileSpec)
     tools: list = field(default_factory=list)
     pairs: list = field(default_factory=list)
     contact: ContactLaw = field(default_factory=ContactLaw)

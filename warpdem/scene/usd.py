@@ -20,7 +20,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade, Vt
 from . import schema
 from ..contact import registry
 from .files import atomic_write_text
-from .tree import BinSpec, Scene, ToolSpec
+from .tree import BinSpec, ProfileSpec, Scene, ToolSpec
 from .usd_read import load_scene, mesh_from_prim, stage_to_scene  # noqa: F401  (re-exported)
 
 __all__ = ["load_scene", "save_scene", "scene_to_stage", "stage_to_scene", "mesh_from_prim", "write_tool_mesh", "write_material",
@@ -184,6 +184,8 @@ def scene_to_stage(scene: Scene, stage: Usd.Stage | None = None) -> Usd.Stage:
                           if registry.setting_owner(k) is None or k in chosen}, scene.contact)
     if scene.bonds is not None:
         _set_fields(UsdGeom.Scope.Define(stage, at("bonds")).GetPrim(), schema.BONDS, scene.bonds)
+    if scene.profile != ProfileSpec():  # only where the soil changes with depth: other scenes' text unchanged
+        _set_fields(UsdGeom.Scope.Define(stage, at("profile")).GetPrim(), schema.PROFILE, scene.profile)
     run = UsdGeom.Scope.Define(stage, at("run")).GetPrim()
     _set_fields(run, schema.RUN, scene.run)
     return stage

@@ -20,7 +20,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdPhysics, UsdShade
 from . import schema
 from ..contact.law import ContactLaw
 from ..contact.materials import Material
-from .tree import BED_KINDS, TOOL_SHAPES, BedSpec, BinSpec, BondSpec, PairSpec, RunSpec, Scene, SceneError, ToolSpec
+from .tree import (BED_KINDS, TOOL_SHAPES, BedSpec, BinSpec, BondSpec, PairSpec, ProfileSpec, RunSpec, Scene,
+                   SceneError, ToolSpec)
 from .validate import problems, unvalidated, unvalidated_contact_law
 
 __all__ = ["load_scene", "stage_to_scene", "mesh_from_prim"]
@@ -333,7 +334,7 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
     reader.unknown_children(root_prim, {rel.split("/")[0] for rel in schema.PRIMS.values()})
     reader.unknown_attributes(root_prim, [schema.SCENE_NAME.name])
     for key, table in (("bin", schema.BIN), ("bed", schema.BED), ("run", schema.RUN), ("contact", schema.contact_attributes()),
-                       ("bonds", schema.BONDS)):
+                       ("bonds", schema.BONDS), ("profile", schema.PROFILE)):
         if part[key] is not None:
             reader.unknown_attributes(part[key], [a.name for a in table.values()])
     for key, table, cls in (("bin", schema.BIN, BinSpec), ("run", schema.RUN, RunSpec)):
@@ -346,6 +347,8 @@ def stage_to_scene(stage: Usd.Stage, source: str = "stage") -> Scene:
             reader.fields(part["contact"], schema.contact_attributes(), "contact", ContactLaw()))
     if part["bonds"] is not None:
         scene.bonds = BondSpec(**reader.fields(part["bonds"], schema.BONDS, "bonds", BondSpec(0, 0, 0, 0)))
+    if part["profile"] is not None:
+        scene.profile = ProfileSpec(**reader.fields(part["profile"], schema.PROFILE, "profile", ProfileSpec()))
     if part["bed"] is not None:
         scene.soil = reader.bound_material(part["bed"], "soil", materials)
     if part["bin"] is not None:

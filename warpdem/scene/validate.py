@@ -63,7 +63,7 @@ def problems(scene: Scene) -> list[Problem]:
     """Every invalid value of the scene, each with its dotted path (empty when the scene is valid)."""
     out: list[Problem] = []
     for section in (_material_bin_problems, _bed_problems, _tool_problems, _pair_problems, _law_problems, _bond_problems,
-                    _run_problems, _implausible):
+                    _profile_problems, _run_problems, _implausible):
         out += section(scene)
     if not out:  # placement and travel need every value above to be valid
         out += placement_problems(scene)
@@ -238,6 +238,39 @@ def _bond_problems(scene: Scene) -> list[Problem]:
         if _number(bonds.create_time) and _number(scene.run.duration) and bonds.create_time >= scene.run.duration:
             out.append(Problem("bonds.create_time", f"{bonds.create_time} s is not before the end of the tool run "
                                                     f"(run.duration = {scene.run.duration} s): no bond would be made"))
+    return out
+
+
+MAX_PROFILE_LAYERS = 256  # layers of a soil profile (materials of the pair table: it grows as their square)
+
+
+def _profile_problems(scene: Scene) -> list[Problem]:
+    """The soil profile (warpdem.scene.profile): its values, and that the contact law has the part it changes."""
+    from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF
+
+    out: list[Problem] = []
+    p = scene.profile
+    _check(out, "profile.cohesion_gradient", p.cohesion_gradient, *_NON_NEGATIVE)
+    for name in ("depth_max", "layer_thickness"):
+        if getattr(p, name) is not None:
+            _check(out, f"profile.{name}", getattr(p, name), *_POSITIVE)
+    if p.settle_time is not None:
+        _check(out, "profile.settle_time", p.settle_time, *_NON_NEGATIVE)
+    if out or not p.active:
+        return out
+    if not any(n in SJKR_AREA_OF for n in str(scene.contact.cohesion).split(",")):
+        out.append(Problem("profile.cohesion_gradient", f"{p.cohesion_gradient:g} J/m^3 per m needs an SJKR cohesion "
+                           f"part (contact.cohesion is '{scene.contact.cohesion}'): without one the gradient would "
+                           "change nothing; add contact.cohesion = sjkr_reduce_off (or sjkr) or set the gradient to 0"))
+    if scene.bonds is not None:
+        out.append(Problem("profile.cohesion_gradient", "a soil profile and bonds cannot be combined yet (the bonds "
+                           "join the soil's own material, the profile's layers are others): remove one of them"))
+    if _number(scene.bin.height) and scene.bin.height > 0:
+        from .profile import layer_count
+
+        if layer_count(scene) > MAX_PROFILE_LAYERS:
+            out.append(Problem("profile.layer_thickness", f"{layer_count(scene)} layers over the bin's height "
+                               f"{scene.bin.height} m (at most {MAX_PROFILE_LAYERS}): use thicker layers"))
     return out
 
 
