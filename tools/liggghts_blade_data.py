@@ -22,7 +22,10 @@ the effect across formulations.
 else). ``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
 against steel), with LIGGGHTS'
 default ``tangential_reduce off`` (friction capped by the normal model's force alone): warpdem's ``sjkr_reduce_off``,
-the loop's cohesion effect where a scene has no SJKR part (warpdem.calibration.effects).
+the loop's cohesion effect where a scene has no SJKR part (warpdem.calibration.effects). ``--gradient`` > 0 makes
+that cohesion rise with depth below the bed's surface (``--depth-max``: constant below that depth): each sphere an
+atom type of its depth's layer, as warpdem.scene.profile layers a profiled soil (one type a layer, the steel the
+last; a contact of two layers the mean of their k); the loop is not told (its candidate is ``cohesion_gradient``).
 
 Writes ``measured.csv`` (the loop's data format: conditions, units row, draught and vertical force [N] as the
 sweep measures them, means over the second half of the travel; the mean over the beds, and where there are more
@@ -62,19 +65,53 @@ INPUT = HERE / "peers" / "blade_ci" / "in.blade"
 ROLLING_MODELS = {"epsd2": "epsd2", "cdt": "constant_torque_liggghts"}  # LIGGGHTS' rolling model -> warpdem's part
 
 
-def write_data_file(path: Path, positions, radii, velocities, angular_velocities, density: float, box) -> None:
+def write_data_file(path: Path, positions, radii, velocities, angular_velocities, density: float, box,
+                    types=None, type_count: int = 2) -> None:
     """A LIGGGHTS read_data file (atom_style granular: id type diameter density x y z; then the Velocities
-    section: id vx vy vz wx wy wz), atom type 1, two atom types (2: the steel of walls and blade); ``box`` the
-    domain ((xlo, xhi), (ylo, yhi), (zlo, zhi)) [m]."""
-    lines = ["LIGGGHTS data file from tools/liggghts_blade_data.py", "", f"{len(radii)} atoms", "2 atom types", ""]
+    section: id vx vy vz wx wy wz): atom types ``types`` (N,) (None: all 1), ``type_count`` of them (the last the
+    steel of walls and blade); ``box`` the domain ((xlo, xhi), (ylo, yhi), (zlo, zhi)) [m]."""
+    types = np.ones(len(radii), dtype=int) if types is None else np.asarray(types, dtype=int)
+    lines = ["LIGGGHTS data file from tools/liggghts_blade_data.py", "", f"{len(radii)} atoms",
+             f"{type_count} atom types", ""]
     lines += [f"{lo:.9g} {hi:.9g} {a}lo {a}hi" for (lo, hi), a in zip(box, "xyz")]
     lines += ["", "Atoms", ""]
-    lines += [f"{i} 1 {2.0 * r:.10g} {density:.10g} {x:.10g} {y:.10g} {z:.10g}"
-              for i, (r, (x, y, z)) in enumerate(zip(radii, positions), 1)]
+    lines += [f"{i} {t} {2.0 * r:.10g} {density:.10g} {x:.10g} {y:.10g} {z:.10g}"
+              for i, (t, r, (x, y, z)) in enumerate(zip(types, radii, positions), 1)]
     lines += ["", "Velocities", ""]
     lines += [f"{i} {v[0]:.10g} {v[1]:.10g} {v[2]:.10g} {w[0]:.10g} {w[1]:.10g} {w[2]:.10g}"
               for i, (v, w) in enumerate(zip(velocities, angular_velocities), 1)]
     path.write_text("\n".join(lines) + "\n")
+
+
+def material_tables(soil_k: list, mur: float, mut: float) -> str:
+    """The ``fix property/global`` lines in.blade includes: atom types 1..L the soil's (one a layer of a soil profile
+    whose soil-soil cohesion energy density is ``soil_k[l]`` [J/m^3]; one type without a profile), type L + 1 steel
+    (bin walls and blade). The values are the CI blade scene's (soil E 5e7 Pa, steel 2e11, nu 0.3; restitution 0.3
+    soil-soil and soil-steel, 0.5 steel-steel; friction 0.5 soil-soil and steel-steel, ``mut`` soil-steel), rolling
+    friction ``mur`` soil-soil, and a contact of layers l and m k = (k_l + k_m) / 2, as warpdem.scene.profile
+    mixes them; 0 against steel."""
+    n = len(soil_k) + 1
+    steel = n - 1
+
+    def table(value) -> str:
+        return " ".join(repr(float(value(i, j))) for i in range(n) for j in range(n))
+
+    def soil_soil(inside, steel_steel, soil_steel):
+        return lambda i, j: inside(i, j) if max(i, j) < steel else (steel_steel if i == j else soil_steel)
+
+    lines = [
+        "fix m1 all property/global youngsModulus peratomtype " + " ".join(["5.e7"] * (n - 1) + ["2.e11"]),
+        "fix m2 all property/global poissonsRatio peratomtype " + " ".join(["0.3"] * n),
+        f"fix m3 all property/global coefficientRestitution peratomtypepair {n} "
+        + table(soil_soil(lambda i, j: 0.3, 0.5, 0.3)),
+        f"fix m4 all property/global coefficientFriction peratomtypepair {n} "
+        + table(soil_soil(lambda i, j: 0.5, 0.5, mut)),
+        f"fix m5 all property/global coefficientRollingFriction peratomtypepair {n} "
+        + table(soil_soil(lambda i, j: mur, 0.0, 0.0)),
+        f"fix m6 all property/global cohesionEnergyDensity peratomtypepair {n} "
+        + table(soil_soil(lambda i, j: 0.5 * (soil_k[i] + soil_k[j]), 0.0, 0.0)),
+    ]
+    return "\n".join(lines) + "\n"
 
 
 def write_stl(path: Path, vertices, triangles) -> None:
@@ -114,6 +151,11 @@ def main(argv=None) -> int:
                         "scene; default the scene's)")
     p.add_argument("--ced", type=float, default=0.0,
                    help="soil-soil cohesion energy density of LIGGGHTS' cohesion sjkr [J/m^3] (0: none)")
+    p.add_argument("--gradient", type=float, default=0.0,
+                   help="soil-soil cohesion rising with depth [J/m^3 per m] (0: none): LIGGGHTS' cohesion sjkr with "
+                        "the soil in depth layers, one atom type each (warpdem.scene.profile's layers and values)")
+    p.add_argument("--depth-max", type=float, default=None,
+                   help="with --gradient: the depth [m] below which k stays constant (default: none)")
     p.add_argument("--liggghts", default="liggghts")
     p.add_argument("--warpdem", action="store_true", help="also run warpdem on each start state (runs.csv)")
     p.add_argument("--calibrate", action="store_true", help="run the calibration loop on measured.csv")
@@ -189,6 +231,8 @@ def make_data(args, out: Path) -> None:
                  f"{args.mur:g}, "
                  f"soil-steel friction {tool_mu:g}, "
                  f"soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
+                 + (f" rising {args.gradient:g} J/m^3 per m with depth"
+                    + ("" if args.depth_max is None else f" to {args.depth_max:g} m") if args.gradient > 0 else "")
                  + ("; _sd: the pooled relative sd between the beds, of their mean" if sd else "")
                  + " (tools/liggghts_blade_data.py)\n")
         w = csv.writer(fh)
@@ -205,7 +249,7 @@ def make_data(args, out: Path) -> None:
         w.writeheader()
         w.writerows(rows)
     print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "rolling": args.rolling_model,
-                      "ced": args.ced,
+                      "ced": args.ced, "gradient": args.gradient, "depth_max": args.depth_max,
                       "tool_mu": tool_mu, "seeds": seeds,
                       "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
                                                  for q in sd},
@@ -223,10 +267,29 @@ def same_physics(scene, args) -> dict:
         out.update({"contact.rolling": ROLLING_MODELS[args.rolling_model], "soil.rolling_friction": args.mur})
     if args.tool_mu is not None:
         out[f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.friction"] = args.tool_mu
-    if args.ced > 0.0:
+    if args.ced > 0.0 or args.gradient > 0.0:
         out.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": args.ced,
                     f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.cohesion_energy_density": 0.0})
+    if args.gradient > 0.0:
+        out["profile.cohesion_gradient"] = args.gradient
+        if args.depth_max is not None:
+            out["profile.depth_max"] = args.depth_max
     return out
+
+
+def soil_types(scene, args, carved) -> tuple:
+    """The LIGGGHTS atom type of each sphere of ``carved`` (the bed less the spheres the blade overlaps) and the soil
+    types' cohesion energy densities [J/m^3]: one soil type (k = ``--ced``) without ``--gradient``; with it, a type a
+    layer of the soil profile (warpdem.scene.profile: each sphere in its depth's layer below the bed's surface, as
+    warpdem's runs on a shared bed take them as the tools start)."""
+    from warpdem.scene import profile
+    from warpdem.sweep.plan import scene_for
+
+    if args.gradient <= 0.0:
+        return None, [args.ced]
+    profiled = scene_for(scene, same_physics(scene, args))
+    layers = profile.particle_layers(profiled, carved.positions, carved.surface)
+    return layers + 1, [profile.layer_energy_density(profiled, k) for k in range(profile.layer_count(profiled))]
 
 
 def tool_friction(scene, args) -> float:
@@ -250,7 +313,7 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
     rows = []
     for k, condition in enumerate(full_design(design)):
         scene = condition_scene(base, condition, same_physics(base, args) if args.warpdem else None)
-        sim, tools, _ = build_simulation(scene, bed, device="cpu")
+        sim, tools, carved = build_simulation(scene, bed, device="cpu")
         tool = tools[0]
         run = out / "runs" / f"seed_{seed}" / f"run_{k:03d}"
         run.mkdir(parents=True, exist_ok=True)
@@ -260,8 +323,10 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
         box = ((min(0.0, float(vertices[:, 0].min()) - 0.01), scene.bin.length), (0.0, scene.bin.width),
                (0.0, max(scene.bin.height, float(vertices[:, 2].max()) + 0.01)))
         radii = sim.model.particle_radius.numpy()
+        types, soil_k = soil_types(base, args, carved)
         write_data_file(run / "bed.data", sim.positions(), radii, sim.velocities(), sim.angular_velocities(),
-                        scene.soil.density, box)
+                        scene.soil.density, box, types, len(soil_k) + 1)
+        (run / "materials.in").write_text(material_tables(soil_k, args.mur, tool_friction(base, args)))
         write_stl(run / "blade.stl", vertices, tool.triangles)
         # the run as warpdem makes it: whole output intervals (a duration of 0.085 s runs to 0.09 s), and the
         # sweep's window the second half of that travel (warpdem.sweep.measures.default_window)
@@ -271,7 +336,8 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
         for name, value in (("datafile", "bed.data"), ("stlfile", "blade.stl"), ("forcefile", "force.txt"),
                             ("nsteps", steps), ("vtool", condition["tool.speed"]), ("lx", scene.bin.length),
                             ("ly", scene.bin.width), ("mur", args.mur), ("rolling", args.rolling_model),
-                            ("ced", args.ced), ("mut", tool_friction(base, args))):
+                            ("cohesive", int(max(soil_k) > 0.0)), ("matfile", "materials.in"),
+                            ("steel", len(soil_k) + 1)):
             cmd += ["-var", name, str(value)]
         start = time.perf_counter()
         with open(run / "screen.txt", "w") as screen:

@@ -3,6 +3,7 @@
     python tools/run_calibration.py --effect rolling_resistance=0.18 --out /tmp/cal_roll             # CI scale, CPU
     python tools/run_calibration.py --effect cohesion=1.2e6 --device cuda:0 --workers 1 --out out/cal # on a GPU
     python tools/run_calibration.py --settings tools.blade.geometry.thickness=0.02 --out /tmp/cal_thick
+    python tools/run_calibration.py --effect cohesion_gradient=3e7 --replicates 3 --fit-top 1 --out /tmp/cal_grad
 
 The scene is warpdem.bench.blade_ci (about 1,300 spheres, 2 x 2 x 2 design over depth, rake and speed)
 unless --scene names another scene file (its first tool's depth, rake and speed are the factors; give
@@ -45,6 +46,7 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out", required=True)
     p.add_argument("--cache", help="run cache (default OUT/cache)")
+    p.add_argument("--fit-top", type=int, default=3, help="candidates fitted with real runs (tests: 1)")
     args = p.parse_args()
     scene = load_scene(args.scene) if args.scene else blade_scene()
     design = dict(DESIGN)
@@ -57,7 +59,7 @@ def main() -> None:
                             settings=_pairs(args.settings), device=args.device, workers=args.workers, progress=print)
     made = time.perf_counter() - start
     result = calibrate(data, scene, f"{args.out}/report", replicates=args.replicates, device=args.device,
-                       workers=args.workers, cache=cache, overwrite=True, progress=print)
+                       workers=args.workers, cache=cache, overwrite=True, progress=print, fit_top=args.fit_top)
     print(json.dumps({"data": data.source, "verdict": result.verdict, "effects_added": result.effects_added,
                       "parameters": {k: v["value"] for k, v in result.parameters.items()},
                       "indistinguishable": [i["effects"] for i in result.indistinguishable],
