@@ -7,6 +7,7 @@ definition k(z) = k_soil + g z (not by the module's own functions), at the overl
 them (float32). Tolerance: 1e-4 of the force (float32 arithmetic).
 """
 
+import json
 import math
 
 import numpy as np
@@ -179,3 +180,8 @@ def test_runs_sharing_the_uniform_bed_take_their_layers_as_the_tools_start(tmp_p
     assert result.rows[0]["bed"] == result.rows[1]["bed"]  # one bed, settled as the uniform soil
     uniform, profiled = (r["draught_mean"] for r in result.rows)
     assert profiled > uniform, (uniform, profiled)
+    report = json.loads((tmp_path / "shared" / result.rows[1]["folder"] / "report.json").read_text())
+    layers = report["profile"]["layers"]  # the run's report says what it ran: every particle in a layer
+    assert sum(layer["particles"] for layer in layers) == report["particle_count"]
+    assert layers[2]["depth_m"] == [0.02, 0.03] and layers[2]["cohesion_energy_density_J_m3"] == pytest.approx(1e6)
+    assert "profile" not in json.loads((tmp_path / "shared" / result.rows[0]["folder"] / "report.json").read_text())

@@ -34,7 +34,7 @@ from .file_bed import bed_radius_range
 from .tree import Scene
 
 __all__ = ["layer_thickness", "layer_count", "layer_names", "layer_energy_density", "particle_layers", "run_layers",
-           "profile_settle_time", "add_profile_materials", "particle_materials"]
+           "profile_settle_time", "add_profile_materials", "particle_materials", "describe"]
 
 COHESION = "cohesion_energy_density"  # the pair property the profile changes (warpdem.contact.parts.cohesion_sjkr)
 
@@ -98,6 +98,19 @@ def run_layers(scene: Scene, bed) -> np.ndarray | None:
                                                                      int(layers.max()) < layer_count(scene)):
         return np.asarray(layers, dtype=np.int32)
     return particle_layers(scene, bed.positions, bed.surface)
+
+
+def describe(scene: Scene, layers) -> dict:
+    """The profile for a run's report: its settings and, per layer, its depth range below the surface [m], its
+    soil-soil cohesion energy density [J/m^3] and how many of the run's particles (``layers``, (N,)) it holds."""
+    h = layer_thickness(scene)
+    counts = np.bincount(np.asarray(layers, dtype=np.int64), minlength=layer_count(scene)) if layers is not None else None
+    p = scene.profile
+    return {"cohesion_gradient_J_m3_per_m": float(p.cohesion_gradient), "depth_max_m": p.depth_max,
+            "layer_thickness_m": h, "settle_time_s": profile_settle_time(scene),
+            "layers": [{"layer": k, "depth_m": [round(k * h, 9), round((k + 1) * h, 9)],
+                        "cohesion_energy_density_J_m3": layer_energy_density(scene, k),
+                        "particles": None if counts is None else int(counts[k])} for k in range(layer_count(scene))]}
 
 
 def add_profile_materials(builder, scene: Scene) -> None:

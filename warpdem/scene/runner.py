@@ -329,6 +329,10 @@ def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int,
         report["bonds"] = {key: b[key] for key in ("bonds", "intact", "broken_tension", "broken_shear")}
         report["bonds"]["intact_fraction"] = b["intact"] / b["bonds"] if b["bonds"] else None
         report["bonds"]["model"] = report["parts"]["bonds"]
+    if scene.profile.active:
+        from .profile import describe, run_layers
+
+        report["profile"] = describe(scene, run_layers(scene, bed))
     if "porosity" in run.measurements:
         report.update(_porosity_report(scene, bed, sim.positions() if positions is None else positions))
     return report
