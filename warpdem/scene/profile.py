@@ -30,13 +30,14 @@ import math
 
 import numpy as np
 
+from ..contact.parts.cohesion_sjkr import COHESION_ENERGY_DENSITY
 from .file_bed import bed_radius_range
 from .tree import Scene
 
 __all__ = ["layer_thickness", "layer_count", "layer_names", "layer_energy_density", "particle_layers", "run_layers",
            "profile_settle_time", "add_profile_materials", "particle_materials", "describe"]
 
-COHESION = "cohesion_energy_density"  # the pair property the profile changes (warpdem.contact.parts.cohesion_sjkr)
+COHESION = COHESION_ENERGY_DENSITY.name  # the pair property the profile changes (SJKR's k)
 
 
 def layer_thickness(scene: Scene) -> float:
