@@ -392,8 +392,7 @@ def preflight(scene: Scene, settings_list: list, *, lab: bool = False) -> list[s
 
                 builder = sample_builder(changed, centre, np.array([r]))
             else:
-                builder = model_builder(changed, centre, np.array([r]),  # (the profile's layers, where it has one)
-                                        layers=np.zeros(1, dtype=np.int32) if changed.profile.active else None)
+                builder = model_builder(changed, centre, np.array([r]))
             part_set = changed.contact.part_set
             builder.pair_table.columns(part_set.columns, part_set.pair_properties)
         except (ValueError, KeyError) as exc:

@@ -87,7 +87,8 @@ def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_ve
     """A ModelBuilder with the scene's materials, pairs, gravity, bin walls and the given particles.
 
     ``open_start``: leave out the wall at x = 0 (``bin.open_start``, for the tool run). ``layers``: each particle's
-    layer of the soil profile (``Bed.layers``, :mod:`warpdem.scene.profile`), None: the uniform soil.
+    layer of the soil profile (``Bed.layers``, :mod:`warpdem.scene.profile`), None: the soil's own material. A scene
+    with a profile always has its layers' materials and pairs (so that a check of the pair table sees them).
     """
     builder = ModelBuilder(gravity=scene.run.gravity)
     for m in scene.materials():
@@ -95,7 +96,7 @@ def model_builder(scene: Scene, positions, radii, *, velocities=None, angular_ve
     for pair in scene.pairs:
         builder.set_pair(pair.a, pair.b, friction=pair.friction, restitution=pair.restitution,
                          rolling_friction=pair.rolling_friction, **pair.properties)
-    if layers is not None:
+    if scene.profile.active:
         add_profile_materials(builder, scene)
     builder.add_particles(positions, radii, particle_materials(scene, layers), velocities=velocities,
                           angular_velocities=angular_velocities)
