@@ -50,16 +50,18 @@ def _data(cache, effects=None, settings=None, seed=0):
 def _loop(data, cache, out, fit_top=1, **options):
     # the leading candidate is fitted with real runs, and every other whose interpolated ΔBIC is within the BIC
     # margin of it (the default fits three; 2026-12-24 every verdict below but the pair's had its answer first in
-    # the interpolated ranking, its values the same to four digits as with two fitted: rolling resistance 0.1879,
-    # cohesion 1.266e6 (rate fitted beside it, 4.8 ΔBIC behind), rate 1.2662, soil friction 0.2063)
+    # the interpolated ranking, its values the same to four digits as with two fitted)
     return calibrate(data, blade_scene(), out, replicates=3, workers=WORKERS, cache=cache, fit_top=fit_top, **options)
 
 
 # effect -> (its parameter path, the data-generating value): none of the values is a level of the library.
 # At this scale (about 1,300 spheres, 10-30 % noise between realisations) these four are found and recovered
-# (2026-12-23, the fits' scattered runs read through a quadratic: rolling resistance 0.1879 (chi2 29.7 for 15
-# dof, p 0.013), cohesion 1.266e6 (as sjkr_reduce_off, the library's cohesion since 013f704; 1.226e6 as sjkr),
-# rate 1.266 Pa s, soil friction 0.2063; before it 0.205, 1.2e6, 1.266, 0.2007).
+# (2026-12-24, the simulation noise modelled as relative to the force, warpdem.calibration.stats.noise_model:
+# rolling resistance 0.1933 (chi2 11.0 for 15 dof), cohesion 1.204e6 (16.6), rate 1.3105 Pa s (29.5, p 0.014), soil
+# friction 0.2227 (15.4), each truth inside its 68 % interval but soil friction's; with the pooled variance before
+# it 0.1879 (chi2 29.7, p 0.013), 1.266e6 (3.5), 1.266 (14.1), 0.2063 (9.6), three truths outside. The same data
+# with another draw of the added noise (seed 1, tools/BENCHMARKS.md): 0.2156, 1.1965e6, 1.2634, 0.25 (+25 %); with
+# the pooled variance 0.2055, 1.265e6, rate taken for cohesion, 0.2369).
 # Measured and not passing here (tools/BENCHMARKS.md): soil-tool adhesion (even 8e6 J/m^3), soil friction 0.3 or
 # 0.35 and soil-tool friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content
 # 0.1) barely above it (unexplained). Soil-tool friction 0.2 passes too (0.227, reported indistinguishable from

@@ -14,7 +14,7 @@ from warpdem.calibration import MeasuredDataError, read_measured
 from warpdem.calibration.effects import EffectError, library, select, settings_of
 from warpdem.calibration.loop import preflight
 from warpdem.calibration.runs import RunCache, RunFailed, replicate_settings, with_travel
-from warpdem.calibration.stats import chi2_sf, consistent_with_noise, residual_structure
+from warpdem.calibration.stats import chi2_sf, consistent_with_noise, noise_model, residual_structure
 
 
 def _write(path, rows):
@@ -91,6 +91,38 @@ def test_chi2_tail_against_tabulated_values():
                       (31.410, 20, 0.05), (37.566, 20, 0.01), (2.558, 10, 0.99)]:
         assert chi2_sf(x, dof) == pytest.approx(p, rel=2e-3)
     assert consistent_with_noise(10.0, 10) and not consistent_with_noise(40.0, 10)
+
+
+def test_noise_model_follows_a_noise_that_grows_with_the_force():
+    # replicates drawn from a known noise (the reference): 3 replicates of 8 conditions whose means are the CI
+    # blade's draughts (6-25 N), 400 data sets each. A relative sd of 11 % (the CI blade's: sd proportional to
+    # the force) must be found as relative in 4 data sets of 5 at least (351 of 400 when written), each
+    # condition's modelled variance within 0.85-1.4 x the true one on average (0.91-1.35 x when written; the
+    # pooled variance is off by 0.36-6.3 x there); an absolute sd of 1 N mostly as the pooled variance (taken
+    # for relative in 41 of 400 when written, the modelled variance then 0.93-1.30 x the true one on average);
+    # means of both signs (a side force) always the pooled variance.
+    rng = np.random.default_rng(5)
+    m = np.array([6.5, 15.2, 6.0, 14.4, 10.0, 21.8, 10.7, 25.2])
+    for true_sd, relative in ((0.11 * m, True), (np.full(8, 1.0), False), (np.full(8, 1.0), None)):
+        means = m if relative is not None else np.array([0.3, -0.5, 0.1, 0.8, -0.2, 0.05, 0.4, -0.6])
+        ratio, chose_relative = [], 0
+        for _ in range(400):
+            x = means[:, None] + rng.normal(size=(8, 3)) * true_sd[:, None]
+            var = x.var(axis=1, ddof=1)
+            target, a, b = noise_model(x.mean(axis=1)[:, None], var[:, None])
+            ratio.append(target[:, 0] / true_sd**2)
+            chose_relative += b[0] > 0
+            if b[0] == 0:
+                assert np.allclose(target[:, 0], var.mean()) and a[0] == pytest.approx(math.sqrt(var.mean()))
+        ratio = np.mean(ratio, axis=0)
+        if relative:
+            assert chose_relative >= 320, chose_relative
+            assert np.all((ratio > 0.85) & (ratio < 1.4)), ratio
+        elif relative is False:
+            assert chose_relative <= 80, chose_relative
+            assert np.all((ratio > 0.85) & (ratio < 1.4)), ratio
+        else:
+            assert chose_relative == 0
 
 
 def test_residual_structure_names_the_factor_it_follows():

@@ -11,8 +11,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
 
 1. **Noise.** Every condition is simulated at R replicates (beds settled from other seeds, or the tool
    shifted sideways on a file bed, :func:`~warpdem.calibration.runs.replicate_settings`). The simulation's noise of a
-   point is the replicate variance, shrunk half-way to its quantity's pooled variance (s² = ½(s_c² +
-   s_pool²)); the combined standard uncertainty of a measured point is u = √(u_meas² + s²/R).
+   point is the replicate variance, shrunk half-way to its quantity's noise model over the conditions
+   (s² = ½(s_c² + a² + b² ȳ_c²), an absolute and a relative part fitted to every condition's replicate variance:
+   a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`); the combined
+   standard uncertainty of a measured point is u = √(u_meas² + s²/R).
    Residuals are whitened, r = (measured − simulated)/u, and χ² = Σ r².
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
    sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
@@ -283,7 +285,7 @@ class _Problem:
 
     def u(self, var: np.ndarray) -> np.ndarray:
         # an interpolated or shifted variance can fall below what any run gives (to 0 where extrapolated):
-        # floored at half the pooled baseline variance, the least a real run's shrunk variance can be
+        # floored at half the baseline's noise model, the least a real run's shrunk variance can be
         return np.sqrt(self.sd**2 + np.maximum(var, self.var_floor) / self.replicates)
 
     def whitened(self, predicted: np.ndarray, var: np.ndarray, mask=None) -> np.ndarray:
@@ -513,15 +515,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
 
     def mean_var(values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Replicate mean and the noise variance of one run (C, Q): each condition's replicate variance
-        shrunk half-way to its quantity's pooled variance."""
+        shrunk half-way to its quantity's noise model over the conditions (:func:`stats.noise_model`)."""
         v = values[..., qi]
-        var = v.var(axis=1, ddof=1)
-        return v.mean(axis=1), 0.5 * (var + np.nanmean(var, axis=0))
+        mean, var = v.mean(axis=1), v.var(axis=1, ddof=1)
+        return mean, 0.5 * (var + stats.noise_model(mean, var)[0])
 
     # 1. noise
     base_all = simulate({}, "baseline")
     y_base, v_base = mean_var(base_all)
     pooled = np.nanmean(base_all[..., qi].var(axis=1, ddof=1), axis=0)  # the measured quantities only
+    base_target, noise_abs, noise_rel = stats.noise_model(y_base, base_all[..., qi].var(axis=1, ddof=1))
     measured_points = np.isfinite(data.values)
     u_base = np.sqrt(data.sd**2 + v_base / replicates)
     if not np.all(np.isfinite(u_base[measured_points])) or np.any(u_base[measured_points] <= 0):
@@ -529,6 +532,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                                "give <quantity>_sd columns or more replicates")
     noise = {q: {"simulation_sd": float(np.sqrt(pooled[j])),
                  "simulation_sd_of_mean": float(np.sqrt(pooled[j] / replicates)),
+                 "simulation_sd_model": {"absolute": float(noise_abs[j]), "relative": float(noise_rel[j])},
                  "measured_sd_mean": float(np.mean(data.sd[:, j])) if data.sd_given[j] else None,
                  "replicates": replicates, "replicate_settings": replicas}
              for j, q in enumerate(Q)}
@@ -542,7 +546,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     # means stay those of the first R, as every other model's: their differences share the beds)
     # -- only where those points carry the residual alone: where the rest of the design is itself off (an effect the
     # model lacks moves every condition), it is the model's residual, not a few points' noise, and is not rechecked
-    var_floor = np.broadcast_to(0.5 * pooled, y_base.shape).copy()
+    var_floor = 0.5 * base_target
     if recheck_outliers:
         whitened = np.where(measured_points, (data.values - y_base) / u_base, 0.0)
         flagged = [int(c) for c in data.fitted if np.nanmax(np.abs(whitened[c])) >= OUTLIER_SIGMA]

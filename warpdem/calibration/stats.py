@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-__all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise"]
+__all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise", "noise_model"]
 
 
 def _gamma_q(a: float, x: float) -> float:
@@ -60,6 +60,46 @@ def chi2_sf(chi2: float, dof: int) -> float:
 def consistent_with_noise(chi2: float, dof: int, *, alpha: float = 0.01) -> bool:
     """Whether χ² with ``dof`` degrees of freedom is consistent with noise at significance ``alpha``."""
     return dof > 0 and chi2_sf(chi2, dof) >= alpha
+
+
+def noise_model(mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The variance of one run that each condition's replicate variance is shrunk toward, from every condition
+    at once, per quantity: either one relative sd for all conditions (var_c = b² mean_c²) or one absolute sd
+    (var_c = a², the pooled variance), whichever the replicate variances make the more likely (Gaussian
+    replicates: each s_c² a scaled χ²; each model's parameter is its maximum-likelihood value, unbiased under it).
+    A DEM force's realisation noise grows with the force (the CI blade, 22 run sets x 8 conditions: sd ∝
+    |mean|^1.00 for draught and vertical force, tools/BENCHMARKS.md 2026-12-24): a pooled variance understates it
+    where the forces are largest, where the data weigh most; a quantity whose means are not all of one sign (a side
+    force) keeps the pooled variance. A two-parameter fit (a² + b² mean²) was tried: with 3 replicates of 8 conditions
+    its bounds (a, b ≥ 0) biased the small forces' variance up by 1.4-2 x on data made with b alone.
+
+    Args:
+        mean: (C, Q) replicate means [quantity unit].  var: (C, Q) replicate variances [unit²] (NaN: left out).
+
+    Returns:
+        (target, a, b): target (C, Q) [unit²]; a (Q,) [unit] (0 where relative); b (Q,) [-] (0 where absolute).
+    """
+    mean = np.asarray(mean, float)
+    var = np.asarray(var, float)
+    target = np.empty_like(var)
+    a = np.zeros(var.shape[1])
+    b = np.zeros(var.shape[1])
+    for q in range(var.shape[1]):
+        ok = np.isfinite(var[:, q]) & np.isfinite(mean[:, q])
+        s2, m2 = var[ok, q], mean[ok, q] ** 2
+        pooled = float(s2.mean()) if len(s2) else math.nan
+        a[q] = math.sqrt(pooled) if pooled >= 0 else math.nan
+        target[:, q] = pooled
+        same_sign = bool(np.all(mean[ok, q] > 0) or np.all(mean[ok, q] < 0))
+        if len(s2) < 3 or not pooled > 0 or not same_sign or not np.all(s2 > 0):
+            continue
+        rel = float(np.mean(s2 / m2))
+        ll_rel = -float(np.sum(np.log(rel * m2) + s2 / (rel * m2)))
+        ll_abs = -float(np.sum(np.log(pooled) + s2 / pooled))
+        if ll_rel > ll_abs:
+            a[q], b[q] = 0.0, math.sqrt(rel)
+            target[:, q] = rel * mean[:, q] ** 2
+    return target, a, b
 
 
 def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

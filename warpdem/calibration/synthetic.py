@@ -18,6 +18,7 @@ from ..scene.tree import Scene
 from .effects import library, settings_of
 from .measured import QUANTITIES, UNITS, MeasuredData
 from .runs import RunCache, replicate_settings
+from .stats import noise_model
 
 __all__ = ["engine_made_data", "write_measured", "full_design"]
 
@@ -52,7 +53,7 @@ def engine_made_data(scene: Scene, conditions: list, cache, *, effects: dict | N
 
     Returns:
         :class:`MeasuredData` whose ``sd`` states the total uncertainty: the added noise and the spread
-        of the realisations' mean (pooled over the conditions).
+        of the realisations' mean (their variance modelled over the conditions, :func:`stats.noise_model`).
     """
     by_name = {e.name: e for e in library(scene)}
     pairs = [(by_name[n], float(v)) for n, v in (effects or {}).items()]
@@ -63,7 +64,9 @@ def engine_made_data(scene: Scene, conditions: list, cache, *, effects: dict | N
     ran = [actual(dict(c)) for c in conditions] if actual is not None else conditions
     values = runs.means(ran, replicas, list(quantities), extra, "synthetic")
     mean = values.mean(axis=1)
-    var = values.var(axis=1, ddof=1).mean(axis=0) if realisations > 1 else np.zeros(len(quantities))
+    # the realisations' variance as the loop models its own (an absolute and a relative part over the conditions)
+    var = (noise_model(mean, values.var(axis=1, ddof=1))[0] if realisations > 1
+           else np.zeros((len(conditions), len(quantities))))
     rng = np.random.default_rng(seed)
     noisy = mean + rng.normal(size=mean.shape) * relative_noise * np.abs(mean)
     sd = np.sqrt((relative_noise * np.abs(mean)) ** 2 + var / max(realisations, 1))
