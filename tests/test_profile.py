@@ -147,8 +147,10 @@ def test_profiled_worlds_are_their_runs_made_one_by_one(tmp_path):
     scene = tiny_scene()
     set_parameter(scene, "contact.cohesion", "sjkr_reduce_off")
     plan = grid_plan(scene, ["bed.seed=1,2", "profile.cohesion_gradient=0,4e7"])
-    alone = run_sweep(scene, plan, tmp_path / "alone", workers=0, previews=False, plots=False, batch=1)
-    batched = run_sweep(scene, plan, tmp_path / "batched", workers=0, previews=False, plots=False, batch=4)
+    alone = run_sweep(scene, plan, tmp_path / "alone", workers=0, device=DEVICE, previews=False, plots=False,
+                      batch=1)
+    batched = run_sweep(scene, plan, tmp_path / "batched", workers=0, device=DEVICE, previews=False, plots=False,
+                        batch=4)
     assert [r["status"] for r in batched.rows] == ["done"] * 4, [r["error"] for r in batched.rows]
     assert [r["batch"] for r in batched.rows] == [2] * 4
 
@@ -174,7 +176,7 @@ def test_runs_sharing_the_uniform_bed_take_their_layers_as_the_tools_start(tmp_p
     scene = tiny_scene()
     set_parameter(scene, "contact.cohesion", "sjkr_reduce_off")
     plan = grid_plan(scene, ["profile.cohesion_gradient=0,4e7"])
-    result = run_sweep(scene, plan, tmp_path / "shared", workers=0, previews=False, plots=False, batch=1,
+    result = run_sweep(scene, plan, tmp_path / "shared", workers=0, device=DEVICE, previews=False, plots=False, batch=1,
                        share_bed=("profile.cohesion_gradient",))
     assert [r["status"] for r in result.rows] == ["done"] * 2, [r["error"] for r in result.rows]
     assert result.rows[0]["bed"] == result.rows[1]["bed"]  # one bed, settled as the uniform soil
