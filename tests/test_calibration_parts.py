@@ -14,7 +14,7 @@ from warpdem.calibration import MeasuredDataError, read_measured
 from warpdem.calibration.effects import EffectError, library, select, settings_of
 from warpdem.calibration.loop import preflight
 from warpdem.calibration.runs import RunCache, RunFailed, replicate_settings, with_travel
-from warpdem.calibration.stats import chi2_sf, consistent_with_noise, noise_model, residual_structure
+from warpdem.calibration.stats import bed_offsets, chi2_sf, consistent_with_noise, noise_model, residual_structure
 
 
 def _write(path, rows):
@@ -123,6 +123,22 @@ def test_noise_model_follows_a_noise_that_grows_with_the_force():
             assert np.all((ratio > 0.85) & (ratio < 1.4)), ratio
         else:
             assert chose_relative == 0
+
+
+def test_bed_offsets_common_to_every_condition_are_found():
+    # the reference: 22 run sets of 8 conditions on 3 beds that run -6 %, +3 %, +3 % at every condition (the CI
+    # blade's), each value with 10 % independent noise on top: the offsets come back within 1.5 % and their sd over
+    # the beds within 1.5 % of the 5.2 % built in; with no common part the sd is what the noise leaves (< 1.5 %)
+    rng = np.random.default_rng(2)
+    means = rng.uniform(5.0, 25.0, size=(8, 2))
+    for factor, expected in (([0.94, 1.03, 1.03], [-0.06, 0.03, 0.03]), ([1.0, 1.0, 1.0], [0.0, 0.0, 0.0])):
+        sets = [means[:, None, :] * np.asarray(factor)[None, :, None] * (1 + 0.1 * rng.normal(size=(8, 3, 2)))
+                for _ in range(22)]
+        offsets, sd = bed_offsets(sets)
+        built = np.asarray(expected) - np.mean(expected)
+        assert np.all(np.abs(offsets - built[:, None]) < 0.015), offsets
+        assert np.all(np.abs(sd - np.std(built, ddof=1)) < 0.015), sd
+    assert bed_offsets([np.ones((8, 1, 2))])[0].size == 0  # one bed: nothing to compare
 
 
 def test_residual_structure_names_the_factor_it_follows():

@@ -679,6 +679,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             continue
         responses[e.name] = _Response(e, points, {}, bounds=tuple(limits), replicates=replicates)
 
+    # the beds' offsets common to every condition, over every run set made on the loop's beds (reported: the
+    # intervals below take the conditions' errors as independent and do not include them)
+    sets = [base_all[..., qi]] + [v[..., qi] for v in level_values.values() if v is not None]
+    bed_offset, bed_offset_sd = stats.bed_offsets(sets)
+    for j, q in enumerate(Q):
+        if bed_offset.size:
+            noise[q]["bed_offsets_relative"] = [float(x) for x in bed_offset[:, j]]
+            noise[q]["bed_offset_sd_relative"] = float(bed_offset_sd[j])
+            noise[q]["bed_offset_run_sets"] = len(sets)
+
     def on_model(e: Effect, model_pred, model_var) -> _Response:
         """The library response of ``e`` added to a model's prediction (its sensitivity, not its runs)."""
         base = responses[e.name]
@@ -980,6 +990,13 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                      "library explains it" + (" fully" if added else ""))
 
     # parameters of the final model
+    if added and bed_offset.size and np.any(np.isfinite(bed_offset_sd)):
+        notes.append("the intervals take the conditions' errors as independent; the replicate beds also run above or "
+                     "below one another at every condition alike (" + ", ".join(
+                         f"{q} by {100 * bed_offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q))
+                     + f", {len(sets)} run sets), which they do not include: their mean's common offset, about that "
+                     f"/ sqrt({replicates}), moves a parameter that scales every force by more than its interval says "
+                     "(and so do the measured data's own beds, if the data are engine-made)")
     parameters = {}
     for effect, value in added:
         fit = next(f for f in fits_report if f["effect"] == effect.name and f["value"] == value)

@@ -166,7 +166,9 @@ def _markdown(r: dict, pngs: list) -> str:
     for q, n in r["noise"].items():
         lines.append(f"- {q}: simulation sd {_fmt(n['simulation_sd'])} between {n['replicates']} replicates "
                      f"(of a mean {_fmt(n['simulation_sd_of_mean'])}); measured sd "
-                     f"{_fmt(n['measured_sd_mean'])}")
+                     f"{_fmt(n['measured_sd_mean'])}"
+                     + (f"; the beds' offsets common to every condition {_fmt(100 * n['bed_offset_sd_relative'])} % sd"
+                        if n.get("bed_offset_sd_relative") is not None else ""))
     if r["notes"]:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
     if pngs:

@@ -11,7 +11,8 @@ import math
 
 import numpy as np
 
-__all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise", "noise_model"]
+__all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise", "noise_model",
+           "bed_offsets"]
 
 
 def _gamma_q(a: float, x: float) -> float:
@@ -100,6 +101,29 @@ def noise_model(mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarr
             a[q], b[q] = 0.0, math.sqrt(rel)
             target[:, q] = rel * mean[:, q] ** 2
     return target, a, b
+
+
+def bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
+    """How much each replicate bed runs above or below the others at every condition alike: per run set (C, R, Q:
+    conditions, the same R replicate beds in every set, quantities) each bed's relative deviation from the set's
+    replicate mean, averaged over the conditions, then over the sets; and the sd of those offsets over the beds
+    (ddof 1) [-]. A bed's deviation shared by every condition is noise that χ² and the intervals, which take the
+    conditions' errors as independent, do not see: on the CI blade (22 run sets of the calibration tests, 8
+    conditions, beds 1-3) bed 1 ran lowest in every set, draught offsets −5.8 / +2.8 / +3.0 % (sd over the sets
+    2.3-3.2 %, what independent errors give), tools/BENCHMARKS.md 2026-12-24. NaN where fewer than 2 beds or no set."""
+    per_set = []
+    for values in run_sets:
+        v = np.asarray(values, float)
+        if v.ndim != 3 or v.shape[1] < 2:
+            continue
+        mean = v.mean(axis=1, keepdims=True)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(np.abs(mean) > 0, v / mean - 1.0, np.nan)
+        per_set.append(np.nanmean(rel, axis=0))  # (R, Q)
+    if not per_set:
+        return np.full((0, 0), np.nan), np.full(0, np.nan)
+    offsets = np.nanmean(np.stack(per_set), axis=0)
+    return offsets, offsets.std(axis=0, ddof=1)
 
 
 def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
