@@ -71,8 +71,8 @@ def noise_model(mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarr
     A DEM force's realisation noise grows with the force (the CI blade, 22 run sets x 8 conditions: sd ∝
     |mean|^1.00 for draught and vertical force, tools/BENCHMARKS.md 2026-12-24): a pooled variance understates it
     where the forces are largest, where the data weigh most; a quantity whose means are not all of one sign (a side
-    force) keeps the pooled variance. A two-parameter fit (a² + b² mean²) was tried: with 3 replicates of 8 conditions
-    its bounds (a, b ≥ 0) biased the small forces' variance up by 1.4-2 x on data made with b alone.
+    force) keeps the pooled variance. A two-parameter fit (a² + b² mean²) was tried: with 3 replicates of 8
+    conditions its bounds (a, b ≥ 0) biased the small forces' variance up by 1.4-2 x on data made with b alone.
 
     Args:
         mean: (C, Q) replicate means [quantity unit].  var: (C, Q) replicate variances [unit²] (NaN: left out).
