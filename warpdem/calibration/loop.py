@@ -12,9 +12,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
 1. **Noise.** Every condition is simulated at R replicates (beds settled from other seeds, or the tool
    shifted sideways on a file bed, :func:`~warpdem.calibration.runs.replicate_settings`). The simulation's noise of a
    point is the replicate variance, shrunk half-way to its quantity's noise model over the conditions
-   (s² = ½(s_c² + a² + b² ȳ_c²), an absolute and a relative part fitted to every condition's replicate variance:
-   a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`); the combined
-   standard uncertainty of a measured point is u = √(u_meas² + s²/R).
+   (s² = ½(s_c² + t_c), t_c = b² ȳ_c², one relative sd, or the pooled variance, whichever the replicate variances
+   make the more likely: a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`);
+   the combined standard uncertainty of a measured point is u = √(u_meas² + s²/R). The beds' offsets common to
+   every condition (:func:`~warpdem.calibration.stats.bed_offsets`) are reported, not yet in u.
    Residuals are whitened, r = (measured − simulated)/u, and χ² = Σ r².
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
    sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
