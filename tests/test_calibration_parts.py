@@ -139,6 +139,9 @@ def test_bed_offsets_common_to_every_condition_are_found():
         assert np.all(np.abs(offsets - built[:, None]) < 0.015), offsets
         assert np.all(np.abs(sd - np.std(built, ddof=1)) < 0.015), sd
     assert bed_offsets([np.ones((8, 1, 2))])[0].size == 0  # one bed: nothing to compare
+    side = np.stack([means[:, None, 0] * np.ones((8, 3)), rng.normal(size=(8, 3))], axis=2)  # a force about zero
+    offsets, sd = bed_offsets([side])
+    assert np.isfinite(sd[0]) and np.isnan(sd[1]) and np.all(np.isnan(offsets[:, 1]))
 
 
 def test_residual_structure_names_the_factor_it_follows():

@@ -686,6 +686,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     bed_offset, bed_offset_sd = stats.bed_offsets(sets)
     for j, q in enumerate(Q):
         if bed_offset.size:
+            if not math.isfinite(bed_offset_sd[j]):  # a quantity about zero (a side force): no relative offset
+                continue
             noise[q]["bed_offsets_relative"] = [float(x) for x in bed_offset[:, j]]
             noise[q]["bed_offset_sd_relative"] = float(bed_offset_sd[j])
             noise[q]["bed_offset_run_sets"] = len(sets)
@@ -994,7 +996,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     if added and bed_offset.size and np.any(np.isfinite(bed_offset_sd)):
         notes.append("the intervals take the conditions' errors as independent; the replicate beds also run above or "
                      "below one another at every condition alike (" + ", ".join(
-                         f"{q} by {100 * bed_offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q))
+                         f"{q} by {100 * bed_offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q)
+                         if math.isfinite(bed_offset_sd[j]))
                      + f", {len(sets)} run sets), which they do not include: their mean's common offset, about that "
                      f"/ sqrt({replicates}), moves a parameter that scales every force by more than its interval says "
                      "(and so do the measured data's own beds, if the data are engine-made)")

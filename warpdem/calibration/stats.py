@@ -8,6 +8,7 @@ uncertainty of that point (measurement and simulation noise), so χ² = Σ r².
 from __future__ import annotations
 
 import math
+import warnings
 
 import numpy as np
 
@@ -110,15 +111,25 @@ def bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
     (ddof 1) [-]. A bed's deviation shared by every condition is noise that χ² and the intervals, which take the
     conditions' errors as independent, do not see: on the CI blade (22 run sets of the calibration tests, 8
     conditions, beds 1-3) bed 1 ran lowest in every set, draught offsets −5.8 / +2.8 / +3.0 % (sd over the sets
-    2.3-3.2 %, what independent errors give), tools/BENCHMARKS.md 2026-12-24. NaN where fewer than 2 beds or no set."""
+    2.3-3.2 %, what independent errors give), tools/BENCHMARKS.md 2026-12-24. NaN for a quantity whose means are not
+    all of one sign in a set; empty where fewer than 2 beds or no set."""
+    with warnings.catch_warnings():  # an all-NaN quantity (a side force) gives NaN, not a warning
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return _bed_offsets(run_sets)
+
+
+def _bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
     per_set = []
     for values in run_sets:
         v = np.asarray(values, float)
         if v.ndim != 3 or v.shape[1] < 2:
             continue
         mean = v.mean(axis=1, keepdims=True)
+        # relative deviations mean something only where a quantity's means are all of one sign (not a side force
+        # about zero): elsewhere NaN
+        one_sign = np.all(mean > 0, axis=(0, 1)) | np.all(mean < 0, axis=(0, 1))
         with np.errstate(divide="ignore", invalid="ignore"):
-            rel = np.where(np.abs(mean) > 0, v / mean - 1.0, np.nan)
+            rel = np.where(one_sign[None, None, :], v / mean - 1.0, np.nan)
         per_set.append(np.nanmean(rel, axis=0))  # (R, Q)
     if not per_set:
         return np.full((0, 0), np.nan), np.full(0, np.nan)
