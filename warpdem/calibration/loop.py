@@ -524,8 +524,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     # 1. noise
     base_all = simulate({}, "baseline")
     y_base, v_base = mean_var(base_all)
-    pooled = np.nanmean(base_all[..., qi].var(axis=1, ddof=1), axis=0)  # the measured quantities only
-    base_target, noise_abs, noise_rel = stats.noise_model(y_base, base_all[..., qi].var(axis=1, ddof=1))
+    base_var = base_all[..., qi].var(axis=1, ddof=1)  # the measured quantities only
+    pooled = np.nanmean(base_var, axis=0)
+    base_target, noise_abs, noise_rel = stats.noise_model(y_base, base_var)
     measured_points = np.isfinite(data.values)
     u_base = np.sqrt(data.sd**2 + v_base / replicates)
     if not np.all(np.isfinite(u_base[measured_points])) or np.any(u_base[measured_points] <= 0):

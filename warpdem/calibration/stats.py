@@ -64,6 +64,11 @@ def consistent_with_noise(chi2: float, dof: int, *, alpha: float = 0.01) -> bool
     return dof > 0 and chi2_sf(chi2, dof) >= alpha
 
 
+def _one_sign(values: np.ndarray) -> bool:
+    """Whether every value is of one sign (a force's relative noise or offset means something only then)."""
+    return bool(np.all(values > 0) or np.all(values < 0))
+
+
 def noise_model(mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The variance of one run that each condition's replicate variance is shrunk toward, from every condition
     at once, per quantity: either one relative sd for all conditions (var_c = b² mean_c²) or one absolute sd
@@ -92,8 +97,7 @@ def noise_model(mean: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarr
         pooled = float(s2.mean()) if len(s2) else math.nan
         a[q] = math.sqrt(pooled) if pooled >= 0 else math.nan
         target[:, q] = pooled
-        same_sign = bool(np.all(mean[ok, q] > 0) or np.all(mean[ok, q] < 0))
-        if len(s2) < 3 or not pooled > 0 or not same_sign or not np.all(s2 > 0):
+        if len(s2) < 3 or not pooled > 0 or not _one_sign(mean[ok, q]) or not np.all(s2 > 0):
             continue
         rel = float(np.mean(s2 / m2))
         ll_rel = -float(np.sum(np.log(rel * m2) + s2 / (rel * m2)))
@@ -127,7 +131,7 @@ def _bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
         mean = v.mean(axis=1, keepdims=True)
         # relative deviations mean something only where a quantity's means are all of one sign (not a side force
         # about zero): elsewhere NaN
-        one_sign = np.all(mean > 0, axis=(0, 1)) | np.all(mean < 0, axis=(0, 1))
+        one_sign = np.array([_one_sign(mean[..., q]) for q in range(v.shape[2])])
         with np.errstate(divide="ignore", invalid="ignore"):
             rel = np.where(one_sign[None, None, :], v / mean - 1.0, np.nan)
         per_set.append(np.nanmean(rel, axis=0))  # (R, Q)

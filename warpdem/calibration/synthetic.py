@@ -64,7 +64,7 @@ def engine_made_data(scene: Scene, conditions: list, cache, *, effects: dict | N
     ran = [actual(dict(c)) for c in conditions] if actual is not None else conditions
     values = runs.means(ran, replicas, list(quantities), extra, "synthetic")
     mean = values.mean(axis=1)
-    # the realisations' variance as the loop models its own (an absolute and a relative part over the conditions)
+    # the realisations' variance as the loop models its own (one relative sd or the pooled variance)
     var = (noise_model(mean, values.var(axis=1, ddof=1))[0] if realisations > 1
            else np.zeros((len(conditions), len(quantities))))
     rng = np.random.default_rng(seed)
