@@ -7,6 +7,7 @@ folder), and that nothing already written is lost. The cases issue 12 found come
 then those handled before, so that they stay handled.
 """
 
+import dataclasses
 import os
 import signal
 import subprocess
@@ -170,9 +171,17 @@ def test_a_tool_misplaced_on_the_settled_surface_is_refused_by_build_simulation(
     n = 4
     bed = Bed(np.zeros((n, 3), np.float32) + 0.01, np.full(n, 0.004, np.float32), np.zeros((n, 3), np.float32),
               np.zeros((n, 3), np.float32), surface=0.01)
-    with pytest.raises(SceneError, match=r"tools.blade.depth: .* the settled bed surface \(z = 0.01 m\) .* below the "
-                                         r"bin floor"):
-        build_simulation(scene, bed, device=DEVICE)
+    # the soil surface by the blade's depth_from: the mean of the column tops (over the bed, or over the blade's
+    # strip), here every sphere's top z + r = 14 mm; the bed's top as given, 10 mm; an unknown rule is named
+    expected = {"bed": r"tools.blade.depth: .* the settled soil surface \(z = 0.014 m\) .* below the bin floor",
+                "path": r"tools.blade.depth: .* the settled soil surface over its path \(z = 0.014 m\) .* below the "
+                        r"bin floor",
+                "bed_top": r"tools.blade.depth: .* the settled bed's top \(z = 0.01 m\) .* below the bin floor",
+                "top": r"tools.blade.depth_from: unknown depth reference 'top' \(choose one of: bed, path, bed_top\)"}
+    for rule, message in expected.items():
+        placed = dataclasses.replace(scene, tools=[dataclasses.replace(scene.tools[0], depth_from=rule)])
+        with pytest.raises(SceneError, match=message):
+            build_simulation(placed, bed, device=DEVICE)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -163,6 +163,7 @@ def test_usd_attributes_round_trip_and_a_relative_path_resolves_against_the_scen
 def test_a_run_from_a_file_bed_starts_from_the_files_spheres(tmp_path):
     from warpdem.measure.soil import bed_surface
     from warpdem.scene.build import make_tool
+    from warpdem.scene.placement import tool_surfaces
     from warpdem.scene.results import read_frame
     from warpdem.scene.runner import Progress, run_scene
 
@@ -178,7 +179,13 @@ def test_a_run_from_a_file_bed_starts_from_the_files_spheres(tmp_path):
     assert np.all(np.diff(kept) > 0) and result.report["particle_count"] == len(kept)
     removed = np.setdiff1d(np.arange(len(radii)), kept)
     assert 0 < len(removed) < 40  # the blade's 30 mm x 8 mm x 25 mm section near x = 0.03 m
-    tool = make_tool(scene.tools[0], bed_surface(positions, radii), scene.bin.width)
+    # placed on the soil surface over its path: the mean of column tops, each one of the lattice's top layer
+    placed_on = result.report["tool_surfaces_m"][0]
+    tops = (positions[:, 2] + radii)[positions[:, 2] > 3 * SPACING]
+    assert tops.min() < placed_on < tops.max()
+    expected = tool_surfaces(scene, positions, radii, bed_surface(positions, radii))[0]
+    assert placed_on == pytest.approx(expected, rel=1e-7)
+    tool = make_tool(scene.tools[0], placed_on, scene.bin.width)
     lower, upper = tool.vertices.min(axis=0), tool.vertices.max(axis=0)
     inside = np.all((positions[removed] > lower - radii[removed, None])
                     & (positions[removed] < upper + radii[removed, None]), axis=1)
@@ -241,6 +248,11 @@ def test_warpdem_info_describes_a_file_bed(tmp_path, capsys):
         solid |= ((points - centre) ** 2).sum(axis=1) < r * r
     assert porosity == pytest.approx(1.0 - solid.mean(), abs=0.008)
     assert 0.6 < porosity < 0.8  # a loose lattice: 1 - (4/3 pi r^3) / s^3 = 0.65 to 0.70 for r = 4.5 +- 0.5 mm
+    # where the blade goes on it: on the mean of the column tops over its strip, each a top of the lattice's top layer
+    line = next(x for x in out.splitlines() if x.strip().startswith(f"{scene.tools[0].name}: soil surface z = "))
+    surface = float(line.split("soil surface z = ")[1].split()[0])
+    tops = (positions[:, 2] + radii)[positions[:, 2] > 3 * SPACING]
+    assert tops.min() < surface < tops.max() and f"lowest point at z = {surface - scene.tools[0].depth:.4g} m" in line
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,5 +1,6 @@
 """Measures of warpdem.measure against analytic values: porosity of regular packings, batch-means standard
-error of a correlated series, work of a constant force, forward movement, surface profile, bond breakage."""
+error of a correlated series, work of a constant force, forward movement, surface profile, the soil surface
+a tool's depth counts from, bond breakage."""
 
 import math
 
@@ -8,7 +9,7 @@ import pytest
 
 from warpdem.measure.forces import batch_means_se, force_components, peak, travel_window, window_stats, work
 from warpdem.measure.soil import (bond_breakage, breakage_map, bulk_density, forward_movement_depth,
-                                  layer_porosity, loosening, porosity, porosity_cells, surface_profile)
+                                  layer_porosity, loosening, porosity, porosity_cells, soil_surface, surface_profile)
 
 
 def simple_cubic(cells: int, a: float):
@@ -122,3 +123,25 @@ def test_surface_profile_and_bond_breakage():
     assert bond_breakage(75, 100) == pytest.approx(0.25) and math.isnan(bond_breakage(0, 0))
     m = breakage_map([[0.1, 0, 0.05], [0.1, 0, 0.06], [0.9, 0, 0.05]], (0, 0, 0), (1, 1, 0.1), (2, 1))
     assert m.tolist() == [[2], [1]]
+
+
+def test_soil_surface_is_the_mean_of_the_column_tops():
+    # a simple-cubic stack of touching spheres (d = 10 mm), 12 x 6 columns of 3, tops at z = 0.03 m; the columns of
+    # soil_surface are 2 diameters wide: 6 x 3 of them, 4 stacks each
+    a = 0.01
+    g = np.stack(np.meshgrid(np.arange(12), np.arange(6), np.arange(3), indexing="ij"), axis=-1).reshape(-1, 3)
+    positions, radii = (g + 0.5) * a, np.full(len(g), a / 2)
+    assert soil_surface(positions, radii) == pytest.approx(0.03, abs=1e-12)
+    # one sphere resting on top of one stack raises only its column's top, by a diameter: the mean by a / 18
+    # (the bed's 99th percentile of tops, bed_surface, would not see it at all: 1 of 217 spheres)
+    stray = np.vstack([positions, [[0.005, 0.005, 0.035]]]), np.append(radii, a / 2)
+    assert soil_surface(*stray) == pytest.approx(0.03 + a / 18, abs=1e-12)
+    # a step: the half x < 0.06 m two layers deeper; over each half its own level, over the whole the mean
+    deeper = positions[:, 0] > 0.06
+    step = np.vstack([positions, positions[deeper] + [0, 0, 3 * a]]), np.concatenate([radii, radii[deeper]])
+    assert soil_surface(*step, (0.0, 0.0), (0.06, 0.06)) == pytest.approx(0.03, abs=1e-12)
+    assert soil_surface(*step, (0.06, 0.0), (0.12, 0.06)) == pytest.approx(0.06, abs=1e-12)
+    assert soil_surface(*step) == pytest.approx(0.045, abs=1e-12)
+    # a rectangle narrower than a column is one column; one with no particle centre in it has no surface
+    assert soil_surface(*step, (0.082, 0.022), (0.088, 0.028)) == pytest.approx(0.06, abs=1e-12)
+    assert math.isnan(soil_surface(positions, radii, (0.5, 0.5), (0.6, 0.6)))

@@ -216,19 +216,26 @@ def _info(args) -> int:
 
 
 def _print_file_bed(scene, positions, radii) -> None:
-    """``warpdem info``'s lines of a bed of kind 'file': the file, its spheres, surface and porosity."""
+    """``warpdem info``'s lines of a bed of kind 'file': the file, its spheres, top and porosity, and (a bed used as
+    it is) the soil surface each tool is placed on."""
     import numpy as np
 
     from .scene.build import bed_middle_porosity, placed_bed
     from .scene.file_bed import bed_spheres
+    from .scene.placement import tool_surfaces
 
     spheres = bed_spheres(scene.bed)
     bed = placed_bed(positions, radii)
     settle = (f"settles {scene.bed.settle_time:g} s first" if scene.bed.settle_time > 0 else "used as it is")
     print(f"bin       {scene.bin.length} x {scene.bin.width} x {scene.bin.height} m; bed from the file "
           f"{spheres.path} ({spheres.format}, lengths in {scene.bed.file_length_unit}), {settle}")
-    print(f"bed file  {spheres.count} spheres, radii {radii.min():.4g}-{radii.max():.4g} m, surface z = "
-          f"{bed.surface:.4g} m, porosity of its middle {bed_middle_porosity(scene, bed):.3f}")
+    print(f"bed file  {spheres.count} spheres, radii {radii.min():.4g}-{radii.max():.4g} m, top z = "
+          f"{bed.surface:.4g} m (99th percentile of the tops), porosity of its middle "
+          f"{bed_middle_porosity(scene, bed):.3f}")
+    if settle == "used as it is":  # where the tools go on this bed (a bed that settles first moves)
+        for tool, surface in zip(scene.tools, tool_surfaces(scene, positions, radii, bed.surface)):
+            print(f"          {tool.name}: soil surface z = {surface:.4g} m ({tool.depth_from}), its lowest point at "
+                  f"z = {surface - tool.depth:.4g} m")
     if spheres.densities is not None and not np.allclose(spheres.densities, scene.soil.density, rtol=1e-3):
         print(f"          the file's densities ({spheres.densities.min():g}-{spheres.densities.max():g} kg/m^3) are "
               f"not used: the soil's density is {scene.soil.density:g} kg/m^3")

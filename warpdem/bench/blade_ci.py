@@ -6,6 +6,15 @@ The soil: Hertz-Mindlin with history friction 0.5, no rolling resistance, no coh
 loop may add are switched off), E = 50 MPa, 2600 kg/m^3; the blade steel with soil-steel friction 0.5.
 Neighbour-list skin 3 mm (the default would be 1 mm): the blade at 1-2 m/s made the lists rebuild every 10
 steps; with 3 mm every 28, and the 8 design runs are 18 % faster on the CPU with the same results bit for bit.
+
+The blade's depth counts from the bed's top (``depth_from = "bed_top"``, the 99th percentile of the particles'
+tops), not from the default, the mean of the column tops: the calibration loop's tests and the LIGGGHTS data of
+tests/data were measured so. The column tops lie about 2.6 mm (0.6 radius) lower here, so the same depth
+cuts deeper, and the beds' common draught offsets are smaller (sd over 12 beds 5.6 % from the top, 4.0 % from
+the bed's column tops, 2.8 % from the blade's strip's: tools/bed_offsets.py; tools/BENCHMARKS.md, 2026-12-24); the
+loop's verdicts of tests/test_calibration.py change on a deeper cut (measured with the rectangle the blade sweeps:
+rolling resistance then ties with cohesion rising with depth, reported indistinguishable; soil and soil-tool
+friction part): a design to retune before this scene takes the default.
 """
 
 from __future__ import annotations
@@ -32,7 +41,8 @@ def blade_scene() -> Scene:
         soil=soil, wall=steel, bin=BinSpec(0.24, 0.08, 0.1),
         bed=BedSpec(kind="poured", fill_height=0.05, radius_min=0.004, radius_max=0.005, target_porosity=0.45,
                     seed=1, settle_time=0.15),
-        tools=[ToolSpec("blade", shape="flat_blade", material=steel, depth=0.025, start_x=0.03, speed=1.0,
+        tools=[ToolSpec("blade", shape="flat_blade", material=steel, depth=0.025, depth_from="bed_top", start_x=0.03,
+                        speed=1.0,
                         geometry={"width": 0.04, "height": 0.08, "thickness": 0.008, "rake_deg": 45.0})],
         pairs=[PairSpec("soil", "steel", friction=0.5, restitution=0.3, rolling_friction=0.0)],
         contact=ContactLaw(normal="hertz", tangential="history", rolling="none"),

@@ -8,7 +8,8 @@
     loosening(n_before, n_after)                               # porosity increase [-]
     forward_movement_depth(before, after, tillage_z)           # [m] below tillage depth (seed 003)
     surface_profile(positions, radii, lower, upper, 20)        # y [m], surface height [m]
-    bed_surface(positions, radii)                              # height of a bed's surface [m]
+    bed_surface(positions, radii)                              # height of a bed's top [m] (99th percentile)
+    soil_surface(positions, radii, lower_xy, upper_xy)         # the soil surface over an area [m] (column tops)
     overlapping_pairs(positions, radii)                        # i, j, overlap [m] of spheres that overlap
     bond_breakage(intact, bonds); breakage_map(points, lower, upper, (20, 10))
 
@@ -25,7 +26,7 @@ import numpy as np
 
 __all__ = ["porosity", "solid_fraction", "occupancy", "porosity_cells", "layer_porosity", "loosening",
            "bulk_density", "displacement", "forward_movement_depth", "surface_profile", "bond_breakage",
-           "breakage_map", "bed_surface", "overlapping_pairs"]
+           "breakage_map", "bed_surface", "soil_surface", "overlapping_pairs"]
 
 
 def _box(lower, upper):
@@ -173,9 +174,45 @@ def breakage_map(points, lower, upper, bins, *, plane: str = "xz") -> np.ndarray
 
 
 def bed_surface(positions, radii) -> float:
-    """Height of a bed's surface [m]: the 99th percentile of the particles' tops z + r (robust to a few strays)."""
+    """Height of a bed's top [m]: the 99th percentile of the particles' tops z + r (robust to a few strays). It
+    bounds the bed (control volumes, layers); a tool's depth is measured from :func:`soil_surface` instead."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     return float(np.percentile(positions[:, 2] + np.asarray(radii, dtype=np.float64).reshape(-1), 99.0))
+
+
+SURFACE_COLUMN_DIAMETERS = 2.0
+"""Side of the columns of :func:`soil_surface`, in mean particle diameters (the peers' prep_bin.py: 20 mm for
+spheres of 8-10 mm)."""
+
+
+def soil_surface(positions, radii, lower_xy=None, upper_xy=None) -> float:
+    """Height of the soil surface [m] over the rectangle ``lower_xy`` .. ``upper_xy`` (x, y) [m] (default: the
+    bed's extent, spheres included): the mean over square columns of the highest particle top z + r in each.
+
+    What a levelled bin's profile gives, and how ../shared/peers/tools/prep_bin.py measures the surface that
+    the cross-code cases' depth counts from (the mean of the column tops). The rectangle is tiled by
+    max(1, floor(side / c)) columns an axis, c = SURFACE_COLUMN_DIAMETERS mean diameters; a particle
+    belongs to the column of its centre; columns without a particle are left out (NaN when none has one).
+    What a tool's depth counts from (warpdem.scene.placement.tool_surfaces). The 99th percentile of a small bed's
+    tops (bed_surface) strays from its mean level by up to a particle radius (tools/BENCHMARKS.md, 2026-12-24).
+    """
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1)
+    if len(r) == 0:
+        return float("nan")
+    lo = (p[:, :2] - r[:, None]).min(axis=0) if lower_xy is None else np.asarray(lower_xy, dtype=np.float64)
+    hi = (p[:, :2] + r[:, None]).max(axis=0) if upper_xy is None else np.asarray(upper_xy, dtype=np.float64)
+    side = SURFACE_COLUMN_DIAMETERS * 2.0 * float(r.mean())
+    count = np.maximum(np.floor((hi - lo) / side).astype(np.int64), 1)
+    width = (hi - lo) / count
+    if not (width > 0).all():
+        raise ValueError(f"soil_surface: an empty rectangle {lo.tolist()} .. {hi.tolist()} m")
+    column = np.floor((p[:, :2] - lo) / width).astype(np.int64)
+    inside = ((column >= 0) & (column < count)).all(axis=1)
+    tops = np.full(int(count[0] * count[1]), -np.inf)
+    np.maximum.at(tops, column[inside, 0] * count[1] + column[inside, 1], p[inside, 2] + r[inside])
+    tops = tops[np.isfinite(tops)]
+    return float(tops.mean()) if len(tops) else float("nan")
 
 
 # the 13 neighbour cells of a cell that follow it (dx, dy, dz) > (0, 0, 0): each pair of cells once

@@ -31,7 +31,7 @@ import numpy as np
 from .build import bed_key, make_bed, make_tool, model_builder
 from .files import atomic_write_text
 from .folder import claim_folder
-from .placement import placement_problems
+from .placement import placement_problems, tool_surfaces
 from .profile import particle_materials, run_layers
 from .results import ResultsWriter
 from .runner import RunResult, _frame_loads, _previews, _report, _tool_tracks, pose_matrix
@@ -109,13 +109,14 @@ def _run(scenes, folders, device, previews, progress):
             settled[bed_key(scene)] = make_bed(scene, device=device, cache_dir=folder)
     settle_seconds = time.perf_counter() - started
     built = time.perf_counter()
-    beds, tools = [], []
+    beds, tools, surfaces = [], [], []
     for k, scene in enumerate(scenes):
         bed = settled[bed_key(scene)]
-        misplaced = placement_problems(scene, surface=bed.surface)
+        surfaces.append(tool_surfaces(scene, bed.positions, bed.radii, bed.surface))
+        misplaced = placement_problems(scene, surface=surfaces[-1])
         if misplaced:
             raise SceneError([f"scene {k} ('{scene.name}'): {p.path}: {p.message}" for p in misplaced], "batch")
-        own = [make_tool(t, bed.surface, scene.bin.width) for t in scene.tools]
+        own = [make_tool(t, surface, scene.bin.width) for t, surface in zip(scene.tools, surfaces[-1])]
         remove = np.zeros(len(bed.positions), dtype=bool)
         for tool in own:
             tool.world = k
@@ -174,7 +175,8 @@ def _run(scenes, folders, device, previews, progress):
     batch_report = sim.report()
     results = []
     x, v = sim.positions(), sim.velocities()
-    for k, (scene, folder, writer, sl, b, own) in enumerate(zip(scenes, folders, writers, ranges, beds, tools)):
+    for k, (scene, folder, writer, sl, b, own, placed_on) in enumerate(zip(scenes, folders, writers, ranges, beds,
+                                                                            tools, surfaces)):
         report = {**batch_report, "particle_count": sl.stop - sl.start,
                   "parts": {p.removesuffix(f"[world {k}]"): d for p, d in batch_report["parts"].items()
                             if not p.startswith("tool:") or p.endswith(f"[world {k}]")},
@@ -182,7 +184,7 @@ def _run(scenes, folders, device, previews, progress):
                             "timings": "settle, build, step and output seconds are the whole batch's"}}
         report = _report(scene, sim, b, None, frames=frames, steps_per_frame=spf, settle_seconds=settle_seconds,
                          build_seconds=build_seconds, step_seconds=step_seconds, write_seconds=writer.seconds,
-                         loop_seconds=loop_seconds, positions=x[sl], report=report)
+                         loop_seconds=loop_seconds, positions=x[sl], report=report, surfaces=placed_on)
         writer.close(report)
         atomic_write_text(folder / "report.json", json.dumps(report, indent=2, default=str))
         pngs = _previews(folder, scene, b, x[sl], v[sl], sim.time, own, writer.csv_path) if previews else []

@@ -9,8 +9,9 @@
 A bed is placed (poured, lattice) or read from its file (kind ``"file"``, :mod:`warpdem.scene.file_bed`),
 then settles in a run of its own (bin walls, gravity, the scene's contact law) for
 ``bed.settle_time`` (0: used as placed); the tool run then starts from the settled positions and velocities
-(contact history starts afresh). Tools are placed on the settled surface: their lowest
-point ``depth`` below it. With ``scene.bonds``, the bonds are made once the tools are
+(contact history starts afresh). Tools are placed on the settled soil surface
+(:func:`~warpdem.scene.placement.tool_surfaces` by each tool's ``depth_from``; by default the mean of the column tops
+over the bed): their lowest point ``depth`` below it. With ``scene.bonds``, the bonds are made once the tools are
 placed, before they move (or at ``bonds.create_time`` into the tool run, on the device).
 """
 
@@ -28,7 +29,7 @@ from ..engine.model import ModelBuilder
 from ..engine.packing import lattice_bed
 from ..measure.soil import bed_surface
 from .file_bed import bed_radius_range, bed_spheres
-from .placement import placed_mesh, placement_problems
+from .placement import placed_mesh, placement_problems, tool_surfaces
 from .profile import add_profile_materials, particle_materials, run_layers
 from .tree import PairSpec, Scene, SceneError, ToolSpec
 from .validate import validate
@@ -47,7 +48,7 @@ class Bed:
     velocities: np.ndarray
     angular_velocities: np.ndarray
     settled_for: float = 0.0  # [s]
-    surface: float = 0.0  # height of the settled surface [m] (bed_surface), kept when particles are carved out
+    surface: float = 0.0  # height of the settled bed's top [m] (bed_surface), kept when particles are carved out
     layers: np.ndarray | None = None  # (N,) each particle's profile layer (warpdem.scene.profile); None: uniform soil
 
     def without(self, remove: np.ndarray) -> "Bed":
@@ -366,9 +367,13 @@ def bonds_of(sim):
     return next((i for i in sim.interactions if isinstance(i, Bonds)), None)
 
 
-def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None = None, **simulation_options):
+def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None = None, surfaces=None,
+                     **simulation_options):
     """The Simulation of the tool run and its tools (in scene order), and the bed it starts from: ``bed``
     less the particles that the tools overlap at their starting pose (as the peers' prep_bin.py does).
+
+    Each tool is placed on its soil surface (``surfaces`` [m], one a tool; default
+    :func:`warpdem.scene.placement.tool_surfaces` of ``bed``, what the run's report gives as ``tool_surfaces_m``).
 
     With ``scene.bonds`` the simulation also has a :class:`warpdem.interactions.bonds.Bonds` interaction
     (:func:`bonds_of`), after the tools; bonds due at ``create_time`` 0 are made here, before
@@ -379,10 +384,11 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
     from ..interactions.tool import particles_overlapping
 
     validate(scene)
-    misplaced = placement_problems(scene, surface=bed.surface)  # again, on the settled surface
+    surfaces = tool_surfaces(scene, bed.positions, bed.radii, bed.surface) if surfaces is None else list(surfaces)
+    misplaced = placement_problems(scene, surface=surfaces)  # again, on the settled surface
     if misplaced:
         raise SceneError([f"{p.path}: {p.message}" for p in misplaced])
-    tools = [make_tool(tool, bed.surface, scene.bin.width) for tool in scene.tools]
+    tools = [make_tool(tool, surface, scene.bin.width) for tool, surface in zip(scene.tools, surfaces)]
     remove = np.zeros(len(bed.positions), dtype=bool)
     for tool in tools:
         remove |= particles_overlapping(tool.vertices, tool.triangles, bed.positions, bed.radii, device=device)
@@ -405,7 +411,8 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
 
 def make_tool(tool: ToolSpec, surface: float, bin_width: float):
     """The :class:`warpdem.interactions.tool.Tool` of a ToolSpec, placed on the bed: lowest point ``depth`` below
-    ``surface`` [m], foremost (largest x) point at ``start_x``, centred across at the bin's centreline
+    ``surface`` [m] (its soil surface, :func:`warpdem.scene.placement.tool_surfaces`), foremost
+    (largest x) point at ``start_x``, centred across at the bin's centreline
     plus ``lateral_offset``. Its reference point (for torques) is that lowest foremost centre point."""
     from ..interactions.tool import Tool, ToolMotion
 

@@ -10,10 +10,11 @@ value and what to change::
         past the bin's end wall at x = 0.3 m ...: shorten run.duration to <= 0.12 s or lower the speed ...
 
 The tool is placed as :func:`warpdem.scene.build.make_tool` places it (:func:`placed_mesh`):
-its lowest point ``depth`` below the bed surface, its foremost point at ``start_x``, centred
+its lowest point ``depth`` below the soil surface, its foremost point at ``start_x``, centred
 across at the centreline plus ``lateral_offset``. Before settling the surface is taken as the
 bed's ``fill_height`` (the settled surface is close to it); after settling,
-:func:`warpdem.scene.build.build_simulation` checks again with the settled surface.
+:func:`warpdem.scene.build.build_simulation` checks again with each tool's settled soil surface
+(:func:`tool_surfaces`: by default the mean of the column tops, as the cross-code cases measure the depth).
 
 What counts is the part of the tool below the bed surface (the part that meets particles;
 a blade's upper end may lean out over a wall) swept over the run: the start pose moved by
@@ -35,7 +36,8 @@ import numpy as np
 
 from .file_bed import bed_radius_range
 
-__all__ = ["placed_mesh", "placement_problems", "shape_parameter_problems", "surface_estimate", "swept_box"]
+__all__ = ["placed_mesh", "placement_problems", "shape_parameter_problems", "surface_estimate", "swept_box",
+           "tool_surfaces"]
 
 
 def surface_estimate(scene) -> float:
@@ -169,23 +171,75 @@ def _fmt(v: float) -> str:
     return f"{v:.4g}"
 
 
-def placement_problems(scene, surface: float | None = None) -> list:
+def tool_surfaces(scene, positions, radii, top: float) -> list[float]:
+    """The soil surface [m] each tool of ``scene`` is placed on (its depth counts from it), one a tool, from the bed
+    of ``positions`` (N, 3) [m] and ``radii`` (N,) [m] by the tool's ``depth_from``:
+
+    - ``"bed"``: :func:`warpdem.measure.soil.soil_surface` over the whole bed (the mean of the column tops, as the
+      cross-code cases measure the surface);
+    - ``"path"``: the same over the tool's strip: across, the y range that its part below ``top`` sweeps over the
+      run; along, the whole bed for a tool that travels along x without spinning, else the x range it sweeps
+      (clipped to the bed; the whole bed where the strip misses it or the tool cannot be made:
+      :func:`placement_problems` reports that);
+    - ``"bed_top"``: ``top`` [m], the bed's 99th percentile of the particles' tops.
+
+    Measured (tools/bed_offsets.py, tools/BENCHMARKS.md 2026-12-24): the sd of the beds' common draught offsets
+    over the calibration design, against the sd the runs' own noise gives them: on 12 CI blade beds of 1,366
+    spheres bed_top 5.6 % (3.2 %), bed 4.0 % (3.2 %), path 2.8 % (3.2 %); on 8 paper-sized beds of 30,000
+    spheres bed_top 0.56 % (0.52 %), bed 0.60 % (0.49 %), path 0.96 % (0.37 %). ``"bed"`` is never far from the
+    best; the 99th percentile of a small bed is a statistic of its top dozen particles.
+    """
+    from ..measure.soil import soil_surface
+
+    p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+    r = np.asarray(radii, dtype=np.float64).reshape(-1)
+    bed_lo, bed_hi = (p[:, :2] - r[:, None]).min(axis=0), (p[:, :2] + r[:, None]).max(axis=0)
+    whole = soil_surface(p, r)
+    out = []
+    for tool in scene.tools:
+        if tool.depth_from in ("bed_top", "bed"):
+            out.append(float(top) if tool.depth_from == "bed_top" else whole)
+            continue
+        try:
+            vertices, triangles, reference = placed_mesh(tool, top, scene.bin.width)
+            lower, upper, _ = swept_box(tool, vertices, triangles, reference, top, scene.run.simulated_time)
+        except (TypeError, ValueError):
+            out.append(whole)
+            continue
+        lower, upper = lower[:2].copy(), upper[:2].copy()
+        along_x = abs(float(tool.direction[0])) > 1.0 - 1e-9 and not np.any(np.asarray(tool.angular_velocity))
+        if along_x:
+            lower[0], upper[0] = bed_lo[0], bed_hi[0]
+        lo, hi = np.maximum(lower, bed_lo), np.minimum(upper, bed_hi)
+        local = soil_surface(p, r, lo, hi) if (hi > lo).all() else float("nan")
+        out.append(local if math.isfinite(local) else whole)
+    return out
+
+
+def placement_problems(scene, surface=None) -> list:
     """Every tool whose start or travel does not fit the bin, as :class:`~warpdem.scene.tree.Problem` s
-    naming the value to change (empty when all fit). ``surface``: the bed surface [m] (default
-    :func:`surface_estimate`). Call only on a scene whose values are otherwise valid."""
+    naming the value to change (empty when all fit). ``surface``: the soil surface [m] the tools are placed on,
+    one for all or a sequence of one a tool (:func:`tool_surfaces`; default :func:`surface_estimate`). Call only on
+    a scene whose values are otherwise valid."""
     from .tree import Problem
 
     out: list = []
     b, run = scene.bin, scene.run
     settled = surface is not None
-    surface = surface_estimate(scene) if surface is None else float(surface)
+    surfaces = [surface_estimate(scene) if surface is None else surface] * len(scene.tools) \
+        if surface is None or np.ndim(surface) == 0 else list(surface)
+    if len(surfaces) != len(scene.tools):
+        raise ValueError(f"placement_problems: {len(surfaces)} surfaces for {len(scene.tools)} tools")
     before = ("the file's bed surface, z = " if scene.bed.kind == "file" else "bed.fill_height = ")
-    where_surface = (f"the settled bed surface (z = {_fmt(surface)} m)" if settled else
-                     f"the bed surface (taken as {before}{_fmt(surface)} m before settling)")
     r = bed_radius_range(scene.bed)[1]
     duration = run.simulated_time
     bin_diagonal = math.sqrt(b.length**2 + b.width**2 + b.height**2)
-    for tool in scene.tools:
+    for tool, surface in zip(scene.tools, surfaces):
+        surface = float(surface)
+        settled_as = {"bed_top": "the settled bed's top", "path": "the settled soil surface over its path"}.get(
+            tool.depth_from, "the settled soil surface")
+        where_surface = (f"{settled_as} (z = {_fmt(surface)} m)" if settled else
+                         f"the bed surface (taken as {before}{_fmt(surface)} m before settling)")
         p = f"tools.{tool.name}"
         mesh_problem = _mesh_problem(tool, p, bin_diagonal) if tool.shape == "mesh" else None
         if mesh_problem is not None:

@@ -28,6 +28,7 @@ from .build import bed_control_volume, bonds_of, build_simulation, make_bed
 from .file_bed import bed_spheres
 from .files import atomic_save_npz, atomic_write_text
 from .folder import OutputFolderError, claim_folder
+from .placement import tool_surfaces
 from ..measure.soil import porosity
 from .results import ResultsWriter, ToolTrack
 from .tree import Scene, SceneError
@@ -196,7 +197,9 @@ def _run(scene: Scene, folder: Path, device: str, resume: bool, progress: Progre
                    progress=lambda s, done, total: progress.update("settle", done, total, s.time))
     settle_seconds = time.perf_counter() - started
     built = time.perf_counter()
-    sim, tools, bed = build_simulation(scene, bed, device=device, state=saved_state if meta is not None else None)
+    surfaces = tool_surfaces(scene, bed.positions, bed.radii, bed.surface)
+    sim, tools, bed = build_simulation(scene, bed, device=device, state=saved_state if meta is not None else None,
+                                       surfaces=surfaces)
     bonds = bonds_of(sim)
     run = scene.run
     spf, frames = run.steps_per_frame, run.frame_count
@@ -259,7 +262,7 @@ def _run(scene: Scene, folder: Path, device: str, resume: bool, progress: Progre
     loop_seconds = time.perf_counter() - loop_start
     report = _report(scene, sim, bed, bonds, frames=frames, steps_per_frame=spf, settle_seconds=settle_seconds,
                      build_seconds=build_seconds, step_seconds=step_seconds, write_seconds=writer.seconds,
-                     loop_seconds=loop_seconds)
+                     loop_seconds=loop_seconds, surfaces=surfaces)
     writer.close(report)
     atomic_write_text(folder / "report.json", json.dumps(report, indent=2, default=str))
     pngs = _previews(folder, scene, bed, sim.positions(), sim.velocities(), sim.time, tools,
@@ -311,9 +314,10 @@ def _read_checkpoint(scene: Scene, folder: Path, digest: str, device: str):
 
 def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int, settle_seconds: float,
             build_seconds: float, step_seconds: float, write_seconds: float, loop_seconds: float,
-            positions=None, report: dict | None = None) -> dict:
-    """The run's report.json: the simulation's report (or ``report``), the run's timings [s], the bed, bonds and
-    porosity (of ``positions`` [m] at the end, default the simulation's)."""
+            positions=None, report: dict | None = None, surfaces=None) -> dict:
+    """The run's report.json: the simulation's report (or ``report``), the run's timings [s], the bed, the soil
+    surface each tool was placed on (``surfaces`` [m], ``tool_surfaces_m``), bonds and porosity (of ``positions``
+    [m] at the end, default the simulation's)."""
     run = scene.run
     report = sim.report() if report is None else report
     report.update({
@@ -324,6 +328,8 @@ def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int,
         "output_seconds_this_process": round(loop_seconds - step_seconds, 3),  # frames, CSV, checkpoints
         "bed_surface_m": bed.surface, "bed_settled_for_s": bed.settled_for,
     })
+    if surfaces is not None:
+        report["tool_surfaces_m"] = [float(s) for s in surfaces]
     if bonds is not None:
         b = bonds.snapshot()
         report["bonds"] = {key: b[key] for key in ("bonds", "intact", "broken_tension", "broken_shear")}

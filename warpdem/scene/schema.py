@@ -126,6 +126,7 @@ def bed_attributes(fields_used) -> dict:
 TOOL = {
     "shape": Attr("warpdem:tool:shape", T),
     "depth": Attr("warpdem:tool:depth", D, "length"),
+    "depth_from": Attr("warpdem:tool:depthFrom", T, required=False),
     "start_x": Attr("warpdem:tool:startX", D, "length"),
     "lateral_offset": Attr("warpdem:tool:lateralOffset", D, "length", required=False),
     "record_every": Attr("warpdem:tool:recordEvery", I, required=False),

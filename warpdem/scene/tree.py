@@ -37,13 +37,14 @@ from ..contact.materials import Material
 __all__ = [
     "Scene", "BinSpec", "BedSpec", "ProfileSpec", "ToolSpec", "PairSpec", "BondSpec", "RunSpec", "Problem",
     "SceneError",
-    "BED_KINDS", "BED_FILE_FORMATS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "MEASUREMENTS",
+    "BED_KINDS", "BED_FILE_FORMATS", "SIZE_DISTRIBUTIONS", "TOOL_SHAPES", "DEPTH_REFERENCES", "MEASUREMENTS",
 ]
 
 BED_KINDS = ("poured", "lattice", "file")
 BED_FILE_FORMATS = ("auto", "text", "liggghts_data", "liggghts_dump")  # warpdem.scene.file_bed
 SIZE_DISTRIBUTIONS = ("uniform",)
 TOOL_SHAPES = ("flat_blade", "duck_foot_sweep", "mouldboard", "cutting_edge_wing", "mesh")
+DEPTH_REFERENCES = ("bed", "path", "bed_top")  # what a tool's depth counts from: warpdem.scene.placement.tool_surfaces
 MEASUREMENTS = ("forces", "displacement", "porosity")
 
 
@@ -168,7 +169,7 @@ class ToolSpec:
     """A tool: a triangle mesh moved by prescription.
 
     The mesh (a parametric shape of :mod:`warpdem.interactions.tool_shapes`, or the given mesh) is
-    placed so that its lowest point lies ``depth`` below the settled bed surface, its
+    placed so that its lowest point lies ``depth`` below the settled soil surface (``depth_from``), its
     foremost (largest x) point at x = ``start_x`` and its centre across the bin at the bin's
     centreline plus ``lateral_offset``; particles it overlaps there are removed before the run.
 
@@ -177,7 +178,12 @@ class ToolSpec:
         shape: One of TOOL_SHAPES; ``"mesh"`` takes ``mesh_vertices``/``mesh_triangles``.
         geometry: Parameters of the parametric shape (lengths [m], angles [deg], e.g. ``rake_deg``).
         material: The tool's material.
-        depth: Working depth: bed surface minus the tool's lowest point [m].
+        depth: Working depth: soil surface minus the tool's lowest point [m].
+        depth_from: The soil surface the depth counts from, one of DEPTH_REFERENCES
+            (warpdem.scene.placement.tool_surfaces): ``"bed"`` (default) the mean of the column tops over the
+            whole bed, how the cross-code cases measure it; ``"path"`` the same over the tool's strip of the bed;
+            ``"bed_top"`` the 99th percentile of the bed's particle tops (the rule before 2026-12-24: on a small
+            bed a few particles' statistic, higher by up to a radius and noisier from bed to bed).
         start_x: x of the tool's leading point at t = 0 [m].
         lateral_offset: Offset of the tool's centre from the bin's centreline along y [m].
         speed: Travel speed [m/s].
@@ -195,6 +201,7 @@ class ToolSpec:
     geometry: dict = field(default_factory=dict)
     material: Material | None = None
     depth: float = 0.05
+    depth_from: str = "bed"
     start_x: float = 0.03
     lateral_offset: float = 0.0
     speed: float = 1.0

@@ -12,7 +12,8 @@ import numpy as np
 from ..contact import registry
 from ..contact.law import ContactLaw
 from .placement import placement_problems, shape_parameter_problems
-from .tree import BED_FILE_FORMATS, BED_KINDS, MEASUREMENTS, SIZE_DISTRIBUTIONS, TOOL_SHAPES, Problem, Scene, SceneError
+from .tree import (BED_FILE_FORMATS, BED_KINDS, DEPTH_REFERENCES, MEASUREMENTS, SIZE_DISTRIBUTIONS, TOOL_SHAPES,
+                   Problem, Scene, SceneError)
 
 __all__ = ["problems", "unvalidated", "unvalidated_contact_law", "validate"]
 
@@ -170,6 +171,7 @@ def _tool_problems(scene: Scene) -> list[Problem]:
             _check(out, f"{p}.geometry.{key}", value, lambda v: True, "")
         out += _material_problems(tool.material, f"{p}.material")
         _check(out, f"{p}.depth", tool.depth, *_NON_NEGATIVE)
+        _one_of(out, f"{p}.depth_from", tool.depth_from, DEPTH_REFERENCES, "depth reference")
         _check(out, f"{p}.start_x", tool.start_x, lambda v: True, "")
         _check(out, f"{p}.lateral_offset", tool.lateral_offset, lambda v: True, "")
         _check(out, f"{p}.speed", tool.speed, *_NON_NEGATIVE)

@@ -47,7 +47,7 @@ from pathlib import Path
 
 from ..scene.tree import Scene, SceneError
 from .bed_cache import BedCache, file_lock
-from .measures import MEASURES
+from .measures import MEASURES, run_tool_surface
 from .plan import Plan, _text, scene_for
 from .table import read_table, write_plots, write_sweep_stage, write_table
 
@@ -147,7 +147,7 @@ def run_one(task: dict) -> dict:
         options = {"overwrite": True} if "overwrite" in inspect.signature(run_scene).parameters else {}
         result = run_scene(scene, run_folder, device=device, progress=Progress(enabled=False),
                            previews=bool(task.get("previews", True)), **options)
-        tools = [make_tool(scene.tools[0], float(result.report["bed_surface_m"]), scene.bin.width)]
+        tools = [make_tool(scene.tools[0], run_tool_surface(result.report), scene.bin.width)]
         row.update(run_measures(scene, result, tools, window=task.get("window"),
                                 bed_porosity=cache.info(bed_scene).get("porosity")))
         row["status"] = "done"
@@ -202,7 +202,7 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             row = {"run": int(task["index"]), **task["condition"], **{m: float("nan") for m in MEASURES},
                    "status": "done", "error": "", "device": device, "batch": len(tasks), "bed": bed_key(bed_scene),
                    "folder": str(run_folder.relative_to(folder))}
-            tools = [make_tool(scene.tools[0], float(result.report["bed_surface_m"]), scene.bin.width)]
+            tools = [make_tool(scene.tools[0], run_tool_surface(result.report), scene.bin.width)]
             row.update(run_measures(scene, result, tools, window=task.get("window"),
                                     bed_porosity=cache.info(bed_scene).get("porosity")))
             row["wall_time"] = round(wall / len(tasks), 3)  # its share: the rows' wall times add up to the batch's

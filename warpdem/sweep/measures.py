@@ -34,7 +34,7 @@ from ..measure.soil import (bond_breakage, breakage_map, forward_movement_depth,
                             surface_profile)
 from ..scene.file_bed import bed_radius_range
 
-__all__ = ["MEASURES", "run_measures", "tilled_zone", "default_window"]
+__all__ = ["MEASURES", "run_measures", "run_tool_surface", "tilled_zone", "default_window"]
 
 # name -> unit, in the order of the sweep table's columns
 MEASURES = {
@@ -110,6 +110,13 @@ def _read_particles(result_usd, frame: int):
     return read_frame(result_usd, frame), 0.5 * widths
 
 
+def run_tool_surface(report: dict) -> float:
+    """The soil surface [m] the run's first tool was placed on (its ``tool_surfaces_m``; a report written before
+    tools were placed by their own soil surface has only the bed's ``bed_surface_m``)."""
+    placed = report.get("tool_surfaces_m")
+    return float(placed[0]) if placed else float(report["bed_surface_m"])
+
+
 def run_measures(scene, result, tools, *, window: tuple[float, float] | None = None, bed_porosity=None) -> dict:
     """The measures (:data:`MEASURES`) of a finished run: ``result`` the
     :class:`~warpdem.scene.runner.RunResult`, ``tools`` the run's placed tools
@@ -138,7 +145,8 @@ def run_measures(scene, result, tools, *, window: tuple[float, float] | None = N
     first, radii = _read_particles(result.usd, 0)
     last, _ = _read_particles(result.usd, frames)
     before, after = first["positions"].astype(np.float64), last["positions"].astype(np.float64)
-    surface = float(report["bed_surface_m"])
+    surface = run_tool_surface(report)  # the soil surface the tool was placed on: its depth counts from it
+    top = float(report["bed_surface_m"])  # the bed's top: the profile's strip maxima are measured against it
     tillage_z = surface - spec.depth
     out["particles"] = len(radii)
     zone = tilled_zone(scene, tools[0], surface)
@@ -158,11 +166,11 @@ def run_measures(scene, result, tools, *, window: tuple[float, float] | None = N
         y, h = surface_profile(after, radii, (lower[0], y_lo, 0.0), (upper[0], y_hi, np.inf), 
                                max(2, int(scene.bin.width / (2 * r_max))))
         extra["surface_profile"] = {"y_m": y.tolist(), "height_m": [None if math.isnan(v) else v for v in h],
-                                    "settled_surface_m": surface}
+                                    "settled_surface_m": top, "tool_surface_m": surface}
         if np.isfinite(h).any():
-            out["surface_rise_max"] = float(np.nanmax(h) - surface)
+            out["surface_rise_max"] = float(np.nanmax(h) - top)
             band = (y >= lower[1]) & (y <= upper[1]) & np.isfinite(h)
-            out["furrow_depth"] = float(surface - h[band].min()) if band.any() else float("nan")
+            out["furrow_depth"] = float(top - h[band].min()) if band.any() else float("nan")
         in_path = ((before[:, 0] >= lower[0]) & (before[:, 0] <= upper[0]) & (before[:, 1] >= lower[1])
                    & (before[:, 1] <= upper[1]) & (before[:, 2] >= tillage_z))
         if in_path.any():
