@@ -189,12 +189,12 @@ def soil_surface(positions, radii, lower_xy=None, upper_xy=None) -> float:
     """Height of the soil surface [m] over the rectangle ``lower_xy`` .. ``upper_xy`` (x, y) [m] (default: the
     bed's extent, spheres included): the mean over square columns of the highest particle top z + r in each.
 
-    What a levelled bin's profile gives, and how ../shared/peers/tools/prep_bin.py measures the surface that
-    the cross-code cases' depth counts from (the mean of the column tops). The rectangle is tiled by
-    max(1, floor(side / c)) columns an axis, c = SURFACE_COLUMN_DIAMETERS mean diameters; a particle
-    belongs to the column of its centre; columns without a particle are left out (NaN when none has one).
-    What a tool's depth counts from (warpdem.scene.placement.tool_surfaces). The 99th percentile of a small bed's
-    tops (bed_surface) strays from its mean level by up to a particle radius (tools/BENCHMARKS.md, 2026-12-24).
+    What a levelled bin's profile gives, how ../shared/peers/tools/prep_bin.py measures the surface that the
+    cross-code cases' depth counts from, and what a tool's depth counts from by default
+    (warpdem.scene.placement.tool_surfaces). The rectangle is tiled by max(1, floor(side / c)) columns an axis,
+    c = SURFACE_COLUMN_DIAMETERS mean diameters; a particle belongs to the column of its centre; columns without
+    a particle are left out (NaN when none has one). The 99th percentile of a small bed's tops (bed_surface)
+    strays from this mean level by up to a particle radius (tools/BENCHMARKS.md, 2026-12-24).
     """
     p = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
     r = np.asarray(radii, dtype=np.float64).reshape(-1)
