@@ -12,9 +12,9 @@ tops), not from the default, the mean of the column tops: the calibration loop's
 tests/data were measured so. The column tops lie about 2.6 mm (0.6 radius) lower here, so the same depth
 cuts deeper, and the beds' common draught offsets are smaller (sd over 12 beds 5.6 % from the top, 4.0 % from
 the bed's column tops, 2.8 % from the blade's strip's: tools/bed_offsets.py; tools/BENCHMARKS.md, 2026-12-24); the
-loop's verdicts of tests/test_calibration.py change on a deeper cut (measured with the rectangle the blade sweeps:
-rolling resistance then ties with cohesion rising with depth, reported indistinguishable; soil and soil-tool
-friction part): a design to retune before this scene takes the default.
+loop's recoveries of tests/test_calibration.py do not hold on the deeper cut (with ``"bed"`` rolling resistance
+is fitted 39 % and soil friction 24 % high; with the rectangle the blade sweeps, rolling resistance ties with
+cohesion rising with depth): a design to retune before this scene takes the default.
 """
 
 from __future__ import annotations
