@@ -226,8 +226,11 @@ def placement_problems(scene, surface=None) -> list:
     out: list = []
     b, run = scene.bin, scene.run
     settled = surface is not None
-    surfaces = [surface_estimate(scene) if surface is None else surface] * len(scene.tools) \
-        if surface is None or np.ndim(surface) == 0 else list(surface)
+    if surface is None or np.ndim(surface) == 0:  # one surface for every tool
+        surface = surface_estimate(scene) if surface is None else surface
+        surfaces = [surface] * len(scene.tools)
+    else:
+        surfaces = list(surface)
     if len(surfaces) != len(scene.tools):
         raise ValueError(f"placement_problems: {len(surfaces)} surfaces for {len(scene.tools)} tools")
     before = ("the file's bed surface, z = " if scene.bed.kind == "file" else "bed.fill_height = ")
