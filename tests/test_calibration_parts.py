@@ -14,7 +14,8 @@ from warpdem.calibration import MeasuredDataError, read_measured
 from warpdem.calibration.effects import EffectError, library, select, settings_of
 from warpdem.calibration.loop import preflight
 from warpdem.calibration.runs import RunCache, RunFailed, replicate_settings, with_travel
-from warpdem.calibration.stats import bed_offsets, chi2_sf, consistent_with_noise, noise_model, residual_structure
+from warpdem.calibration.stats import (bed_offsets, chi2_sf, common_offset_sd, consistent_with_noise, noise_model,
+                                       residual_structure)
 
 
 def _write(path, rows):
@@ -142,6 +143,81 @@ def test_bed_offsets_common_to_every_condition_are_found():
     side = np.stack([means[:, None, 0] * np.ones((8, 3)), rng.normal(size=(8, 3))], axis=2)  # a force about zero
     offsets, sd = bed_offsets([side])
     assert np.isfinite(sd[0]) and np.isnan(sd[1]) and np.all(np.isnan(offsets[:, 1]))
+
+
+def test_common_offset_sd_takes_the_independent_noise_out():
+    # the reference: beds drawn with a known common offset (sd 4 %, the CI blade's) and 10 % independent noise, 3
+    # beds, 8 conditions, 2 or 22 run sets, 2,000 draws: the mean of the estimated offset variance within 15 % of
+    # 0.04² (it is an unbiased estimate less its floor at 0); with no common part, bed_offsets' variance is the
+    # noise's (0.1² / 8 S on average), which common_offset_sd takes out but for its floor: s² of 3 beds is σ² X / 2
+    # with X ~ χ²(2), and E[max(s² − σ², 0)] = σ² E[max(X/2 − 1, 0)] = σ² / e (within 15 %)
+    rng = np.random.default_rng(7)
+    means = rng.uniform(5.0, 25.0, size=(8, 1))
+    for sets_count in (2, 22):
+        for true_sd in (0.04, 0.0):
+            estimated, raw = [], []
+            for _ in range(2000):
+                bed = 1.0 + true_sd * rng.normal(size=3)
+                sets = [means[:, None, :] * bed[None, :, None] * (1 + 0.1 * rng.normal(size=(8, 3, 1)))
+                        for _ in range(sets_count)]
+                estimated.append(common_offset_sd(sets)[0] ** 2)
+                raw.append(bed_offsets(sets)[1][0] ** 2)
+            if true_sd:
+                assert np.mean(estimated) == pytest.approx(true_sd**2, rel=0.15), (sets_count, np.mean(estimated))
+            else:
+                assert np.mean(estimated) == pytest.approx(np.mean(raw) / math.e, rel=0.15), (
+                    sets_count, np.mean(estimated), np.mean(raw))
+    assert common_offset_sd([np.ones((8, 1, 2))]).size == 0
+
+
+def test_problem_whitens_with_the_common_offset_as_the_full_covariance_does():
+    # the reference: the explicit covariance of a quantity's residuals, diag(u²) + κ² p pᵀ, inverted by numpy: χ²
+    # = rᵀ Σ⁻¹ r, the deviance χ² + ln det Σ, the free step (Jᵀ Σ⁻¹ J)⁻¹ Jᵀ Σ⁻¹ r, per quantity and summed; one
+    # point left out (a mask) is whitened over the rest alone; a single point's error is its marginal one
+    from types import SimpleNamespace
+
+    from warpdem.calibration.loop import _Problem
+
+    rng = np.random.default_rng(3)
+    C, Q, P = 8, 2, 1
+    pred = rng.uniform(5.0, 25.0, size=(C, Q))
+    y = pred * (1.0 + 0.05 + 0.1 * rng.normal(size=(C, Q)))
+    sd = 0.05 * np.abs(y)
+    var = (0.1 * pred) ** 2
+    J = rng.normal(size=(C, Q, P)) * pred[..., None]
+    common = np.array([0.03, 0.05])
+    data = SimpleNamespace(values=y, sd=sd, fitted=np.arange(C))
+    problem = _Problem(data, 3, J, common=common)
+    mask = np.ones((C, Q), bool)
+    mask[2, 1] = False
+    u = np.sqrt(sd**2 + var / 3)
+    chi2_ref = dev_ref = 0.0
+    a_ref, b_ref = np.zeros((P, P)), np.zeros(P)
+    for q in range(Q):
+        rows = mask[:, q]
+        cov = np.diag(u[rows, q] ** 2) + common[q] ** 2 * np.outer(pred[rows, q], pred[rows, q])
+        inv = np.linalg.inv(cov)
+        r = (y - pred)[rows, q]
+        chi2_ref += r @ inv @ r
+        dev_ref += r @ inv @ r + np.linalg.slogdet(cov)[1]
+        a_ref += J[rows, q].T @ inv @ J[rows, q]
+        b_ref += J[rows, q].T @ inv @ r
+    chi2, dev = problem.chi2(pred, var, mask)
+    assert chi2 == pytest.approx(chi2_ref, rel=1e-10) and dev == pytest.approx(dev_ref, rel=1e-10)
+    delta_ref = np.linalg.solve(a_ref, b_ref)
+    r_left = [((y - pred - J @ delta_ref)[mask[:, q], q]) for q in range(Q)]
+    chi2_left_ref = sum(r @ np.linalg.inv(np.diag(u[mask[:, q], q] ** 2) + common[q] ** 2 * np.outer(
+        pred[mask[:, q], q], pred[mask[:, q], q])) @ r for q, r in enumerate(r_left))
+    delta, chi2_left, _ = problem.fit_free(pred, var, mask)
+    assert delta == pytest.approx(delta_ref, rel=1e-9) and chi2_left == pytest.approx(chi2_left_ref, rel=1e-9)
+    one = np.zeros((C, Q), bool)
+    one[4] = True
+    marginal = (y - pred)[4] / np.sqrt(u[4] ** 2 + (common * pred[4]) ** 2)
+    assert np.allclose(np.abs(problem.whitened(pred, var, one)), np.abs(marginal), rtol=1e-12)
+    assert problem.marginal_u(pred, var)[4] == pytest.approx(np.sqrt(u[4] ** 2 + (common * pred[4]) ** 2))
+    # without the common offset: the independent errors' χ² as before
+    plain = _Problem(data, 3, J)
+    assert plain.chi2(pred, var)[0] == pytest.approx(float(np.sum(((y - pred) / u) ** 2)), rel=1e-12)
 
 
 def test_residual_structure_names_the_factor_it_follows():
@@ -596,9 +672,11 @@ def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monke
     verdict is nothing_to_add, and the report says how far each candidate could go and still fit as well (deviance
     within 4 of the model as given). The reference for rolling friction, independent of the loop's search: between
     its levels 0 and 0.1 the interpolated response is the chord, draught and vertical force rising by 0.4 theta and
-    0.2 theta of their values, so the deviance rises by theta^2 sum((s / u)^2) with s those slopes times the
-    values and u the reported combined uncertainty: the edge is 2 / sqrt(sum((s / u)^2)) (within 2 %: u itself
-    grows with the force, and the deviance holds sum(ln u^2), together below 1 % at that edge). Cohesion, which
+    0.2 theta of their values, so the deviance rises by theta^2 s^T Sigma^-1 s per quantity, with s those slopes
+    times the values and Sigma the residuals' covariance, diag(u^2) + kappa^2 p p^T (u the points' independent
+    uncertainty, kappa the common offset of the beds' mean the report gives, p the prediction), inverted by numpy:
+    the edge is 2 / sqrt(sum over the quantities of s^T Sigma^-1 s) (within 2 %: u itself grows with the force, and
+    the deviance holds ln det Sigma, together below 1 % at that edge). Cohesion, which
     changes nothing here, is left open over every simulated value, and its edge is the last simulated value, not
     the data."""
     result = _analytic_loop(tmp_path, monkeypatch, 0.0)
@@ -607,7 +685,15 @@ def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monke
     rolling = ranges["rolling_resistance"]
     values = result.tables["measured"]
     slopes = values * np.array([0.4, 0.2])  # d(value)/d(theta) of draught, vertical on the chord 0 - 0.1
-    edge = 2.0 / math.sqrt(float(np.sum((slopes / result.tables["u"]) ** 2)))
+    information = 0.0
+    for j, q in enumerate(("draught", "vertical")):
+        kappa = result.noise[q]["common_offset_sd_of_mean_relative"]
+        p = result.tables["null"][:, j]
+        u_independent2 = result.tables["u"][:, j] ** 2 - (kappa * p) ** 2  # the report's u holds the common part
+        sigma = np.diag(u_independent2) + kappa**2 * np.outer(p, p)
+        information += float(slopes[:, j] @ np.linalg.solve(sigma, slopes[:, j]))
+    assert all(result.noise[q]["common_offset_sd_of_mean_relative"] > 0 for q in ("draught", "vertical"))
+    edge = 2.0 / math.sqrt(information)
     assert rolling["consistent"][0] == 0.0 and rolling["lower_edge"] == "plausible range", rolling
     assert abs(rolling["consistent"][1] - edge) <= 0.02 * edge, (rolling, edge)
     assert rolling["upper_edge"] == "data" and not rolling["open"], rolling
@@ -678,8 +764,9 @@ def test_the_value_reported_lies_inside_its_interval(tmp_path, monkeypatch):
     the last run of the fit, made when its evaluations ran out, moved the interpolated optimum away from itself
     (cross-code data: rolling friction kept at 0.1943 with an interval 0.1956 .. 0.2008). The value reported is the
     simulated value inside the interval nearest the optimum, and a note says which run it replaced; the reference is
-    the construction (the data made at mu_r = 0.15)."""
-    result = _analytic_loop(tmp_path, monkeypatch, 0.15, jitter=0.004)
+    the construction (the data made at mu_r = 0.15). The beds shift nothing here (``bed_spread`` 0): their common
+    offset would widen the interval past the runs' scatter, and the case is that of an interval narrower than it."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.15, jitter=0.004, bed_spread=0.0)
     assert result.verdict == "effect_added", result.verdict
     fitted = result.parameters["soil.rolling_friction"]
     lo, hi = fitted["interval"]

@@ -14,9 +14,13 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    point is the replicate variance, shrunk half-way to its quantity's noise model over the conditions
    (s² = ½(s_c² + t_c), t_c = b² ȳ_c², one relative sd, or the pooled variance, whichever the replicate variances
    make the more likely: a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`);
-   the combined standard uncertainty of a measured point is u = √(u_meas² + s²/R). The beds' offsets common to
-   every condition (:func:`~warpdem.calibration.stats.bed_offsets`) are reported, not yet in u.
-   Residuals are whitened, r = (measured − simulated)/u, and χ² = Σ r².
+   a measured point's independent standard uncertainty is u = √(u_meas² + s²/R). A replicate bed also runs above or
+   below the others at every condition alike: the sd of that common offset, measured over the baseline's and the
+   library's run sets (:func:`~warpdem.calibration.stats.common_offset_sd`, the independent errors' share taken
+   out), over √R is the relative error κ that the mean of R beds carries into every prediction alike, so a
+   quantity's residuals have the covariance Σ = diag(u²) + κ² p pᵀ (p the prediction). Residuals are whitened with
+   Σ^(-1/2) and χ² = rᵀ Σ⁻¹ r (:class:`_Problem`); the library's levels run before the free parameters' steps, so
+   that every χ² of the loop has it.
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
    sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
    ("null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
@@ -266,12 +270,16 @@ class _Fit:
 
 
 class _Problem:
-    """The whitened least-squares problem over the fitted rows: measured y with standard uncertainty
-    sd, R replicates a simulated mean, the free parameters' Jacobian J (C, Q, P) [quantity unit per
-    parameter unit]. A model's prediction comes with its own simulation variance (one run's), so
-    u² = sd² + var/R; models are compared by their deviance χ² + Σ ln u² (−2 ln L up to a constant)."""
+    """The least-squares problem over the fitted rows: measured y with standard uncertainty sd, R replicates a
+    simulated mean, the free parameters' Jacobian J (C, Q, P) [quantity unit per parameter unit]. A model's
+    prediction comes with its own simulation variance (one run's), so a point's independent uncertainty is
+    u² = sd² + var/R; and the replicate beds' mean runs above or below the ensemble at every condition alike, by
+    ``common`` (Q,) [-] (relative sd of that common offset: :func:`~warpdem.calibration.stats.bed_offsets`' sd over
+    √R), so a quantity's residuals over the fitted conditions have the covariance Σ_q = diag(u²) + κ_q² p pᵀ (p the
+    prediction). Residuals are whitened with Σ_q^(-1/2) (χ² = rᵀ Σ⁻¹ r); models are compared by their deviance
+    χ² + ln det Σ (−2 ln L up to a constant)."""
 
-    def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray, var_floor=0.0):
+    def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray, var_floor=0.0, common=None):
         self.var_floor = var_floor  # (C, Q) or (Q,): the least simulation variance a prediction is given
         self.y = data.values
         self.sd = data.sd
@@ -283,29 +291,62 @@ class _Problem:
         self.mask = mask
         self.n = int(mask.sum())
         self.p_free = jacobian.shape[2]
+        q = self.y.shape[1]
+        self.common = np.zeros(q) if common is None else np.where(np.isfinite(common), np.asarray(common, float), 0.0)
 
     def u(self, var: np.ndarray) -> np.ndarray:
+        """A point's independent standard uncertainty (C, Q) [quantity unit] (the common offset apart)."""
         # an interpolated or shifted variance can fall below what any run gives (to 0 where extrapolated):
         # floored at half the baseline's noise model, the least a real run's shrunk variance can be
         return np.sqrt(self.sd**2 + np.maximum(var, self.var_floor) / self.replicates)
 
+    def marginal_u(self, predicted: np.ndarray, var: np.ndarray) -> np.ndarray:
+        """A point's standard uncertainty with the common offset (C, Q): √(u² + κ² p²) [quantity unit]."""
+        return np.sqrt(self.u(var) ** 2 + (self.common * predicted) ** 2)
+
+    def _whiten(self, a: np.ndarray, predicted: np.ndarray, u: np.ndarray, mask) -> tuple[np.ndarray, float]:
+        """``a`` (C, Q[, P]) already divided by u, whitened for the common offset over each quantity's masked rows
+        (Σ_w = I + v vᵀ with v = κ p / u: its inverse square root I − α v̂ v̂ᵀ, α = 1 − 1/√(1 + |v|²), the symmetric
+        root, which changes each residual least); and ln det Σ_w summed over the quantities."""
+        out = np.array(a, dtype=float, copy=True)
+        log_det = 0.0
+        for q in np.flatnonzero(self.common > 0.0):
+            rows = mask[:, q]
+            if not rows.any():
+                continue
+            v = self.common[q] * predicted[rows, q] / u[rows, q]
+            n2 = float(v @ v)
+            if not n2 > 0.0 or not math.isfinite(n2):
+                continue
+            vh = v / math.sqrt(n2)
+            alpha = 1.0 - 1.0 / math.sqrt(1.0 + n2)
+            block = out[rows, q]
+            out[rows, q] = block - alpha * np.multiply.outer(vh, vh @ block)
+            log_det += math.log1p(n2)
+        return out, log_det
+
     def whitened(self, predicted: np.ndarray, var: np.ndarray, mask=None) -> np.ndarray:
         mask = self.mask if mask is None else mask
-        return ((self.y - predicted) / self.u(var))[mask]
+        u = self.u(var)
+        return self._whiten((self.y - predicted) / u, predicted, u, mask)[0][mask]
 
     def fit_free(self, predicted, var, mask=None) -> tuple[np.ndarray, float, float]:
         """Best linear step of the free parameters for ``predicted`` (at δ = 0); the χ² and deviance left."""
         mask = self.mask if mask is None else mask
         u = self.u(var)
-        delta, rest = stats.least_squares((self.J / u[..., None])[mask], ((self.y - predicted) / u)[mask])
+        r, log_det = self._whiten((self.y - predicted) / u, predicted, u, mask)
+        jw = self._whiten(self.J / u[..., None], predicted, u, mask)[0] if self.p_free else self.J
+        delta, rest = stats.least_squares(jw[mask], r[mask])
         chi2 = float(rest @ rest)
-        return delta, chi2, chi2 + float(np.sum(2.0 * np.log(u[mask])))
+        return delta, chi2, chi2 + float(np.sum(2.0 * np.log(u[mask]))) + log_det
 
-    def chi2(self, predicted, var) -> tuple[float, float]:
+    def chi2(self, predicted, var, mask=None) -> tuple[float, float]:
         """χ² and deviance of a prediction as it is (no free step)."""
-        r = self.whitened(predicted, var)
-        chi2 = float(r @ r)
-        return chi2, chi2 + float(np.sum(2.0 * np.log(self.u(var)[self.mask])))
+        mask = self.mask if mask is None else mask
+        u = self.u(var)
+        r, log_det = self._whiten((self.y - predicted) / u, predicted, u, mask)
+        chi2 = float(np.sum(r[mask] ** 2))
+        return chi2, chi2 + float(np.sum(2.0 * np.log(u[mask]))) + log_det
 
     def shifted(self, predicted: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return predicted + (self.J @ delta if len(delta) else 0.0)
@@ -574,7 +615,20 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                              f"{Q[j]} of condition {c + 1}"
                              f" (sd {math.sqrt(v_base[c, j]):.3g} -> {math.sqrt(var_floor[c, j]):.3g})"
                              for c, j in rose) or "none of them") + " was understated by its first replicates")
-            u_base = np.sqrt(data.sd**2 + np.maximum(v_base, var_floor) / replicates)
+
+    # the library's levels (step 3) run now: with the baseline they measure how far the replicate beds run above or
+    # below one another at every condition alike, and the mean of R beds carries that common offset / sqrt(R) into
+    # every model's prediction (the problem's covariance, :class:`_Problem`)
+    levels = [(e, float(level)) for e in candidates for level in e.levels]
+    try:  # every level of every candidate as one stage (one pool; on a GPU, one batch)
+        level_values = dict(zip(levels, runs.means_many(conditions, replicas, allq,
+                                                        [settings_of(scene, [lv]) for lv in levels], "library")))
+    except RunFailed:  # some level failed: run them one by one to know which
+        level_values = {}
+    sets = [base_all[..., qi]] + [v[..., qi] for v in level_values.values() if v is not None]
+    bed_offset, bed_offset_sd = stats.bed_offsets(sets)
+    offset_sd = stats.common_offset_sd(sets) if bed_offset.size else np.zeros(len(Q))
+    common = np.where(np.isfinite(offset_sd), offset_sd, 0.0) / math.sqrt(replicates)
 
     # 2. baseline, and the free parameters
     jac = np.zeros(y_base.shape + (len(free),))
@@ -584,7 +638,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         steps[path] = h
         shifted, _ = mean_var(simulate({path: float(get_parameter(scene, path)) + h}, f"free-{path}"))
         jac[..., k] = (shifted - y_base) / h
-    problem = _Problem(data, replicates, jac, var_floor=var_floor)
+    problem = _Problem(data, replicates, jac, var_floor=var_floor, common=common)
     N = problem.n
     chi2_before, _ = problem.chi2(y_base, v_base)
     free_values = {p: float(get_parameter(scene, p)) for p in free}
@@ -652,12 +706,6 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         notes.append(f"{effect.name} at {theta:.4g} {effect.unit}: runs failed ({str(exc)[:300]}); its search is "
                      f"limited to {lo:.4g} .. {hi:.4g} {effect.unit}")
 
-    levels = [(e, float(level)) for e in candidates for level in e.levels]
-    try:  # every level of every candidate as one stage (one pool; on a GPU, one batch)
-        level_values = dict(zip(levels, runs.means_many(conditions, replicas, allq,
-                                                        [settings_of(scene, [lv]) for lv in levels], "library")))
-    except RunFailed:  # some level failed: run them one by one to know which
-        level_values = {}
     responses = {}
     for e in list(candidates):
         points = {float(e.off): (y_base, v_base)}
@@ -681,10 +729,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             continue
         responses[e.name] = _Response(e, points, {}, bounds=tuple(limits), replicates=replicates)
 
-    # the beds' offsets common to every condition, over every run set made on the loop's beds (reported: the
-    # intervals below take the conditions' errors as independent and do not include them)
-    sets = [base_all[..., qi]] + [v[..., qi] for v in level_values.values() if v is not None]
-    bed_offset, bed_offset_sd = stats.bed_offsets(sets)
+    # the beds' offsets common to every condition (measured above; in the problem's covariance)
     for j, q in enumerate(Q):
         if bed_offset.size:
             if not math.isfinite(bed_offset_sd[j]):  # a quantity about zero (a side force): no relative offset
@@ -692,6 +737,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             noise[q]["bed_offsets_relative"] = [float(x) for x in bed_offset[:, j]]
             noise[q]["bed_offset_sd_relative"] = float(bed_offset_sd[j])
             noise[q]["bed_offset_run_sets"] = len(sets)
+            noise[q]["common_offset_sd_relative"] = float(offset_sd[j])  # the independent errors' share taken out
+            noise[q]["common_offset_sd_of_mean_relative"] = float(common[j])  # in the likelihood (_Problem)
 
     def on_model(e: Effect, model_pred, model_var) -> _Response:
         """The library response of ``e`` added to a model's prediction (its sensitivity, not its runs)."""
@@ -994,14 +1041,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                      "library explains it" + (" fully" if added else ""))
 
     # parameters of the final model
-    if added and bed_offset.size and np.any(np.isfinite(bed_offset_sd)):
-        notes.append("the intervals take the conditions' errors as independent; the replicate beds also run above or "
-                     "below one another at every condition alike (" + ", ".join(
-                         f"{q} by {100 * bed_offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q)
-                         if math.isfinite(bed_offset_sd[j]))
-                     + f", {len(sets)} run sets), which they do not include: their mean's common offset, about that "
-                     f"/ sqrt({replicates}), moves a parameter that scales every force by more than its interval says "
-                     "(and so do the measured data's own beds, if the data are engine-made)")
+    if np.any(common > 0.0):
+        notes.append("the replicate beds run above or below one another at every condition alike (" + ", ".join(
+            f"{q} by {100 * offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q) if common[j] > 0.0)
+            + f", the runs' independent errors taken out; {len(sets)} run sets): the mean of {replicates} beds carries "
+            f"that / sqrt({replicates}) into every prediction alike, a common offset that chi2, the BIC and the "
+            "intervals include (the measured data's own offset, that of their beds if engine-made, they do not)")
     parameters = {}
     for effect, value in added:
         fit = next(f for f in fits_report if f["effect"] == effect.name and f["value"] == value)
@@ -1021,15 +1066,24 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     rows = data.fitted
     held = np.flatnonzero(data.holdout)
     mask_fit = problem.mask
-    before = stats.errors(np.where(mask_fit, data.values, np.nan), y_base, u_base, Q)
-    after = stats.errors(np.where(mask_fit, data.values, np.nan), model_pred, u, Q, parameters=model_k)
+    def chi2_of(pred, var, mask) -> dict:  # per quantity, with the common offset (the problem's covariance)
+        return {q: problem.chi2(pred, var, mask & (np.arange(len(Q)) == j)[None, :])[0] for j, q in enumerate(Q)}
+
+    # a point's standard uncertainty as the report shows it: with the common offset (its error bars, MAPE aside)
+    u_shown, u_base_shown = problem.marginal_u(model_pred, model_var), problem.marginal_u(y_base, v_base)
+    before = stats.errors(np.where(mask_fit, data.values, np.nan), y_base, u_base_shown, Q,
+                          chi2=chi2_of(y_base, v_base, mask_fit))
+    after = stats.errors(np.where(mask_fit, data.values, np.nan), model_pred, u_shown, Q, parameters=model_k,
+                         chi2=chi2_of(model_pred, model_var, mask_fit))
     heldout = {}
     if len(held):
         hm = np.zeros_like(mask_fit)
         hm[held] = np.isfinite(data.values[held])
         heldout = {"rows": [int(i) for i in held],
-                   "before": stats.errors(np.where(hm, data.values, np.nan), y_base, u_base, Q),
-                   "after": stats.errors(np.where(hm, data.values, np.nan), model_pred, u, Q)}
+                   "before": stats.errors(np.where(hm, data.values, np.nan), y_base, u_base_shown, Q,
+                                          chi2=chi2_of(y_base, v_base, hm)),
+                   "after": stats.errors(np.where(hm, data.values, np.nan), model_pred, u_shown, Q,
+                                         chi2=chi2_of(model_pred, model_var, hm))}
     cross = {"null_model_rmse": loo_null, "final_model_rmse": model_loo,
              "what": "leave-one-condition-out RMS of the whitened error (1 = at the noise)"}
     ranking_out = [dict(r) for r in ranking]
@@ -1049,7 +1103,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         noise=noise, residual_structure=structure[:6], runs=len(runs.runs_used), runs_made=runs.runs_made,
         wall_s=time.perf_counter() - start, dem_wall_s=runs.wall_time(), notes=notes, design=design, folder=out,
         calibrated_scene=calibrated, consistent_ranges=consistent_ranges,
-        tables={"measured": data.values, "u": u, "u_before": u_base, "before": y_base, "after": model_pred,
+        tables={"measured": data.values, "u": u_shown, "u_before": u_base_shown, "before": y_base, "after": model_pred,
                 "null": null_pred, "rows": rows})
     result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
     after = result.mohr_coulomb.get("after")

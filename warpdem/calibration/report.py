@@ -168,7 +168,11 @@ def _markdown(r: dict, pngs: list) -> str:
                      f"(of a mean {_fmt(n['simulation_sd_of_mean'])}); measured sd "
                      f"{_fmt(n['measured_sd_mean'])}"
                      + (f"; the beds' offsets common to every condition {_fmt(100 * n['bed_offset_sd_relative'])} % sd"
-                        if n.get("bed_offset_sd_relative") is not None else ""))
+                        if n.get("bed_offset_sd_relative") is not None else "")
+                     + (f" ({_fmt(100 * n['common_offset_sd_relative'])} % with the independent errors' share taken "
+                        f"out; in chi2 and the intervals as the mean's common offset, "
+                        f"{_fmt(100 * n['common_offset_sd_of_mean_relative'])} %)"
+                        if n.get("common_offset_sd_of_mean_relative") is not None else ""))
     if r["notes"]:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]
     if pngs:

@@ -13,7 +13,7 @@ import warnings
 import numpy as np
 
 __all__ = ["chi2_sf", "least_squares", "errors", "residual_structure", "consistent_with_noise", "noise_model",
-           "bed_offsets"]
+           "bed_offsets", "common_offset_sd"]
 
 
 def _gamma_q(a: float, x: float) -> float:
@@ -141,6 +141,32 @@ def _bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
     return offsets, offsets.std(axis=0, ddof=1)
 
 
+def common_offset_sd(run_sets: list) -> np.ndarray:
+    """The sd of a bed's common offset [-] per quantity (how far one replicate bed runs above or below the ensemble at
+    every condition alike, relative): the sd over the beds of :func:`bed_offsets`, less what the runs' independent
+    errors give it. A bed's offset in one set is the mean over C conditions of its relative deviations from the set's
+    replicate mean, so its independent part has the variance of one run's relative deviation over C, and over S sets
+    over C S; the sample variance of the R offsets (ddof 1) is σ_off² plus that, which is taken out (floored at 0).
+    NaN where :func:`bed_offsets` gives NaN; empty where it gives none."""
+    offsets, sd = bed_offsets(run_sets)
+    if not sd.size:
+        return sd
+    rel_var, cells = [], 0
+    for values in run_sets:
+        v = np.asarray(values, float)
+        if v.ndim != 3 or v.shape[1] < 2:
+            continue
+        mean = v.mean(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel_var.append(v.var(axis=1, ddof=1) / mean**2)  # (C, Q): one run's relative variance
+        cells += v.shape[0]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        per_run = np.nanmean(np.concatenate(rel_var, axis=0), axis=0)  # (Q,)
+    independent = per_run / max(cells, 1)
+    return np.sqrt(np.maximum(sd**2 - independent, 0.0))
+
+
 def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """The linear step δ minimising |residual − J δ|² and the residual left (both whitened)."""
     if jacobian.size == 0:
@@ -149,12 +175,13 @@ def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarra
     return delta, residual - jacobian @ delta
 
 
-def errors(measured: np.ndarray, simulated: np.ndarray, u: np.ndarray, quantities: list, *, parameters: int = 0
-           ) -> dict:
+def errors(measured: np.ndarray, simulated: np.ndarray, u: np.ndarray, quantities: list, *, parameters: int = 0,
+           chi2: dict | None = None) -> dict:
     """Per quantity: MAPE [%], RMSE and bias [quantity's unit], χ²/dof, and the points it is over.
 
     ``measured``, ``simulated``, ``u``: (rows, quantities); NaN measured values are skipped.
     ``parameters``: fitted parameters, shared out over the quantities by their share of the points.
+    ``chi2``: quantity -> its χ² where the points' errors are correlated (the loop's common offset); else Σ (d/u)².
     """
     out = {}
     total = int(np.isfinite(measured).sum())
@@ -166,11 +193,11 @@ def errors(measured: np.ndarray, simulated: np.ndarray, u: np.ndarray, quantitie
         diff = s - m
         with np.errstate(divide="ignore", invalid="ignore"):
             rel = np.abs(diff) / np.abs(m)
-        chi2 = float(np.sum((diff / w) ** 2))
+        chi2_q = float(chi2[q]) if chi2 and q in chi2 else float(np.sum((diff / w) ** 2))
         dof = ok.sum() - parameters * ok.sum() / max(total, 1)
         out[q] = {"mape_pct": float(100.0 * np.mean(rel[np.isfinite(rel)])) if np.isfinite(rel).any() else None,
                   "rmse": float(np.sqrt(np.mean(diff**2))), "bias": float(np.mean(diff)),
-                  "chi2_per_dof": float(chi2 / dof) if dof > 0 else None, "chi2": chi2, "points": int(ok.sum())}
+                  "chi2_per_dof": float(chi2_q / dof) if dof > 0 else None, "chi2": chi2_q, "points": int(ok.sum())}
     return out
 
 
