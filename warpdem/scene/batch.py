@@ -126,10 +126,11 @@ def _run(scenes, folders, device, previews, progress):
     first = scenes[0]
     builder = model_builder(first, beds[0].positions, beds[0].radii, velocities=beds[0].velocities,
                             angular_velocities=beds[0].angular_velocities, open_start=first.bin.open_start,
-                            layers=run_layers(first, beds[0]))
-    for b in beds[1:]:  # each world's bed in its own layers (the layers' materials are the scenes' own)
+                            layers=run_layers(first, beds[0], surfaces[0][0] if surfaces[0] else None))
+    for k, b in enumerate(beds[1:], 1):  # each world's bed in its own layers (the layers' materials are the scenes')
         builder.begin_world()
-        builder.add_particles(b.positions, b.radii, particle_materials(first, run_layers(first, b)),
+        own_surface = surfaces[k][0] if surfaces[k] else None
+        builder.add_particles(b.positions, b.radii, particle_materials(first, run_layers(first, b, own_surface)),
                               velocities=b.velocities, angular_velocities=b.angular_velocities)
     model = builder.finalize(device)
     groups = [ToolGroup([tools[k][j] for k in range(len(scenes))], name=f"tools{j}") for j in range(len(first.tools))]

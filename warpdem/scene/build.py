@@ -215,13 +215,14 @@ def _settle(scene: Scene, positions, radii, friction, *, device=None, progress=N
 
 def _settle_in_layers(scene: Scene, uniform: Bed, *, device=None, progress=None) -> Bed:
     """``uniform`` (the bed settled as one soil) with each particle in its depth's layer of the soil profile
-    (:func:`warpdem.scene.profile.particle_layers` on its surface), settled again for ``profile.settle_time`` with the
-    layers' values, so that the tool run starts from a bed at rest in its profile (switched on at rest, the
-    attraction pulls the contacts to their new equilibrium and past it)."""
+    (:func:`warpdem.scene.profile.particle_layers` below :func:`~warpdem.scene.profile.layer_surface`), settled again
+    for ``profile.settle_time`` with the layers' values, so that the tool run starts from a bed at rest in its profile
+    (switched on at rest, the attraction pulls the contacts to their new equilibrium and past it)."""
     from ..engine.simulation import Simulation
-    from .profile import particle_layers, profile_settle_time
+    from .profile import layer_surface, particle_layers, profile_settle_time
 
-    layers = particle_layers(scene, uniform.positions, uniform.surface)
+    layers = particle_layers(scene, uniform.positions,
+                             layer_surface(scene, uniform.positions, uniform.radii, uniform.surface))
     steps = int(round(profile_settle_time(scene) / scene.run.dt))
     settling = dataclasses.replace(scene, tools=[], bonds=None)
     model = model_builder(settling, uniform.positions, uniform.radii, velocities=uniform.velocities,
@@ -395,7 +396,7 @@ def build_simulation(scene: Scene, bed: Bed, *, device=None, state: dict | None 
     bed = bed.without(remove)
     builder = model_builder(scene, bed.positions, bed.radii, velocities=bed.velocities,
                             angular_velocities=bed.angular_velocities, open_start=scene.bin.open_start,
-                            layers=run_layers(scene, bed))
+                            layers=run_layers(scene, bed, surfaces[0] if surfaces else None))
     model = builder.finalize(device)
     saved_slots = None if state is None or "bond_partner" not in state else state["bond_partner"].shape[0]
     bonds = make_bonds(scene, capacity=saved_slots)

@@ -2,7 +2,8 @@
 depth below the settled bed's surface, as layers of the soil that differ in their values.
 
 The bed settles as one uniform soil (that bed is shared with the scene without a profile); then particle i, whose
-centre lies at depth z_i = surface - z_centre [m], joins layer
+centre lies at depth z_i = surface - z_centre [m] below the surface the scene's first tool counts its depth from (its
+``depth_from``, :func:`layer_surface`: a tool at depth d cuts the layer at depth d), joins layer
 
     l_i = clip(floor(z_i / h), 0, L - 1),   L = ceil(bin.height / h)
 
@@ -35,7 +36,7 @@ from .file_bed import bed_radius_range
 from .tree import Scene
 
 __all__ = ["layer_thickness", "layer_count", "layer_names", "layer_energy_density", "particle_layers", "run_layers",
-           "profile_settle_time", "add_profile_materials", "particle_materials", "describe"]
+           "layer_surface", "profile_settle_time", "add_profile_materials", "particle_materials", "describe"]
 
 COHESION = COHESION_ENERGY_DENSITY.name  # the pair property the profile changes (SJKR's k)
 
@@ -86,19 +87,39 @@ def particle_layers(scene: Scene, positions, surface: float) -> np.ndarray:
     return np.clip(np.floor(depth / layer_thickness(scene)), 0, layer_count(scene) - 1).astype(np.int32)
 
 
-def run_layers(scene: Scene, bed) -> np.ndarray | None:
+def layer_surface(scene: Scene, positions, radii, top: float) -> float:
+    """The surface [m] the profile's depths count from: the one the scene's first tool counts its depth from (its
+    ``depth_from``, :func:`warpdem.scene.placement.tool_surfaces` of the bed of ``positions`` (N, 3) [m] and ``radii``
+    (N,) [m], ``top`` the bed's 99th percentile of the tops [m]), so that a tool at depth d cuts the layer at depth d;
+    without tools the column tops over the whole bed (the default rule, :func:`warpdem.measure.soil.soil_surface`).
+    On the CI blade (``bed_top``) that is ``top`` itself; with the default ``bed`` the column tops lie about 0.6 of a
+    radius below it there (tools/BENCHMARKS.md 2026-12-24)."""
+    from .placement import tool_surfaces
+
+    if scene.tools:
+        return float(tool_surfaces(scene, positions, radii, top)[0])
+    from ..measure.soil import soil_surface
+
+    return float(soil_surface(np.asarray(positions, dtype=np.float64).reshape(-1, 3),
+                              np.asarray(radii, dtype=np.float64).reshape(-1)))
+
+
+def run_layers(scene: Scene, bed, surface: float | None = None) -> np.ndarray | None:
     """The layer of each particle of ``bed`` (a :class:`warpdem.scene.build.Bed`) for the tool run: None for a
-    uniform soil; the bed's own where it settled in this scene's layers; else each centre's depth's layer below the
-    bed's surface (:func:`particle_layers`): a bed that settled as the uniform soil, as a sweep's or the calibration
-    loop's runs share the scene's own bed (``share_bed``), the profile then switched on as the tools start, as
-    every other contact-law value of theirs is."""
+    uniform soil; the bed's own where it settled in this scene's layers; else each centre's depth's layer below
+    ``surface`` [m] (default :func:`layer_surface` of ``bed``; the run passes the surface its first tool was placed on,
+    found before the tools carved the bed) (:func:`particle_layers`): a bed that settled as the uniform soil, as a
+    sweep's or the calibration loop's runs share the scene's own bed (``share_bed``), the profile then switched on as
+    the tools start, as every other contact-law value of theirs is."""
     if not scene.profile.active:
         return None
     layers = getattr(bed, "layers", None)
     if layers is not None and len(layers) == len(bed.positions) and (len(layers) == 0 or
                                                                      int(layers.max()) < layer_count(scene)):
         return np.asarray(layers, dtype=np.int32)
-    return particle_layers(scene, bed.positions, bed.surface)
+    if surface is None:
+        surface = layer_surface(scene, bed.positions, bed.radii, bed.surface)
+    return particle_layers(scene, bed.positions, surface)
 
 
 def describe(scene: Scene, layers) -> dict:

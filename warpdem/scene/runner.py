@@ -338,7 +338,8 @@ def _report(scene: Scene, sim, bed, bonds, *, frames: int, steps_per_frame: int,
     if scene.profile.active:
         from .profile import describe, run_layers
 
-        report["profile"] = describe(scene, run_layers(scene, bed))
+        surfaces = report.get("tool_surfaces_m") or [None]
+        report["profile"] = describe(scene, run_layers(scene, bed, surfaces[0]))
     if "porosity" in run.measurements:
         report.update(_porosity_report(scene, bed, sim.positions() if positions is None else positions))
     return report
