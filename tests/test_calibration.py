@@ -56,13 +56,14 @@ def _loop(data, cache, out, fit_top=1, **options):
 
 # effect -> (its parameter path, the data-generating value): none of the values is a level of the library.
 # At this scale (about 1,300 spheres, 10-30 % noise between realisations) these four are found and recovered
-# (2026-12-24 evening, the noise relative to the force, warpdem.calibration.stats.noise_model, and the loop's beds'
-# common offset in the covariance, warpdem.calibration.loop._Problem): rolling resistance 0.1890 (chi2 15.9 for 15
-# dof), cohesion 1.189e6 (7.4), rate 1.2523 Pa s (14.0), soil friction 0.2334 (11.4, +17 %), each truth inside its 68 %
-# interval but soil friction's; with the independent errors alone before it 0.1933 (11.0), 1.204e6 (16.6), 1.3105
-# (29.5, p 0.014), 0.2227 (15.4). The same data with another draw of the added noise (seed 1, tools/BENCHMARKS.md):
-# 0.2048, 1.1665e6, 1.1264 (-13 %, reported indistinguishable from cohesion), 0.2352 (+18 %); before 0.2156,
-# 1.1965e6, 1.2634, 0.25 (+25 %).
+# (2026-12-24, the simulation noise modelled as relative to the force, warpdem.calibration.stats.noise_model:
+# rolling resistance 0.1933 (chi2 11.0 for 15 dof), cohesion 1.204e6 (16.6), rate 1.3105 Pa s (29.5, p 0.014), soil
+# friction 0.2227 (15.4), each truth inside its 68 % interval but soil friction's; with the pooled variance before
+# it 0.1879 (chi2 29.7, p 0.013), 1.266e6 (3.5), 1.266 (14.1), 0.2063 (9.6), three truths outside. The same data
+# with another draw of the added noise (seed 1, tools/BENCHMARKS.md): 0.2156, 1.1965e6, 1.2634, 0.25 (+25 %); with
+# the pooled variance 0.2055, 1.265e6, rate taken for cohesion, 0.2369). With the loop's beds' common offset in the
+# likelihood (calibrate's common_offset, off by default; tools/BENCHMARKS.md 2026-12-24 evening): seed 0 0.1995,
+# 1.222e6, 1.1445 (-12 %), 0.2269; seed 1 0.2141, rate taken for cohesion (reported indistinguishable), 1.2949, 0.2350.
 # Measured and not passing here (tools/BENCHMARKS.md): soil-tool adhesion (even 8e6 J/m^3), soil friction 0.3 or
 # 0.35 and soil-tool friction 0.3 leave residuals within the noise (nothing_to_add); capillary cohesion (liquid content
 # 0.1) barely above it (unexplained). Soil-tool friction 0.2 passes too (0.227, reported indistinguishable from

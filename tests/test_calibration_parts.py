@@ -148,9 +148,10 @@ def test_bed_offsets_common_to_every_condition_are_found():
 def test_common_offset_sd_takes_the_independent_noise_out():
     # the reference: beds drawn with a known common offset (sd 4 %, the CI blade's) and 10 % independent noise, 3
     # beds, 8 conditions, 2 or 22 run sets, 2,000 draws: the mean of the estimated offset variance within 15 % of
-    # 0.04² (it is an unbiased estimate less its floor at 0); with no common part, bed_offsets' variance is the
-    # noise's (0.1² / 8 S on average), which common_offset_sd takes out but for its floor: s² of 3 beds is σ² X / 2
-    # with X ~ χ²(2), and E[max(s² − σ², 0)] = σ² E[max(X/2 − 1, 0)] = σ² / e (within 15 %)
+    # 0.04² (an unbiased estimate but for its floor at 0); with no common part, bed_offsets' variance is the noise's
+    # (0.1² / 8 S on average), which common_offset_sd takes out but for its floor: s² of 3 beds is σ² X / 2 with
+    # X ~ χ²(2), and E[max(s² − σ², 0)] = σ² E[max(X/2 − 1, 0)] = σ² / e (within 15 %; the estimate's division by
+    # 1 − 1/(8 S) adds 6 % at S = 2)
     rng = np.random.default_rng(7)
     means = rng.uniform(5.0, 25.0, size=(8, 1))
     for sets_count in (2, 22):
@@ -171,9 +172,10 @@ def test_common_offset_sd_takes_the_independent_noise_out():
 
 
 def test_problem_whitens_with_the_common_offset_as_the_full_covariance_does():
-    # the reference: the explicit covariance of a quantity's residuals, diag(u²) + κ² p pᵀ, inverted by numpy: χ²
-    # = rᵀ Σ⁻¹ r, the deviance χ² + ln det Σ, the free step (Jᵀ Σ⁻¹ J)⁻¹ Jᵀ Σ⁻¹ r, per quantity and summed; one
-    # point left out (a mask) is whitened over the rest alone; a single point's error is its marginal one
+    # the reference: the explicit covariance of a quantity's residuals, diag(u² − c²) + c cᵀ with c = κ p (u² = sd² +
+    # var/R, the point's whole uncertainty, of which c² is the part every condition shares), inverted by numpy: χ² =
+    # rᵀ Σ⁻¹ r, the deviance χ² + ln det Σ, the free step (Jᵀ Σ⁻¹ J)⁻¹ Jᵀ Σ⁻¹ r, per quantity and summed; one point
+    # left out (a mask) is whitened over the rest alone; a single point's error is r / u
     from types import SimpleNamespace
 
     from warpdem.calibration.loop import _Problem
@@ -185,39 +187,47 @@ def test_problem_whitens_with_the_common_offset_as_the_full_covariance_does():
     sd = 0.05 * np.abs(y)
     var = (0.1 * pred) ** 2
     J = rng.normal(size=(C, Q, P)) * pred[..., None]
-    common = np.array([0.03, 0.05])
+    common = np.array([0.03, 0.05])  # below √(0.9 × 0.1² / 3) = 0.055: c is κ p itself
     data = SimpleNamespace(values=y, sd=sd, fitted=np.arange(C))
     problem = _Problem(data, 3, J, common=common)
     mask = np.ones((C, Q), bool)
     mask[2, 1] = False
     u = np.sqrt(sd**2 + var / 3)
+
+    def sigma(q, rows):
+        c = common[q] * pred[rows, q]
+        return np.diag(u[rows, q] ** 2 - c**2) + np.outer(c, c)
+
     chi2_ref = dev_ref = 0.0
     a_ref, b_ref = np.zeros((P, P)), np.zeros(P)
     for q in range(Q):
         rows = mask[:, q]
-        cov = np.diag(u[rows, q] ** 2) + common[q] ** 2 * np.outer(pred[rows, q], pred[rows, q])
-        inv = np.linalg.inv(cov)
+        inv = np.linalg.inv(sigma(q, rows))
         r = (y - pred)[rows, q]
         chi2_ref += r @ inv @ r
-        dev_ref += r @ inv @ r + np.linalg.slogdet(cov)[1]
+        dev_ref += r @ inv @ r + np.linalg.slogdet(sigma(q, rows))[1]
         a_ref += J[rows, q].T @ inv @ J[rows, q]
         b_ref += J[rows, q].T @ inv @ r
     chi2, dev = problem.chi2(pred, var, mask)
     assert chi2 == pytest.approx(chi2_ref, rel=1e-10) and dev == pytest.approx(dev_ref, rel=1e-10)
     delta_ref = np.linalg.solve(a_ref, b_ref)
-    r_left = [((y - pred - J @ delta_ref)[mask[:, q], q]) for q in range(Q)]
-    chi2_left_ref = sum(r @ np.linalg.inv(np.diag(u[mask[:, q], q] ** 2) + common[q] ** 2 * np.outer(
-        pred[mask[:, q], q], pred[mask[:, q], q])) @ r for q, r in enumerate(r_left))
+    chi2_left_ref = 0.0
+    for q in range(Q):
+        r = (y - pred - J @ delta_ref)[mask[:, q], q]
+        chi2_left_ref += r @ np.linalg.solve(sigma(q, mask[:, q]), r)
     delta, chi2_left, _ = problem.fit_free(pred, var, mask)
     assert delta == pytest.approx(delta_ref, rel=1e-9) and chi2_left == pytest.approx(chi2_left_ref, rel=1e-9)
     one = np.zeros((C, Q), bool)
     one[4] = True
-    marginal = (y - pred)[4] / np.sqrt(u[4] ** 2 + (common * pred[4]) ** 2)
-    assert np.allclose(np.abs(problem.whitened(pred, var, one)), np.abs(marginal), rtol=1e-12)
-    assert problem.marginal_u(pred, var)[4] == pytest.approx(np.sqrt(u[4] ** 2 + (common * pred[4]) ** 2))
+    assert np.allclose(np.abs(problem.whitened(pred, var, one)), np.abs((y - pred)[4] / u[4]), rtol=1e-12)
+    assert np.allclose(problem.u(var), u, rtol=1e-12)
     # without the common offset: the independent errors' χ² as before
     plain = _Problem(data, 3, J)
     assert plain.chi2(pred, var)[0] == pytest.approx(float(np.sum(((y - pred) / u) ** 2)), rel=1e-12)
+    # a common part larger than a point's simulation variance allows is capped at 0.9 of it (the rest independent)
+    big = _Problem(data, 3, J, common=np.array([0.5, 0.5]))
+    d, c = big._scales(pred, var)
+    assert np.allclose(c**2, 0.9 * var / 3) and np.allclose(d**2 + c**2, u**2)
 
 
 def test_residual_structure_names_the_factor_it_follows():
@@ -667,19 +677,22 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     assert not any(set(i["effects"]) == {"rolling_resistance", "soil_friction"} for i in both.indistinguishable)
 
 
-def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monkeypatch):
+@pytest.mark.parametrize("common_offset", [False, True])
+def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monkeypatch, common_offset):
     """Data the model as given fits (the analytic response of _analytic_loop at mu_r = 0, known to 0.2 %): the
     verdict is nothing_to_add, and the report says how far each candidate could go and still fit as well (deviance
     within 4 of the model as given). The reference for rolling friction, independent of the loop's search: between
     its levels 0 and 0.1 the interpolated response is the chord, draught and vertical force rising by 0.4 theta and
     0.2 theta of their values, so the deviance rises by theta^2 s^T Sigma^-1 s per quantity, with s those slopes
-    times the values and Sigma the residuals' covariance, diag(u^2) + kappa^2 p p^T (u the points' independent
-    uncertainty, kappa the common offset of the beds' mean the report gives, p the prediction), inverted by numpy:
+    times the values and Sigma the residuals' covariance: diag(u^2) (the default), or with ``common_offset``
+    diag(u^2 - kappa^2 p^2) + kappa^2 p p^T (u the points' whole
+    uncertainty the report gives, of which kappa p is shared: kappa the common offset of the beds' mean, p the
+    prediction), inverted by numpy:
     the edge is 2 / sqrt(sum over the quantities of s^T Sigma^-1 s) (within 2 %: u itself grows with the force, and
     the deviance holds ln det Sigma, together below 1 % at that edge). Cohesion, which
     changes nothing here, is left open over every simulated value, and its edge is the last simulated value, not
     the data."""
-    result = _analytic_loop(tmp_path, monkeypatch, 0.0)
+    result = _analytic_loop(tmp_path, monkeypatch, 0.0, common_offset=common_offset)
     assert result.verdict == "nothing_to_add", (result.verdict, result.design["chi2_null"])
     ranges = {c["effect"]: c for c in result.consistent_ranges}
     rolling = ranges["rolling_resistance"]
@@ -687,12 +700,13 @@ def test_what_data_the_model_already_fits_leave_open_is_reported(tmp_path, monke
     slopes = values * np.array([0.4, 0.2])  # d(value)/d(theta) of draught, vertical on the chord 0 - 0.1
     information = 0.0
     for j, q in enumerate(("draught", "vertical")):
-        kappa = result.noise[q]["common_offset_sd_of_mean_relative"]
+        kappa = result.noise[q]["common_offset_sd_of_mean_relative"] if common_offset else 0.0
+        assert result.noise[q]["common_offset_in_likelihood"] is common_offset
         p = result.tables["null"][:, j]
-        u_independent2 = result.tables["u"][:, j] ** 2 - (kappa * p) ** 2  # the report's u holds the common part
-        sigma = np.diag(u_independent2) + kappa**2 * np.outer(p, p)
+        u2 = result.tables["u"][:, j] ** 2  # a point's whole uncertainty; κ p the part all conditions share
+        assert np.all((kappa * p) ** 2 < u2)
+        sigma = np.diag(u2 - (kappa * p) ** 2) + kappa**2 * np.outer(p, p)
         information += float(slopes[:, j] @ np.linalg.solve(sigma, slopes[:, j]))
-    assert all(result.noise[q]["common_offset_sd_of_mean_relative"] > 0 for q in ("draught", "vertical"))
     edge = 2.0 / math.sqrt(information)
     assert rolling["consistent"][0] == 0.0 and rolling["lower_edge"] == "plausible range", rolling
     assert abs(rolling["consistent"][1] - edge) <= 0.02 * edge, (rolling, edge)
@@ -764,9 +778,8 @@ def test_the_value_reported_lies_inside_its_interval(tmp_path, monkeypatch):
     the last run of the fit, made when its evaluations ran out, moved the interpolated optimum away from itself
     (cross-code data: rolling friction kept at 0.1943 with an interval 0.1956 .. 0.2008). The value reported is the
     simulated value inside the interval nearest the optimum, and a note says which run it replaced; the reference is
-    the construction (the data made at mu_r = 0.15). The beds shift nothing here (``bed_spread`` 0): their common
-    offset would widen the interval past the runs' scatter, and the case is that of an interval narrower than it."""
-    result = _analytic_loop(tmp_path, monkeypatch, 0.15, jitter=0.004, bed_spread=0.0)
+    the construction (the data made at mu_r = 0.15)."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.15, jitter=0.004)
     assert result.verdict == "effect_added", result.verdict
     fitted = result.parameters["soil.rolling_friction"]
     lo, hi = fitted["interval"]

@@ -28,6 +28,9 @@ def add_parser(sub) -> None:
     p.add_argument("--fit-top", type=int, default=3, metavar="N",
                    help="candidates fitted with real runs: the N leading ones by their interpolated ΔBIC, and every "
                         "other within the BIC margin of the best (default 3; fewer cost fewer runs)")
+    p.add_argument("--common-offset", action="store_true",
+                   help="take the replicate beds' offset common to every condition into chi2, the BIC and the "
+                        "intervals (off by default: measured worse on the CI blade's data; docs/calibration.md)")
     p.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
     p.add_argument("--workers", type=int, default=1, help="local worker processes (0: in this process; default 1)")
     p.add_argument("--scheduler", help="address of a running Dask scheduler (needs warpdem[dask])")
@@ -72,7 +75,8 @@ def _calibrate(args) -> int:
                            settings=settings, window=window,
                            replicates=args.replicates, fit_top=args.fit_top, device=args.device, workers=args.workers,
                            scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite,
-                           recheck_outliers=args.recheck_outliers, progress=progress)
+                           recheck_outliers=args.recheck_outliers, common_offset=args.common_offset,
+                           progress=progress)
     except (CalibrationError, EffectError) as exc:
         raise SceneError([str(exc)], source="warpdem calibrate") from None
     except (RunFailed, RunBroken, WorkerDied) as exc:

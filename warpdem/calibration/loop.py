@@ -14,13 +14,14 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    point is the replicate variance, shrunk half-way to its quantity's noise model over the conditions
    (s² = ½(s_c² + t_c), t_c = b² ȳ_c², one relative sd, or the pooled variance, whichever the replicate variances
    make the more likely: a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`);
-   a measured point's independent standard uncertainty is u = √(u_meas² + s²/R). A replicate bed also runs above or
-   below the others at every condition alike: the sd of that common offset, measured over the baseline's and the
-   library's run sets (:func:`~warpdem.calibration.stats.common_offset_sd`, the independent errors' share taken
-   out), over √R is the relative error κ that the mean of R beds carries into every prediction alike, so a
-   quantity's residuals have the covariance Σ = diag(u²) + κ² p pᵀ (p the prediction). Residuals are whitened with
-   Σ^(-1/2) and χ² = rᵀ Σ⁻¹ r (:class:`_Problem`); the library's levels run before the free parameters' steps, so
-   that every χ² of the loop has it.
+   a measured point's standard uncertainty is u = √(u_meas² + s²/R). A replicate bed also runs above or below the
+   others at every condition alike: the sd of that common offset, measured over the baseline's and the library's
+   run sets (:func:`~warpdem.calibration.stats.common_offset_sd`, the independent errors' share taken out), over √R
+   is the relative error κ that the mean of R beds carries into every prediction alike, part of s²/R; so a
+   quantity's residuals have the covariance Σ = diag(u² − c²) + c cᵀ, c = κ p (p the prediction), and
+   χ² = rᵀ Σ⁻¹ r (:class:`_Problem`), with ``common_offset`` (off by default: measured worse on the CI blade's data,
+   docs/calibration.md); the library's levels run before the free parameters' steps, so that every model's χ² can
+   have it (the outlier recheck and the residual's structure read single points: u). It is reported either way.
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
    sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
    ("null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
@@ -272,12 +273,17 @@ class _Fit:
 class _Problem:
     """The least-squares problem over the fitted rows: measured y with standard uncertainty sd, R replicates a
     simulated mean, the free parameters' Jacobian J (C, Q, P) [quantity unit per parameter unit]. A model's
-    prediction comes with its own simulation variance (one run's), so a point's independent uncertainty is
-    u² = sd² + var/R; and the replicate beds' mean runs above or below the ensemble at every condition alike, by
-    ``common`` (Q,) [-] (relative sd of that common offset: :func:`~warpdem.calibration.stats.bed_offsets`' sd over
-    √R), so a quantity's residuals over the fitted conditions have the covariance Σ_q = diag(u²) + κ_q² p pᵀ (p the
-    prediction). Residuals are whitened with Σ_q^(-1/2) (χ² = rᵀ Σ⁻¹ r); models are compared by their deviance
-    χ² + ln det Σ (−2 ln L up to a constant)."""
+    prediction comes with its own simulation variance (one run's, over the R replicate beds), so a point's standard
+    uncertainty is u² = sd² + var/R. Part of var/R is shared by every condition: the replicate beds' mean runs above
+    or below the ensemble at every condition alike, by ``common`` (Q,) [-] (the relative sd of that offset of the
+    mean, :func:`~warpdem.calibration.stats.common_offset_sd` over √R). So a quantity's residuals over the fitted
+    conditions have the covariance Σ = diag(u² − c²) + c cᵀ, c = κ p (p the prediction; each c_i at most
+    √(0.9 var_i/R), the common part never more than the point's simulation variance); the marginal of a point is
+    u² as before. Residuals are whitened to r_w = (I − α v̂ v̂ᵀ) D^(-1/2) r (D = diag(u² − c²), v = D^(-1/2) c, α =
+    1 − 1/√(1 + |v|²)), so χ² = |r_w|² = rᵀ Σ⁻¹ r; models are compared by their deviance χ² + ln det Σ (−2 ln L up
+    to a constant)."""
+
+    COMMON_SHARE_MAX = 0.9  # the most of a point's simulation variance var/R its common part may take
 
     def __init__(self, data: MeasuredData, replicates: int, jacobian: np.ndarray, var_floor=0.0, common=None):
         self.var_floor = var_floor  # (C, Q) or (Q,): the least simulation variance a prediction is given
@@ -295,30 +301,38 @@ class _Problem:
         self.common = np.zeros(q) if common is None else np.where(np.isfinite(common), np.asarray(common, float), 0.0)
 
     def u(self, var: np.ndarray) -> np.ndarray:
-        """A point's independent standard uncertainty (C, Q) [quantity unit] (the common offset apart)."""
+        """A point's standard uncertainty (C, Q) [quantity unit]: √(sd² + var/R), its common part included."""
         # an interpolated or shifted variance can fall below what any run gives (to 0 where extrapolated):
         # floored at half the baseline's noise model, the least a real run's shrunk variance can be
-        return np.sqrt(self.sd**2 + np.maximum(var, self.var_floor) / self.replicates)
+        return np.sqrt(self.sd**2 + self._sim_var(var))
 
-    def marginal_u(self, predicted: np.ndarray, var: np.ndarray) -> np.ndarray:
-        """A point's standard uncertainty with the common offset (C, Q): √(u² + κ² p²) [quantity unit]."""
-        return np.sqrt(self.u(var) ** 2 + (self.common * predicted) ** 2)
+    def _sim_var(self, var: np.ndarray) -> np.ndarray:
+        return np.maximum(var, self.var_floor) / self.replicates
 
-    def _whiten(self, a: np.ndarray, predicted: np.ndarray, u: np.ndarray, mask) -> tuple[np.ndarray, float]:
-        """``a`` (C, Q[, P]) already divided by u, whitened for the common offset over each quantity's masked rows
-        (Σ_w = I + v vᵀ with v = κ p / u: its inverse square root I − α v̂ v̂ᵀ, α = 1 − 1/√(1 + |v|²), the symmetric
-        root, which changes each residual least); and ln det Σ_w summed over the quantities."""
+    def _scales(self, predicted: np.ndarray, var: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(d, c), both (C, Q) [quantity unit]: the independent part of a point's uncertainty and its common part
+        (d² + c² = u²)."""
+        sim = self._sim_var(var)
+        c = np.sign(predicted) * np.minimum(np.abs(self.common * predicted), np.sqrt(self.COMMON_SHARE_MAX * sim))
+        c = np.where(np.isfinite(c), c, 0.0)
+        d = np.sqrt(self.sd**2 + sim - c**2)
+        return d, c
+
+    def _whiten(self, a: np.ndarray, v: np.ndarray, mask) -> tuple[np.ndarray, float]:
+        """``a`` (C, Q[, P]) already divided by d, whitened for the common part over each quantity's masked rows
+        (Σ_d = I + v vᵀ, v = c / d: its inverse square root I − α v̂ v̂ᵀ, α = 1 − 1/√(1 + |v|²), the symmetric root,
+        which changes each residual least); and ln det Σ_d summed over the quantities."""
         out = np.array(a, dtype=float, copy=True)
         log_det = 0.0
         for q in np.flatnonzero(self.common > 0.0):
             rows = mask[:, q]
             if not rows.any():
                 continue
-            v = self.common[q] * predicted[rows, q] / u[rows, q]
-            n2 = float(v @ v)
+            vq = v[rows, q]
+            n2 = float(vq @ vq)
             if not n2 > 0.0 or not math.isfinite(n2):
                 continue
-            vh = v / math.sqrt(n2)
+            vh = vq / math.sqrt(n2)
             alpha = 1.0 - 1.0 / math.sqrt(1.0 + n2)
             block = out[rows, q]
             out[rows, q] = block - alpha * np.multiply.outer(vh, vh @ block)
@@ -327,26 +341,26 @@ class _Problem:
 
     def whitened(self, predicted: np.ndarray, var: np.ndarray, mask=None) -> np.ndarray:
         mask = self.mask if mask is None else mask
-        u = self.u(var)
-        return self._whiten((self.y - predicted) / u, predicted, u, mask)[0][mask]
+        d, c = self._scales(predicted, var)
+        return self._whiten((self.y - predicted) / d, c / d, mask)[0][mask]
 
     def fit_free(self, predicted, var, mask=None) -> tuple[np.ndarray, float, float]:
         """Best linear step of the free parameters for ``predicted`` (at δ = 0); the χ² and deviance left."""
         mask = self.mask if mask is None else mask
-        u = self.u(var)
-        r, log_det = self._whiten((self.y - predicted) / u, predicted, u, mask)
-        jw = self._whiten(self.J / u[..., None], predicted, u, mask)[0] if self.p_free else self.J
+        d, c = self._scales(predicted, var)
+        r, log_det = self._whiten((self.y - predicted) / d, c / d, mask)
+        jw = self._whiten(self.J / d[..., None], c / d, mask)[0] if self.p_free else self.J
         delta, rest = stats.least_squares(jw[mask], r[mask])
         chi2 = float(rest @ rest)
-        return delta, chi2, chi2 + float(np.sum(2.0 * np.log(u[mask]))) + log_det
+        return delta, chi2, chi2 + float(np.sum(2.0 * np.log(d[mask]))) + log_det
 
     def chi2(self, predicted, var, mask=None) -> tuple[float, float]:
         """χ² and deviance of a prediction as it is (no free step)."""
         mask = self.mask if mask is None else mask
-        u = self.u(var)
-        r, log_det = self._whiten((self.y - predicted) / u, predicted, u, mask)
+        d, c = self._scales(predicted, var)
+        r, log_det = self._whiten((self.y - predicted) / d, c / d, mask)
         chi2 = float(np.sum(r[mask] ** 2))
-        return chi2, chi2 + float(np.sum(2.0 * np.log(u[mask]))) + log_det
+        return chi2, chi2 + float(np.sum(2.0 * np.log(d[mask]))) + log_det
 
     def shifted(self, predicted: np.ndarray, delta: np.ndarray) -> np.ndarray:
         return predicted + (self.J @ delta if len(delta) else 0.0)
@@ -449,7 +463,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
               loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
               second_effect: bool = True, overwrite: bool = False, plots: bool = True, recheck_outliers: bool = True,
-              progress=None) -> Calibration:
+              common_offset: bool = False, progress=None) -> Calibration:
     """Calibrate ``scene`` against ``measured`` data and write the report into ``out``.
 
     Args:
@@ -485,6 +499,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             again, and give every model's prediction there at least the variance of all those runs; only where
             the flagged points carry the residual alone (at most :data:`OUTLIER_SHARE` of the conditions, the
             others consistent with noise: an effect the model lacks moves them all, and that is not rechecked).
+        common_offset: Take the replicate beds' common offset into χ², the BIC and the intervals (a rank-one part of
+            each quantity's covariance, :class:`_Problem`); off by default: on the CI blade's eight data sets it made
+            the recoveries worse (one effect named wrongly; tools/BENCHMARKS.md 2026-12-24 evening). Reported either
+            way (``noise``).
         progress: Called with a line of text per stage (default: nothing).
     """
     from ..scene.usd_read import load_scene
@@ -623,12 +641,19 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     try:  # every level of every candidate as one stage (one pool; on a GPU, one batch)
         level_values = dict(zip(levels, runs.means_many(conditions, replicas, allq,
                                                         [settings_of(scene, [lv]) for lv in levels], "library")))
-    except RunFailed:  # some level failed: run them one by one to know which
+    except RunFailed:  # some level failed: run them one by one to know which (a refusal is kept, not run again)
         level_values = {}
+        for lv in levels:
+            try:
+                level_values[lv] = simulate(settings_of(scene, [lv]), f"effect-{lv[0].name}")
+            except RunFailed:
+                pass  # said where its response is made (step 3)
     sets = [base_all[..., qi]] + [v[..., qi] for v in level_values.values() if v is not None]
     bed_offset, bed_offset_sd = stats.bed_offsets(sets)
     offset_sd = stats.common_offset_sd(sets) if bed_offset.size else np.zeros(len(Q))
     common = np.where(np.isfinite(offset_sd), offset_sd, 0.0) / math.sqrt(replicates)
+    if not common_offset:  # reported below, not in the likelihood
+        common = np.zeros(len(Q))
 
     # 2. baseline, and the free parameters
     jac = np.zeros(y_base.shape + (len(free),))
@@ -738,7 +763,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             noise[q]["bed_offset_sd_relative"] = float(bed_offset_sd[j])
             noise[q]["bed_offset_run_sets"] = len(sets)
             noise[q]["common_offset_sd_relative"] = float(offset_sd[j])  # the independent errors' share taken out
-            noise[q]["common_offset_sd_of_mean_relative"] = float(common[j])  # in the likelihood (_Problem)
+            noise[q]["common_offset_sd_of_mean_relative"] = float(offset_sd[j] / math.sqrt(replicates))
+            noise[q]["common_offset_in_likelihood"] = bool(common_offset)  # (_Problem)
 
     def on_model(e: Effect, model_pred, model_var) -> _Response:
         """The library response of ``e`` added to a model's prediction (its sensitivity, not its runs)."""
@@ -1041,12 +1067,18 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                      "library explains it" + (" fully" if added else ""))
 
     # parameters of the final model
-    if np.any(common > 0.0):
-        notes.append("the replicate beds run above or below one another at every condition alike (" + ", ".join(
-            f"{q} by {100 * offset_sd[j]:.1f} % sd over the beds" for j, q in enumerate(Q) if common[j] > 0.0)
-            + f", the runs' independent errors taken out; {len(sets)} run sets): the mean of {replicates} beds carries "
-            f"that / sqrt({replicates}) into every prediction alike, a common offset that chi2, the BIC and the "
-            "intervals include (the measured data's own offset, that of their beds if engine-made, they do not)")
+    finite = [j for j in range(len(Q)) if math.isfinite(offset_sd[j]) and offset_sd[j] > 0.0]
+    if finite and (common_offset or added):
+        offsets = ", ".join(f"{Q[j]} by {100 * offset_sd[j]:.1f} % sd over the beds" for j in finite)
+        where = (f"{len(sets)} run sets): the mean of {replicates} beds carries that / sqrt({replicates}) into every "
+                 "prediction alike, ")
+        notes.append("the replicate beds run above or below one another at every condition alike (" + offsets
+                     + ", the runs' independent errors taken out; " + where
+                     + ("a common offset that chi2, the BIC and the intervals include (the measured data's own offset, "
+                        "that of their beds if engine-made, they do not)" if common_offset else
+                        "which the intervals, taking the conditions' errors as independent, leave out: it moves a "
+                        "parameter that scales every force by more than its interval says (and so do the measured "
+                        "data's own beds, if the data are engine-made; --common-offset takes the loop's part in)"))
     parameters = {}
     for effect, value in added:
         fit = next(f for f in fits_report if f["effect"] == effect.name and f["value"] == value)
@@ -1069,8 +1101,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     def chi2_of(pred, var, mask) -> dict:  # per quantity, with the common offset (the problem's covariance)
         return {q: problem.chi2(pred, var, mask & (np.arange(len(Q)) == j)[None, :])[0] for j, q in enumerate(Q)}
 
-    # a point's standard uncertainty as the report shows it: with the common offset (its error bars, MAPE aside)
-    u_shown, u_base_shown = problem.marginal_u(model_pred, model_var), problem.marginal_u(y_base, v_base)
+    u_shown, u_base_shown = u, problem.u(v_base)  # a point's standard uncertainty, its common part included
     before = stats.errors(np.where(mask_fit, data.values, np.nan), y_base, u_base_shown, Q,
                           chi2=chi2_of(y_base, v_base, mask_fit))
     after = stats.errors(np.where(mask_fit, data.values, np.nan), model_pred, u_shown, Q, parameters=model_k,

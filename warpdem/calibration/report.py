@@ -170,8 +170,9 @@ def _markdown(r: dict, pngs: list) -> str:
                      + (f"; the beds' offsets common to every condition {_fmt(100 * n['bed_offset_sd_relative'])} % sd"
                         if n.get("bed_offset_sd_relative") is not None else "")
                      + (f" ({_fmt(100 * n['common_offset_sd_relative'])} % with the independent errors' share taken "
-                        f"out; in chi2 and the intervals as the mean's common offset, "
-                        f"{_fmt(100 * n['common_offset_sd_of_mean_relative'])} %)"
+                        f"out; the mean's common offset {_fmt(100 * n['common_offset_sd_of_mean_relative'])} %, "
+                        + ("in chi2 and the intervals)" if n.get("common_offset_in_likelihood") else
+                           "not in chi2 or the intervals: --common-offset)")
                         if n.get("common_offset_sd_of_mean_relative") is not None else ""))
     if r["notes"]:
         lines += ["", "## Notes", ""] + [f"- {n}" for n in r["notes"]]

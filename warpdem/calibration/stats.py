@@ -2,7 +2,8 @@
 the error summaries of a report, and what a residual follows.
 
 All residuals here are *whitened*: (measured − simulated) / u with u the combined standard
-uncertainty of that point (measurement and simulation noise), so χ² = Σ r².
+uncertainty of that point (measurement and simulation noise), so χ² = Σ r² where the points' errors are independent
+(the loop's own χ² also holds the part its replicate beds share, warpdem.calibration.loop._Problem).
 """
 
 from __future__ import annotations
@@ -112,8 +113,9 @@ def bed_offsets(run_sets: list) -> tuple[np.ndarray, np.ndarray]:
     """How much each replicate bed runs above or below the others at every condition alike: per run set (C, R, Q:
     conditions, the same R replicate beds in every set, quantities) each bed's relative deviation from the set's
     replicate mean, averaged over the conditions, then over the sets; and the sd of those offsets over the beds
-    (ddof 1) [-]. A bed's deviation shared by every condition is noise that χ² and the intervals, which take the
-    conditions' errors as independent, do not see: on the CI blade (22 run sets of the calibration tests, 8
+    (ddof 1) [-]. A bed's deviation shared by every condition is noise that a χ² taking the conditions' errors as
+    independent does not see (the loop's does: :func:`common_offset_sd`, warpdem.calibration.loop._Problem): on the
+    CI blade (22 run sets of the calibration tests, 8
     conditions, beds 1-3) bed 1 ran lowest in every set, draught offsets −5.8 / +2.8 / +3.0 % (sd over the sets
     2.3-3.2 %, what independent errors give), tools/BENCHMARKS.md 2026-12-24. NaN for a quantity whose means are not
     all of one sign in a set; empty where fewer than 2 beds or no set."""
@@ -145,26 +147,32 @@ def common_offset_sd(run_sets: list) -> np.ndarray:
     """The sd of a bed's common offset [-] per quantity (how far one replicate bed runs above or below the ensemble at
     every condition alike, relative): the sd over the beds of :func:`bed_offsets`, less what the runs' independent
     errors give it. A bed's offset in one set is the mean over C conditions of its relative deviations from the set's
-    replicate mean, so its independent part has the variance of one run's relative deviation over C, and over S sets
-    over C S; the sample variance of the R offsets (ddof 1) is σ_off² plus that, which is taken out (floored at 0).
-    NaN where :func:`bed_offsets` gives NaN; empty where it gives none."""
+    replicate mean; averaged over S sets, the sample variance of the R offsets (ddof 1) is σ_off² + σ_e²/(C S), with
+    σ_e² one run's independent relative variance. One run's relative variance over the beds at a condition, v, holds
+    both, σ_off² + σ_e²; so σ_off² = (s² − v̄/(C S)) / (1 − 1/(C S)), floored at 0 (v̄ the mean of v over the cells
+    :func:`bed_offsets` uses: sets where the quantity's means are all of one sign). NaN where :func:`bed_offsets`
+    gives NaN; empty where it gives none."""
     offsets, sd = bed_offsets(run_sets)
     if not sd.size:
         return sd
-    rel_var, cells = [], 0
-    for values in run_sets:
-        v = np.asarray(values, float)
-        if v.ndim != 3 or v.shape[1] < 2:
+    out = np.full(sd.shape, np.nan)
+    for q in range(sd.shape[0]):
+        rel_var = []
+        for values in run_sets:
+            v = np.asarray(values, float)
+            if v.ndim != 3 or v.shape[1] < 2:
+                continue
+            mean = v[..., q].mean(axis=1)
+            if not _one_sign(mean):  # as bed_offsets: a relative deviation means something only there
+                continue
+            rel_var.extend((v[..., q].var(axis=1, ddof=1) / mean**2).tolist())  # one run's, per condition
+        rel_var = np.asarray(rel_var, float)
+        rel_var = rel_var[np.isfinite(rel_var)]
+        if not math.isfinite(sd[q]) or not len(rel_var):
             continue
-        mean = v.mean(axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rel_var.append(v.var(axis=1, ddof=1) / mean**2)  # (C, Q): one run's relative variance
-        cells += v.shape[0]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        per_run = np.nanmean(np.concatenate(rel_var, axis=0), axis=0)  # (Q,)
-    independent = per_run / max(cells, 1)
-    return np.sqrt(np.maximum(sd**2 - independent, 0.0))
+        cells = len(rel_var)  # C S: the conditions of every set the offsets were averaged over
+        out[q] = math.sqrt(max(sd[q] ** 2 - rel_var.mean() / cells, 0.0) / (1.0 - 1.0 / cells)) if cells > 1 else 0.0
+    return out
 
 
 def least_squares(jacobian: np.ndarray, residual: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
