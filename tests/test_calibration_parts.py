@@ -868,3 +868,22 @@ def test_an_effect_whose_part_the_library_chose_says_its_value_is_that_formulati
     assert len(cohesion) == 1 and "'sjkr_reduce_off'" in cohesion[0] and "sjkr," in cohesion[0], cohesion
     rate = library_part_notes([(by["rate"], 1.3)], plain)  # its switch holds settings too (surface tension 0)
     assert len(rate) == 1 and "'liquid_bridge'" in rate[0], rate
+
+
+@pytest.mark.parametrize("flag", [[], ["--common-offset"]])
+def test_the_command_line_passes_the_common_offset_option_on(tmp_path, monkeypatch, flag):
+    """`warpdem calibrate --common-offset` reaches calibrate(common_offset=True); without it, False (the default:
+    measured worse on the CI blade's data, docs/calibration.md). calibrate itself is replaced: only the wiring."""
+    from warpdem.calibration import loop
+    from warpdem.cli import main
+
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs)
+        raise loop.CalibrationError("stop here")
+
+    monkeypatch.setattr(loop, "calibrate", fake)
+    code = main(["calibrate", "--measured", str(tmp_path / "data.csv"), "--scene", str(tmp_path / "s.usda"), "-o",
+                 str(tmp_path / "out"), *flag])
+    assert code != 0 and seen["common_offset"] is bool(flag), seen
