@@ -14,14 +14,15 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    point is the replicate variance, shrunk half-way to its quantity's noise model over the conditions
    (s² = ½(s_c² + t_c), t_c = b² ȳ_c², one relative sd, or the pooled variance, whichever the replicate variances
    make the more likely: a DEM force's noise grows with the force, :func:`~warpdem.calibration.stats.noise_model`);
-   a measured point's standard uncertainty is u = √(u_meas² + s²/R). A replicate bed also runs above or below the
-   others at every condition alike: the sd of that common offset, measured over the baseline's and the library's
-   run sets (:func:`~warpdem.calibration.stats.common_offset_sd`, the independent errors' share taken out), over √R
-   is the relative error κ that the mean of R beds carries into every prediction alike, part of s²/R; so a
-   quantity's residuals have the covariance Σ = diag(u² − c²) + c cᵀ, c = κ p (p the prediction), and
-   χ² = rᵀ Σ⁻¹ r (:class:`_Problem`), with ``common_offset`` (off by default: measured worse on the CI blade's data,
-   docs/calibration.md); the library's levels run before the free parameters' steps, so that every model's χ² can
-   have it (the outlier recheck and the residual's structure read single points: u). It is reported either way.
+   a measured point's standard uncertainty is u = √(u_meas² + s²/R). Residuals are whitened, r = (measured −
+   simulated)/u, and χ² = Σ r², the conditions' errors taken as independent. A replicate bed also runs above or
+   below the others at every condition alike: the sd of that common offset, measured over the baseline's and the
+   library's run sets (:func:`~warpdem.calibration.stats.common_offset_sd`, the independent errors' share taken
+   out), over √R is the relative error κ that the mean of R beds carries into every prediction alike, part of s²/R.
+   It is reported always; with ``common_offset`` (off by default: measured worse on the CI blade's data,
+   docs/calibration.md) a quantity's residuals have the covariance Σ = diag(u² − c²) + c cᵀ, c = κ p (p the
+   prediction), and χ² = rᵀ Σ⁻¹ r (:class:`_Problem`); the library's levels run before the free parameters' steps,
+   so that every model's χ² can have it (the outlier recheck and the residual's structure read single points: u).
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
    sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
    ("null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
