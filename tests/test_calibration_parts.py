@@ -551,6 +551,21 @@ def test_a_precise_fit_goes_on_to_the_value_itself(tmp_path, monkeypatch):
     assert abs(fit["value"] - true) <= 0.005 * true, fit
     assert fit["interval"][0] <= fit["value"] <= fit["interval"][1], fit
     assert fit["interval"][0] < true < fit["interval"][1], fit  # the data are the response itself, no noise
+    fitted = next(r for r in result.ranking if r.get("stage") == "fitted" and r["effect"] == "rolling_resistance")
+    assert fitted["on_library_level"] is False and fitted["evaluations"] >= 1, fitted
+
+
+def test_a_fit_that_ends_on_a_library_level_says_its_interval_comes_from_the_levels(tmp_path, monkeypatch):
+    """The data are the analytic response at mu_r = 0.1, a level of the library (0, 0.1, 0.25): the interpolated
+    optimum is that level, a real run set already, and the fit stops there without a run of its own (the
+    construction). Its interval then comes from the straight lines to 0 and 0.25 alone; the report says so (the CI
+    blade on the bed rule ended so on 0.25 with its truth at 0.18, far outside the interval, tools/BENCHMARKS.md)."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.1)
+    assert result.chosen_effect == "rolling_resistance", (result.verdict, result.ranking[:3])
+    assert result.parameters["soil.rolling_friction"]["value"] == pytest.approx(0.1)
+    fitted = next(r for r in result.ranking if r.get("stage") == "fitted" and r["effect"] == "rolling_resistance")
+    assert fitted["on_library_level"] is True and fitted["evaluations"] == 0, fitted
+    assert any("is a level of the library" in n and "0, 0.25" in n for n in result.notes), result.notes
 
 
 def test_an_interval_narrower_than_the_grid_step_is_resolved(tmp_path, monkeypatch):

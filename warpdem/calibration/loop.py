@@ -963,6 +963,20 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                              "read that quadratic"
                              + (f", the interval with the simulation noise scaled by {smooth.scatter:.2f}"
                                 if smooth.scatter > 1.0 else ""))
+            # the value a library level the fit did not run itself (the optimum within 3 % of it): its interval comes
+            # from the straight lines to the neighbouring simulated values alone (the CI blade on the bed rule:
+            # rolling resistance 0.25, interval 0.2374-0.2515, its truth 0.18; tools/BENCHMARKS.md 2026-12-24)
+            on_level = (response.levels_real and fit.value != effect.off and fit.value in response.points
+                        and fit.value not in response.real)
+            if on_level:
+                xs = response.values()
+                k = xs.index(fit.value)
+                beside = ", ".join(f"{xs[m]:.4g}" for m in (k - 1, k + 1) if 0 <= m < len(xs))
+                notes.append(f"{name}: its value {fit.value:.4g} {effect.unit} is a level of the library (the "
+                             "interpolated optimum lay within 3 % of it), so no run set of the fit lies nearer the "
+                             f"optimum: its interval is read from the straight lines to the simulated values beside it "
+                             f"({beside}) alone, narrower than the data allow where the response between them is not "
+                             "straight; a run set inside the interval, or finer levels, would firm it")
             # a bound of the plausible range: within 2 % of its span; a limit of what runs (a refusal): where the
             # fit's interval reaches it (the data want more than can be run), not merely near it
             plausible_lo, plausible_hi = effect.bounds
@@ -987,6 +1001,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                            "chi2_per_dof": fit.chi2 / max(dof, 1), "bic": bic, "delta_bic": bic - model_bic,
                            "cross_validated_rmse": loo, "accepted": not reasons, "rejected_because": reasons,
                            "free_values": free_settings(fit.delta), "evaluations": len(response.real),
+                           "on_library_level": bool(on_level),
                            "smoothed": None if smooth is None else {"over": [smooth.low, smooth.high],
                                                                     "values": smooth.values,
                                                                     "scatter": smooth.scatter},
