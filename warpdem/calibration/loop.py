@@ -314,6 +314,8 @@ class _Problem:
         """(d, c), both (C, Q) [quantity unit]: the independent part of a point's uncertainty and its common part
         (d² + c² = u²)."""
         sim = self._sim_var(var)
+        if not np.any(self.common > 0.0):  # the default: the conditions' errors independent
+            return np.sqrt(self.sd**2 + sim), np.zeros_like(sim)
         c = np.sign(predicted) * np.minimum(np.abs(self.common * predicted), np.sqrt(self.COMMON_SHARE_MAX * sim))
         c = np.where(np.isfinite(c), c, 0.0)
         d = np.sqrt(self.sd**2 + sim - c**2)
@@ -323,6 +325,8 @@ class _Problem:
         """``a`` (C, Q[, P]) already divided by d, whitened for the common part over each quantity's masked rows
         (Σ_d = I + v vᵀ, v = c / d: its inverse square root I − α v̂ v̂ᵀ, α = 1 − 1/√(1 + |v|²), the symmetric root,
         which changes each residual least); and ln det Σ_d summed over the quantities."""
+        if not np.any(self.common > 0.0):
+            return a, 0.0
         out = np.array(a, dtype=float, copy=True)
         log_det = 0.0
         for q in np.flatnonzero(self.common > 0.0):

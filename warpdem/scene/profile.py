@@ -100,8 +100,7 @@ def layer_surface(scene: Scene, positions, radii, top: float) -> float:
         return float(tool_surfaces(scene, positions, radii, top)[0])
     from ..measure.soil import soil_surface
 
-    return float(soil_surface(np.asarray(positions, dtype=np.float64).reshape(-1, 3),
-                              np.asarray(radii, dtype=np.float64).reshape(-1)))
+    return float(soil_surface(positions, radii))
 
 
 def run_layers(scene: Scene, bed, surface: float | None = None) -> np.ndarray | None:
