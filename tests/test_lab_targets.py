@@ -10,8 +10,10 @@ warpdem/lab/targets.py).
   within 3 % (the guess's small-overlap area is 1.2 % off there).
 * Refusals before any test: unknown targets, unknown free parameters, a cohesion freed beside the
   linear spring (SJKR holds no tension there).
-* The command end to end on the CI shear box, shortened (two stresses, one seed, 1 mm of shear, two
-  evaluations): the files, the DEM test count, and the calibrated material loading as a material.
+* The command end to end on the CI shear box, shortened (two stresses, one seed, 0.5 mm of shear, two
+  evaluations): the files, the DEM test count, the calibrated material loading as a material, and the same
+  command run again taking every test from the folder (a search stopped half way goes on where it stopped).
+* The start and its steps run as one set give the same evaluations along the same path as one by one.
 """
 
 import json
@@ -77,6 +79,20 @@ def test_the_search_reaches_analytic_targets_and_their_exact_inverse():
     assert evals[0].purpose == "start" and [e.purpose for e in evals[1:3]] == [
         "step along soil.friction", "step along soil.cohesion_energy_density"]
 
+    # the start and its steps as one set (evaluate_many): the same evaluations along the same path
+    sets = []
+
+    def evaluate_many(points):
+        sets.append([purpose for _, purpose in points])
+        return [evaluate(params, purpose) for params, purpose in points]
+
+    again, best_again, converged_again, _ = search_targets(
+        evaluate, targets, free, {"soil.friction": 0.5, "soil.cohesion_energy_density": 1.0e6}, tolerance=0.02,
+        max_evaluations=8, evaluate_many=evaluate_many)
+    assert sets == [["start", "step along soil.friction", "step along soil.cohesion_energy_density"]]
+    assert (best_again, converged_again) == (best, converged)
+    assert [(e.purpose, e.parameters) for e in again] == [(e.purpose, e.parameters) for e in evals]
+
 
 def test_the_first_cohesion_guess_gives_the_tensile_strength_by_a_numerical_pull_off():
     scene = load_scene(LAB_SCENE)
@@ -113,11 +129,11 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     from warpdem.cli import main
 
     out = tmp_path / "cal"
-    code = main(["lab", "calibrate", str(LAB_SCENE), "--target", "phi=45", "--free", "soil.friction",
-                 "--normal-stress", "20e3,60e3", "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "2",
-                 "--set", "lab.displacement=0.0005", "--set", "lab.settle_time=0.05", "--set", "lab.hold_time=0.01",
-                 "--set", "lab.servo_error_limit=10",
-                 "-o", str(out)])
+    argv = ["lab", "calibrate", str(LAB_SCENE), "--target", "phi=45", "--free", "soil.friction",
+            "--normal-stress", "20e3,60e3", "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "2",
+            "--set", "lab.displacement=0.0005", "--set", "lab.settle_time=0.05", "--set", "lab.hold_time=0.01",
+            "--set", "lab.servo_error_limit=10", "-o", str(out)]
+    code = main(argv)
     report = json.loads((out / "targets.json").read_text())
     assert code == (0 if report["converged"] else 2)  # 2: not converged, said so
     assert report["runs"] == 4 and len(report["evaluations"]) == 2
@@ -132,3 +148,11 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     prim = stage.GetDefaultPrim()
     best = report["evaluations"][report["best"]]["parameters"]["soil.friction"]
     assert prim.GetAttribute("physics:dynamicFriction").Get() == pytest.approx(best, rel=1e-6)
+    assert report["runs_made"] == 4 and len(list((out / "tests").glob("*.json"))) == 4
+
+    # the same command again (as after a time limit): every test from the folder's kept tests, the same search
+    code_again = main(argv)
+    again = json.loads((out / "targets.json").read_text())
+    assert code_again == code and again["runs"] == 4 and again["runs_made"] == 0
+    assert [(e["parameters"], e["values"]) for e in again["evaluations"]] == [
+        (e["parameters"], e["values"]) for e in report["evaluations"]]

@@ -39,9 +39,11 @@ __all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "Worker
 
 
 # modules that do not shape a run's numbers (the loop's statistics, its report, the command lines; the effect
-# library, which reaches a run only as its settings, and those are in the key)
+# library, which reaches a run only as its settings, and those are in the key; the lab's target search and
+# Mohr-Coulomb fit, which read the tests' measures)
 _NOT_IN_RUNS = {"calibration/loop.py", "calibration/stats.py", "calibration/report.py", "calibration/cli.py",
-                "calibration/synthetic.py", "calibration/effects.py", "cli.py"}
+                "calibration/synthetic.py", "calibration/effects.py", "cli.py",
+                "lab/targets.py", "lab/cli.py", "lab/mohr_coulomb.py"}
 
 
 _NOT_IN_TOOL_RUNS = ("lab/", "bench/")

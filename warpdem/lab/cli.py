@@ -66,7 +66,8 @@ def add_parser(sub) -> None:
     c.add_argument("--max-evaluations", type=int, default=8, help="most evaluations of the search (default 8)")
     c.add_argument("-o", "--output", help="output folder (default out/<scene file name>_targets)")
     c.add_argument("--device", default="cpu", help="cpu, cuda or a Warp device such as cuda:1")
-    c.add_argument("--workers", type=int, default=1, help="local worker processes on the CPU (0: in this process)")
+    c.add_argument("--workers", type=int, default=1, help="local worker processes (0: in this process); on a GPU they "
+                                                          "share the card: the start and its steps run side by side")
     c.set_defaults(handler=_calibrate)
 
 
@@ -391,7 +392,10 @@ def _calibrate(args) -> int:
         raise SceneError([str(exc)], source="warpdem lab calibrate") from None
     final = result.final
     state = "converged" if result.converged else "NOT converged"
-    print(f"{folder}: {state}; {result.runs} DEM tests in {len(result.evaluations)} evaluations, {result.wall_s:.0f} s")
+    made = "" if result.runs_made in (None, result.runs) else \
+        f" ({result.runs_made} run now, the rest kept in {folder}/tests)"
+    print(f"{folder}: {state}; {result.runs} DEM tests{made} in {len(result.evaluations)} evaluations, "
+          f"{result.wall_s:.0f} s")
     for k, v in result.targets.items():
         print(f"  {k}: target {v:g}, start {result.start.values[k]:.5g} ({100 * result.start.errors[k]:+.1f} %), "
               f"final {final.values[k]:.5g} ({100 * final.errors[k]:+.1f} %)")

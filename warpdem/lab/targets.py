@@ -18,13 +18,14 @@ The search (deterministic: the same tests, seeds and devices give the same path)
 2. Each free parameter is searched in its own coordinate u (:data:`FREE_PARAMETERS`): the friction
    coefficients as they are, the cohesion energy density in log k (it spans decades, and the pull-off
    force of SJKR beside Hertz grows as k^3: docs/effects/sjkr.md).
-3. The errors e_i = (y_i - y*_i) / s_i of the targets (s_i = |y*_i|, or 1 kPa / 1 deg for a target 0)
-   at the start, then at one step h_j along each free coordinate, give the finite-difference Jacobian
-   J = de/du. Each next point is the Gauss-Newton step u - J^+ e from the best evaluation so far (the
-   pseudo-inverse: as many targets as free parameters, or a least-squares compromise), each coordinate's
-   step capped at its largest step and kept within its bounds; J is then corrected by Broyden's update
-   with the step just made. The search stops when every target is within ``tolerance`` (relative), when
-   a step would change nothing, or after ``max_evaluations``.
+3. The errors e_i = (y_i - y*_i) / s_i of the targets (s_i = |y*_i|, or 1 kPa / 1 deg for a target 0;
+   c in asinh(c / s) coordinates, :func:`_model_errors`) at the start and at one step h_j along each free
+   coordinate (these n + 1 evaluations do not depend on each other and run together, as one set of tests:
+   on a GPU in parallel processes, on the CPU over the workers); each next point solves the local linear
+   model e ~ a + B (u - u_c), fitted by weighted least squares to the 2 (n + 1) evaluations nearest the
+   current centre u_c, each coordinate's step capped at its largest step and kept within its bounds. The
+   search stops when every target is within ``tolerance`` (relative), when a step would repeat an
+   evaluation, or after ``max_evaluations``.
 4. The best evaluation (the smallest largest |e_i|) is the result; its parameters are run again with
    the ``verify_seeds`` (beds never used in the search), so that the report also says how far the
    fitted c and phi move on other samples.
@@ -33,6 +34,10 @@ Starting point: the scene's values; a cohesion energy density of 0 (no cohesion 
 from the k whose SJKR pull-off force beside the Hertz spring, spread over the contacts of a random packing
 (Rumpf: sigma_t = phi_s Z F / (pi d^2), phi_s 0.6, Z 6), would give the tensile strength c / tan(phi) of
 the targets (:func:`first_cohesion_guess`): a guess, which the search corrects.
+
+With an output folder every test is kept as it finishes (``DIR/tests``, :class:`warpdem.lab.conditions.LabRowCache`):
+the same command run again, after a time limit or a lost machine, takes the finished tests from there and goes
+on where it stopped, along the same path (the search is deterministic).
 
 SJKR beside the linear spring holds no tension (warpdem.engine.guards.check_cohesion_spring): freeing the
 cohesion energy density of a linear-law scene is refused before any test runs.
@@ -105,7 +110,7 @@ class Evaluation:
     standard_errors: dict     # target -> standard error of the fit
     errors: dict              # target -> (value - target) / scale [-]
     tests: list               # the lab rows (lab.normal_stress, lab.seed, shear_strength, ...)
-    wall_s: float
+    wall_s: float             # [s]; evaluations run together share their set's wall time equally
     purpose: str = ""         # "start", "step along <path>", "Gauss-Newton", "verification"
 
     @property
@@ -125,9 +130,10 @@ class TargetResult:
     verification: Evaluation | None
     converged: bool
     tolerance: float
-    runs: int                 # DEM tests run
+    runs: int                 # DEM tests used (run here or taken from the folder's kept tests)
     wall_s: float
     notes: list
+    runs_made: int | None = None  # DEM tests run by this call (None: as runs, nothing kept)
 
     @property
     def start(self) -> Evaluation:
@@ -200,7 +206,7 @@ def _model_errors(ev, targets: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def search_targets(evaluate, targets: dict, free: list, start: dict, *, tolerance: float = 0.05,
-                   max_evaluations: int = 8) -> tuple[list, int, bool, list]:
+                   max_evaluations: int = 8, evaluate_many=None) -> tuple[list, int, bool, list]:
     """The search of the module docstring over ``evaluate(parameters, purpose) -> Evaluation``.
 
     After the start and one step along each free coordinate, each next point solves the local linear model
@@ -219,6 +225,9 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
         start: path -> starting value [SI] of each free parameter.
         tolerance: Largest relative error of every target at which the search stops [-].
         max_evaluations: Most evaluations (the start and the finite-difference steps included).
+        evaluate_many: Runs several evaluations at once, ``evaluate_many([(parameters, purpose), ...]) ->
+            [Evaluation, ...]``: the start and the steps, which do not depend on each other (None: one by one,
+            each step only if the start missed the targets).
 
     Returns:
         (evaluations, index of the best (the smallest largest error), converged, notes).
@@ -232,25 +241,36 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
     evals: list = []
     points: list = []  # (u, e, se of e)
 
-    def run(u, purpose):
-        params = {p.path: p.to_x(v) for p, v in zip(free, u)}
-        ev = evaluate(params, purpose)
+    def params_of(u):
+        return {p.path: p.to_x(v) for p, v in zip(free, u)}
+
+    def keep(u, ev):
         evals.append(ev)
         e, se = _model_errors(ev, targets)
         points.append((np.asarray(u, dtype=float), e, np.maximum(se, tolerance)))
         return bool(np.all(np.abs([ev.errors[k] for k in names]) <= tolerance))
 
-    if run(u0, "start"):
-        return evals, 0, True, notes
+    def run(u, purpose):
+        return keep(u, evaluate(params_of(u), purpose))
+
+    first = [(u0, "start")]
     for j, p in enumerate(free):
-        if len(evals) >= max_evaluations:
-            break
         u = u0.copy()
         u[j] = u0[j] + p.step
         if u[j] > p.clip(u[j]):  # at the upper bound: step down
             u[j] = u0[j] - p.step
-        if run(u, f"step along {p.path}"):
-            return evals, len(evals) - 1, True, notes
+        first.append((u, f"step along {p.path}"))
+    first = first[:max(1, max_evaluations)]
+    if evaluate_many is not None:
+        done = [keep(u, ev) for (u, _), ev in zip(first, evaluate_many([(params_of(u), purpose)
+                                                                          for u, purpose in first]))]
+        if any(done):
+            best = min((i for i, d in enumerate(done) if d), key=lambda i: evals[i].worst)
+            return evals, best, True, notes
+    else:
+        for u, purpose in first:
+            if run(u, purpose):
+                return evals, len(evals) - 1, True, notes
     centre = u0
     converged = False
     while len(evals) < max_evaluations:
@@ -315,7 +335,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     from ..scene.paths import get_parameter
     from ..scene.usd_read import load_scene
     from ..sweep.plan import scene_for
-    from .conditions import box_of, run_lab_many
+    from .conditions import LabRowCache, box_of, run_lab_many
     from .mohr_coulomb import fit_mohr_coulomb
 
     began = time.perf_counter()
@@ -372,11 +392,37 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
         scratch = tempfile.TemporaryDirectory(prefix="warpdem_samples_")
         samples = Path(scratch.name)
 
-    def evaluate(params: dict, purpose: str, test_seeds=seeds) -> Evaluation:
-        t0 = time.perf_counter()
+    kept_tests = None if folder is None else LabRowCache(Path(folder) / "tests", scene, device)
+
+    def tests_of(params: dict, test_seeds) -> list:
         condition = {**settings, **switch, **params}
-        tests = [{**condition, "lab.normal_stress": s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
-        rows = run_lab_many(scene, tests, device=device, workers=workers, samples=samples)
+        return [{**condition, "lab.normal_stress": s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
+
+    def run_tests(tests: list) -> list:
+        if kept_tests is None:
+            return run_lab_many(scene, tests, device=device, workers=workers, samples=samples)
+        before = kept_tests.made
+        rows = kept_tests.rows(tests, workers=workers, samples=samples)
+        if kept_tests.made == before:
+            say(f"{len(tests)} tests from {kept_tests.folder} (run before)")
+        return rows
+
+    def evaluate_many(points: list, test_seeds=seeds) -> list:
+        """The evaluations of several (parameters, purpose) at once: their tests go out as one set."""
+        t0 = time.perf_counter()
+        tests = [tests_of(params, test_seeds) for params, _ in points]
+        rows = run_tests([t for group in tests for t in group])
+        wall = (time.perf_counter() - t0) / len(points)
+        out, k = [], 0
+        for (params, purpose), group in zip(points, tests):
+            out.append(_evaluation(params, purpose, group, rows[k:k + len(group)], wall))
+            k += len(group)
+        return out
+
+    def evaluate(params: dict, purpose: str, test_seeds=seeds) -> Evaluation:
+        return evaluate_many([(params, purpose)], test_seeds)[0]
+
+    def _evaluation(params: dict, purpose: str, tests: list, rows: list, wall: float) -> Evaluation:
         failed = [r for r in rows if r.get("status") != "done"]
         kept = [(t, r) for t, r in zip(tests, rows) if r.get("status") == "done"]
         if failed and (len(kept) < 3 or len({t["lab.normal_stress"] for t, _ in kept}) < 2):
@@ -398,7 +444,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
                                **{k: r.get(k, math.nan) for k in ("shear_strength", "servo_error", "peak_at_end",
                                                                   "wall_time")}}
                               for t, r in zip(tests, rows)],
-                       wall_s=time.perf_counter() - t0, purpose=purpose)
+                       wall_s=wall, purpose=purpose)
         rows_all.extend({"evaluation": purpose, **params, **row} for row in e.tests)
         say(f"{purpose}: " + ", ".join(f"{k} = {v:.5g}" for k, v in params.items()) + " -> "
             + ", ".join(f"{k} = {e.values[k]:.4g} +- {e.standard_errors[k]:.2g} ({100 * e.errors[k]:+.1f} %)"
@@ -406,7 +452,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
         return e
 
     evaluations, best, converged, notes = search_targets(evaluate, targets, free_list, start, tolerance=tolerance,
-                                                         max_evaluations=max_evaluations)
+                                                         max_evaluations=max_evaluations, evaluate_many=evaluate_many)
     verification = None
     if verify_seeds:
         verification = evaluate(evaluations[best].parameters, "verification", test_seeds=verify_seeds)
@@ -417,7 +463,8 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
                      f"(tolerance {100 * tolerance:.0f} %) after {len(evaluations)} evaluations")
     result = TargetResult(targets=dict(targets), free=free_paths, evaluations=evaluations, best=best,
                           verification=verification, converged=converged, tolerance=tolerance, runs=runs[0],
-                          wall_s=time.perf_counter() - began, notes=notes)
+                          wall_s=time.perf_counter() - began, notes=notes,
+                          runs_made=None if kept_tests is None else kept_tests.made)
     if folder is not None:
         _write(Path(folder), result, scene_for(base, {**switch, **evaluations[best].parameters}), rows_all,
                dict(stresses=stresses, seeds=list(seeds), verify_seeds=list(verify_seeds), settings=settings,
@@ -435,7 +482,9 @@ def _write(folder: Path, result: TargetResult, calibrated, rows: list, setup: di
 
     folder.mkdir(parents=True, exist_ok=True)
     report = {"targets": result.targets, "free": result.free, "converged": result.converged,
-              "tolerance": result.tolerance, "runs": result.runs, "wall_s": result.wall_s, "notes": result.notes,
+              "tolerance": result.tolerance, "runs": result.runs,
+              "runs_made": result.runs if result.runs_made is None else result.runs_made, "wall_s": result.wall_s,
+              "notes": result.notes,
               "best": result.best, "setup": setup,
               "evaluations": [{k: v for k, v in e.as_dict().items() if k != "tests"} for e in result.evaluations],
               "verification": None if result.verification is None else

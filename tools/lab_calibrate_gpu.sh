@@ -1,0 +1,25 @@
+#!/bin/bash
+# Issue 14, acceptance 3 past the test suite's scale: `warpdem lab calibrate` to seed 000's c = 12.056 kPa and
+# phi = 39 deg (../shared/data/tamas2013_direct_shear.csv) in boxes of 80 and 120 mm with rough platens, on one GPU
+# (docs/lab.md, "The calibration at 80 and 120 mm on a GPU"):
+#   bash tools/lab_calibrate_gpu.sh            # both boxes side by side, each its own process (and 3 workers)
+#   BOXES=box80 bash tools/lab_calibrate_gpu.sh
+# Resumable: every finished test is kept in $OUT/<box>/tests, so the same command with the same $OUT after a time
+# limit (LIMIT seconds a box, default 560) goes on where it stopped, along the same search path.
+set -u
+OUT=${OUT:-out/lab_calibrate_gpu}; LIMIT=${LIMIT:-560}; DEV=${DEV:-cuda:0}; BOXES=${BOXES:-box80 box120}
+mkdir -p "$OUT"; export PYTHONPATH=$PWD:${PYTHONPATH:-}
+nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$OUT/card.txt" 2>&1
+# side [m] : half height [m] (side over the box's height 2.67 at most: rough platens allow 4, docs/lab.md)
+declare -A GEOMETRY=([box80]=0.08:0.015 [box120]=0.12:0.0225)
+for box in $BOXES; do
+  geom=${GEOMETRY[$box]}; side=${geom%%:*}; hh=${geom##*:}
+  ( start=$(date +%s)
+    timeout "$LIMIT" python3 -m warpdem lab calibrate scenes/lab_shear_ci.usda --target c=12056,phi=39 \
+        --free soil.friction,soil.cohesion_energy_density --set contact.normal=hertz \
+        --set lab.side=$side --set lab.half_height=$hh --set lab.platen_friction=1.0 \
+        --set lab.displacement=${D:-0.006} --seeds 1,2 --verify-seeds 101,102 --device "$DEV" --workers 3 \
+        -o "$OUT/$box" >> "$OUT/$box.log" 2>&1
+    echo "$box: exit $? after $(( $(date +%s) - start )) s" | tee -a "$OUT/$box.log" ) &
+done
+wait
