@@ -43,7 +43,7 @@ __all__ = ["RunCache", "with_travel", "replicate_settings", "RunFailed", "Worker
 # Mohr-Coulomb fit, which read the tests' measures)
 _NOT_IN_RUNS = {"calibration/loop.py", "calibration/stats.py", "calibration/report.py", "calibration/cli.py",
                 "calibration/synthetic.py", "calibration/effects.py", "cli.py",
-                "lab/targets.py", "lab/cli.py", "lab/mohr_coulomb.py"}
+                "lab/targets.py", "lab/cli.py", "lab/mohr_coulomb.py", "lab/kept.py"}
 
 
 _NOT_IN_TOOL_RUNS = ("lab/", "bench/")

@@ -17,17 +17,13 @@ the scene first, as in a sweep.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
-import json
 import math
-import os
 import time
-from pathlib import Path
 
 from .shear_box import ShearBox, shape_problem
 
 __all__ = ["LAB_PARAMETERS", "LAB_MEASURES", "is_lab_path", "lab_unit", "box_of", "run_lab", "run_lab_many",
-           "LabRowCache", "LabConditionError"]
+           "LabConditionError"]
 
 # lab path -> (SI unit, what it is); lab.<field> of ShearBox sets that field
 LAB_PARAMETERS = {
@@ -254,64 +250,3 @@ def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: in
         for i, row in zip(g, group_rows):
             out[i] = row
     return out
-
-
-class LabRowCache:
-    """The rows of :func:`run_lab_many` kept in a folder, one JSON file a test, so that a long series stopped half
-    way (a time limit, a lost machine) goes on where it stopped when run again: ``rows(settings_list)`` runs only
-    the tests not kept. A test's key is the SHA-256 of the scene, its settings, the code that runs a lab test
-    (:func:`warpdem.calibration.runs.code_digest`) and the device's kind (the CPU, or a GPU's architecture: the
-    same code gives the same numbers there); kept are finished tests and those the servo refused (the same test
-    refuses again), not a failure of the machine (a lost worker). Each file is written whole.
-
-    Attributes:
-        folder: Where the rows are kept (created).
-        scene: The scene every test applies its settings to.
-        device: Warp device of the tests ("cpu", "cuda:0").
-        made: Tests run by this object (not taken from the folder).
-    """
-
-    def __init__(self, folder, scene, device: str = "cpu"):
-        import warp as wp
-
-        from ..calibration.runs import code_digest
-        from ..scene.usd import scene_text
-
-        self.folder = Path(folder)
-        self.folder.mkdir(parents=True, exist_ok=True)
-        self.scene = scene
-        self.device = device
-        dev = wp.get_device(device)
-        kind = "cpu" if dev.is_cpu else f"cuda sm_{dev.arch}"
-        self._base = {"scene": hashlib.sha256(scene_text(scene).encode()).hexdigest(), "code": code_digest(lab=True),
-                      "device": kind}
-        self.made = 0
-
-    def key(self, settings: dict) -> str:
-        text = json.dumps({**self._base, "settings": {k: repr(v) for k, v in sorted(settings.items())}},
-                          sort_keys=True)
-        return hashlib.sha256(text.encode()).hexdigest()[:24]
-
-    def rows(self, settings_list: list, **run_options) -> list[dict]:
-        """The row of every test of ``settings_list``, those not kept run by :func:`run_lab_many` (``run_options``:
-        its ``workers``, ``samples``, ...) and then kept."""
-        keys = [self.key(s) for s in settings_list]
-        out = [None] * len(keys)
-        todo = []
-        for i, k in enumerate(keys):
-            path = self.folder / f"{k}.json"
-            if path.exists():
-                out[i] = json.loads(path.read_text())
-            else:
-                todo.append(i)
-        if todo:
-            made = run_lab_many(self.scene, [settings_list[i] for i in todo], device=self.device, **run_options)
-            for i, row in zip(todo, made):
-                out[i] = row
-                if row.get("status") == "done" or str(row.get("error", "")).startswith("servo:"):
-                    path = self.folder / f"{keys[i]}.json"
-                    tmp = path.with_suffix(f".tmp{os.getpid()}")
-                    tmp.write_text(json.dumps(row, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
-                    os.replace(tmp, path)
-            self.made += len(todo)
-        return out

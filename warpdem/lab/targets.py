@@ -35,7 +35,7 @@ from the k whose SJKR pull-off force beside the Hertz spring, spread over the co
 (Rumpf: sigma_t = phi_s Z F / (pi d^2), phi_s 0.6, Z 6), would give the tensile strength c / tan(phi) of
 the targets (:func:`first_cohesion_guess`): a guess, which the search corrects.
 
-With an output folder every test is kept as it finishes (``DIR/tests``, :class:`warpdem.lab.conditions.LabRowCache`):
+With an output folder every test is kept as it finishes (``DIR/tests``, :class:`warpdem.lab.kept.LabRowCache`):
 the same command run again, after a time limit or a lost machine, takes the finished tests from there and goes
 on where it stopped, along the same path (the search is deterministic).
 
@@ -335,7 +335,8 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     from ..scene.paths import get_parameter
     from ..scene.usd_read import load_scene
     from ..sweep.plan import scene_for
-    from .conditions import LabRowCache, box_of, run_lab_many
+    from .conditions import box_of, run_lab_many
+    from .kept import LabRowCache
     from .mohr_coulomb import fit_mohr_coulomb
 
     began = time.perf_counter()
