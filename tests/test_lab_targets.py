@@ -14,6 +14,8 @@ warpdem/lab/targets.py).
   evaluations): the files, the DEM test count, the calibrated material loading as a material, and the same
   command run again taking every test from the folder (a search stopped half way goes on where it stopped).
 * The start and its steps run as one set give the same evaluations along the same path as one by one.
+* Evaluations drawn with noise about a known response: the result chosen by its smoothed errors misses the
+  targets (on the noise-free response) less often than the luckiest single evaluation.
 """
 
 import json
@@ -92,6 +94,44 @@ def test_the_search_reaches_analytic_targets_and_their_exact_inverse():
     assert sets == [["start", "step along soil.friction", "step along soil.cohesion_energy_density"]]
     assert (best_again, converged_again) == (best, converged)
     assert [(e.purpose, e.parameters) for e in again] == [(e.purpose, e.parameters) for e in evals]
+
+
+def _noisy_response(mu: float, k: float) -> dict:
+    """tools/lab_search_noise.py's stand-in for the 80 mm box: c ~ k^3, phi saturating in friction."""
+    d = mu - 0.5
+    return {"c": 8000.0 * (k / 3.12e6) ** 3 * (1.0 + 0.5 * d),
+            "phi": 30.8 + 19.5 * d - 8.0 * d * d + 3.0 * math.log(k / 3.12e6)}
+
+
+def test_the_result_smoothed_over_nearby_evaluations_misses_the_targets_less_than_the_luckiest_draw():
+    """Evaluations drawn about a known response with the 80 mm box's sampling errors (2 seeds: c se 2.5 kPa, phi
+    se 1.5 deg): over 200 searches, the result chosen by its errors smoothed over its nearest evaluations ends
+    within 10 % of both targets (judged on the noise-free response) more often than the evaluation of the
+    smallest errors of its own, and its median true error is smaller. Measured with tools/lab_search_noise.py
+    (400 trials): 0.495 against 0.42 within 10 %, median 10.3 % against 12.4 %; here at least 0.03 better."""
+    targets = {"c": 12056.0, "phi": 39.0}
+    free = [FREE_PARAMETERS["soil.friction"], FREE_PARAMETERS["soil.cohesion_energy_density"]]
+    true_errors = {False: [], True: []}
+    for smoothed in (False, True):
+        for seed in range(200):
+            rng = np.random.default_rng(seed)
+
+            def evaluate(params, purpose):
+                v = _noisy_response(params["soil.friction"], params["soil.cohesion_energy_density"])
+                drawn = {"c": v["c"] + rng.normal() * 2500.0, "phi": v["phi"] + rng.normal() * 1.5}
+                return Evaluation(parameters=params, values=drawn, standard_errors={"c": 2500.0, "phi": 1.5},
+                                  errors={k: (drawn[k] - t) / t for k, t in targets.items()}, tests=[], wall_s=0.0,
+                                  purpose=purpose)
+
+            evals, best, _, _ = search_targets(evaluate, targets, free, {"soil.friction": 0.5,
+                                                                         "soil.cohesion_energy_density": 3.12e6},
+                                               tolerance=0.05, max_evaluations=8, smoothed=smoothed)
+            p = evals[best].parameters
+            v = _noisy_response(p["soil.friction"], p["soil.cohesion_energy_density"])
+            true_errors[smoothed].append(max(abs(v[k] - t) / t for k, t in targets.items()))
+    own, smooth = (np.array(true_errors[b]) for b in (False, True))
+    assert np.mean(smooth <= 0.10) >= np.mean(own <= 0.10) + 0.03, (np.mean(smooth <= 0.10), np.mean(own <= 0.10))
+    assert np.median(smooth) < np.median(own)
 
 
 def test_the_first_cohesion_guess_gives_the_tensile_strength_by_a_numerical_pull_off():

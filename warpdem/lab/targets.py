@@ -26,9 +26,11 @@ The search (deterministic: the same tests, seeds and devices give the same path)
    current centre u_c, each coordinate's step capped at its largest step and kept within its bounds. The
    search stops when every target is within ``tolerance`` (relative), when a step would repeat an
    evaluation, or after ``max_evaluations``.
-4. The best evaluation (the smallest largest |e_i|) is the result; its parameters are run again with
-   the ``verify_seeds`` (beds never used in the search), so that the report also says how far the
-   fitted c and phi move on other samples.
+4. The result is the evaluation whose errors, smoothed by the local linear model over its nearest
+   evaluations, are the smallest (an evaluation's own errors carry its tests' sampling noise, and the
+   smallest of a few noisy errors is often a lucky draw: :func:`search_targets`); its parameters are run
+   again with the ``verify_seeds`` (beds never used in the search), so that the report also says how far
+   the fitted c and phi move on other samples.
 
 Starting point: the scene's values; a cohesion energy density of 0 (no cohesion part in the scene) starts
 from the k whose SJKR pull-off force beside the Hertz spring, spread over the contacts of a random packing
@@ -126,7 +128,7 @@ class TargetResult:
     targets: dict
     free: list
     evaluations: list         # Evaluation, in the order run
-    best: int                 # index of the best evaluation
+    best: int                 # index of the result (search_targets: the smallest smoothed errors)
     verification: Evaluation | None
     converged: bool
     tolerance: float
@@ -206,7 +208,7 @@ def _model_errors(ev, targets: dict) -> tuple[np.ndarray, np.ndarray]:
 
 
 def search_targets(evaluate, targets: dict, free: list, start: dict, *, tolerance: float = 0.05,
-                   max_evaluations: int = 8, evaluate_many=None) -> tuple[list, int, bool, list]:
+                   max_evaluations: int = 8, evaluate_many=None, smoothed: bool = True) -> tuple[list, int, bool, list]:
     """The search of the module docstring over ``evaluate(parameters, purpose) -> Evaluation``.
 
     After the start and one step along each free coordinate, each next point solves the local linear model
@@ -228,9 +230,16 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
         evaluate_many: Runs several evaluations at once, ``evaluate_many([(parameters, purpose), ...]) ->
             [Evaluation, ...]``: the start and the steps, which do not depend on each other (None: one by one,
             each step only if the start missed the targets).
+        smoothed: The result is the evaluation whose errors, smoothed by the local linear model over its 2 (n + 1)
+            nearest evaluations, are the smallest (False: the evaluation of the smallest errors of its own). An
+            evaluation's c and phi carry the sampling error of its tests (at the 80 mm box with 2 seeds, c to
+            20-25 %), so the smallest of a few noisy errors is often a lucky draw; measured on a noisy analytic
+            stand-in of that box (tools/lab_search_noise.py, tools/BENCHMARKS.md 2026-12-24) the smoothed choice
+            ends within 10 % of both targets more often.
 
     Returns:
-        (evaluations, index of the best (the smallest largest error), converged, notes).
+        (evaluations, index of the result (see ``smoothed``), converged (an evaluation reached the tolerance),
+        notes).
     """
     names = list(targets)
     notes: list[str] = []
@@ -274,17 +283,7 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
     centre = u0
     converged = False
     while len(evals) < max_evaluations:
-        near = sorted(range(len(points)), key=lambda i: float(np.sum(((points[i][0] - centre) / steps) ** 2)))
-        near = near[:max(2 * (n + 1), n + 1)]
-        X = np.hstack([np.ones((len(near), 1)), np.array([points[i][0] - centre for i in near])])
-        # one model per target, the same design: e_t = a_t + B_t (u - centre)
-        A = np.zeros(len(names))
-        B = np.zeros((len(names), n))
-        for t in range(len(names)):
-            w = np.array([1.0 / points[i][2][t] ** 2 for i in near])
-            y = np.array([points[i][1][t] for i in near])
-            coef, *_ = np.linalg.lstsq(X * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)
-            A[t], B[t] = coef[0], coef[1:]
+        A, B = _local_model(points, centre, steps, len(names))
         if not np.any(B):
             notes.append("no target responds to any free parameter over its step: the search cannot go on")
             break
@@ -303,7 +302,35 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
     best = min(range(len(evals)), key=lambda i: evals[i].worst)
     if not converged and evals[best].worst <= tolerance:
         converged = True
+    if smoothed and len(points) > n + 1:
+        # each evaluation's errors as the local model over its nearest evaluations gives them: the one of smallest
+        # smoothed errors is the result, not the luckiest single draw of the tests' noise (tools/lab_search_noise.py)
+        smooth = [float(np.max(np.abs(_local_model(points, q[0], steps, len(names))[0]))) for q in points]
+        pick = int(np.argmin(smooth))
+        if pick != best:
+            notes.append(f"the result is evaluation {pick} ({evals[pick].purpose}), whose errors smoothed over its "
+                         f"{2 * (n + 1)} nearest evaluations are the smallest ({100 * smooth[pick]:.1f} % at most); "
+                         f"evaluation {best}'s own were smaller ({100 * evals[best].worst:.1f} %), its smoothed "
+                         f"{100 * smooth[best]:.1f} %: the tests' noise")
+            best = pick
     return evals, best, converged, notes
+
+
+def _local_model(points: list, centre: np.ndarray, steps: np.ndarray, targets: int) -> tuple[np.ndarray, np.ndarray]:
+    """(A, B) of e_t ~ A_t + B_t (u - centre), one weighted least-squares fit a target (weights 1 / se^2) over the
+    2 (n + 1) evaluations nearest ``centre`` (distance in finite-difference steps); ``points`` are (u, e, se)."""
+    n = len(centre)
+    near = sorted(range(len(points)), key=lambda i: float(np.sum(((points[i][0] - centre) / steps) ** 2)))
+    near = near[:max(2 * (n + 1), n + 1)]
+    X = np.hstack([np.ones((len(near), 1)), np.array([points[i][0] - centre for i in near])])
+    A = np.zeros(targets)
+    B = np.zeros((targets, n))
+    for t in range(targets):
+        w = np.array([1.0 / points[i][2][t] ** 2 for i in near])
+        y = np.array([points[i][1][t] for i in near])
+        coef, *_ = np.linalg.lstsq(X * np.sqrt(w)[:, None], y * np.sqrt(w), rcond=None)
+        A[t], B[t] = coef[0], coef[1:]
+    return A, B
 
 
 def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3, 60e3, 80e3), seeds=(1, 2),
@@ -460,7 +487,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     if scratch is not None:
         scratch.cleanup()
     if not converged:
-        notes.append(f"not converged: the best evaluation is {100 * evaluations[best].worst:.1f} % off a target "
+        notes.append(f"not converged: the result is {100 * evaluations[best].worst:.1f} % off a target "
                      f"(tolerance {100 * tolerance:.0f} %) after {len(evaluations)} evaluations")
     result = TargetResult(targets=dict(targets), free=free_paths, evaluations=evaluations, best=best,
                           verification=verification, converged=converged, tolerance=tolerance, runs=runs[0],
