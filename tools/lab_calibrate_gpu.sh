@@ -4,8 +4,10 @@
 # (docs/lab.md, "The calibration at 80 and 120 mm on a GPU"):
 #   bash tools/lab_calibrate_gpu.sh            # both boxes side by side, each its own process (and 3 workers)
 #   BOXES=box80 bash tools/lab_calibrate_gpu.sh
-# Resumable: every finished test is kept in $OUT/<box>/tests, so the same command with the same $OUT after a time
-# limit (LIMIT seconds a box, default 560) goes on where it stopped, along the same search path.
+# Four seeds an evaluation (16 tests: one batch of worlds on a GPU, about the cost of 8): with two, the 80 mm box's
+# c carries a sampling error of 20-25 % (docs/lab.md). Resumable: every finished test is kept in $OUT/<box>/tests,
+# so the same command with the same $OUT after a time limit (LIMIT seconds a box, default 560) goes on where it
+# stopped, along the same search path.
 set -u
 OUT=${OUT:-out/lab_calibrate_gpu}; LIMIT=${LIMIT:-560}; DEV=${DEV:-cuda:0}; BOXES=${BOXES:-box80 box120}
 mkdir -p "$OUT"; export PYTHONPATH=$PWD:${PYTHONPATH:-}
@@ -18,7 +20,8 @@ for box in $BOXES; do
     timeout "$LIMIT" python3 -m warpdem lab calibrate scenes/lab_shear_ci.usda --target c=12056,phi=39 \
         --free soil.friction,soil.cohesion_energy_density --set contact.normal=hertz \
         --set lab.side=$side --set lab.half_height=$hh --set lab.platen_friction=1.0 \
-        --set lab.displacement=${D:-0.006} --seeds 1,2 --verify-seeds 101,102 --device "$DEV" --workers 3 \
+        --set lab.displacement=${D:-0.006} --seeds ${SEEDS:-1,2,3,4} --verify-seeds ${VERIFY:-101,102,103,104} \
+        --device "$DEV" --workers 3 \
         -o "$OUT/$box" >> "$OUT/$box.log" 2>&1
     echo "$box: exit $? after $(( $(date +%s) - start )) s" | tee -a "$OUT/$box.log" ) &
 done
