@@ -16,6 +16,7 @@ warpdem/lab/targets.py).
 * The start and its steps run as one set give the same evaluations along the same path as one by one.
 * Evaluations drawn with noise about a known response: the result chosen by its smoothed errors misses the
   targets (on the noise-free response) less often than the luckiest single evaluation.
+* The spread of an evaluation's c and phi over its samples: each seed's exact line recovered, the sd numpy's.
 """
 
 import json
@@ -26,7 +27,7 @@ import numpy as np
 import pytest
 
 from warpdem.lab.targets import (FREE_PARAMETERS, Evaluation, TargetError, calibrate_targets, first_cohesion_guess,
-                                 parse_targets, search_targets)
+                                 parse_targets, sample_spread, search_targets)
 from warpdem.scene.usd import load_scene
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -134,6 +135,27 @@ def test_the_result_smoothed_over_nearby_evaluations_misses_the_targets_less_tha
     assert np.median(smooth) < np.median(own)
 
 
+def test_the_spread_over_an_evaluations_samples_is_that_of_each_seeds_own_line():
+    """Each seed's peaks lie exactly on its own line tau = c_k + sigma tan(phi_k): the per-seed fits return those
+    lines, and the spread is their sample sd (numpy) over the seeds, divided by sqrt(seeds) for the evaluation's."""
+    lines = {1: (9000.0, 36.0), 2: (12500.0, 39.5), 3: (15000.0, 41.0)}
+    tests = [{"lab.seed": k, "lab.normal_stress": s, "status": "done",
+              "shear_strength": c + s * math.tan(math.radians(phi))}
+             for k, (c, phi) in lines.items() for s in (20e3, 40e3, 60e3, 80e3)]
+    tests.append({"lab.seed": 3, "lab.normal_stress": 50e3, "status": "failed", "shear_strength": 0.0})  # left out
+    ev = Evaluation(parameters={}, values={}, standard_errors={}, errors={}, tests=tests, wall_s=0.0)
+    spread = sample_spread(ev)
+    c = np.array([v[0] for v in lines.values()])
+    phi = np.array([v[1] for v in lines.values()])
+    assert spread["seeds"] == [1, 2, 3]
+    assert spread["c_per_seed"] == pytest.approx(c.tolist(), rel=1e-9)
+    assert spread["phi_per_seed"] == pytest.approx(phi.tolist(), rel=1e-9)
+    assert spread["c_from_samples"] == pytest.approx(c.std(ddof=1) / math.sqrt(3), rel=1e-9)
+    assert spread["phi_sd"] == pytest.approx(phi.std(ddof=1), rel=1e-9)
+    one_seed = Evaluation(parameters={}, values={}, standard_errors={}, errors={}, tests=tests[:4], wall_s=0.0)
+    assert sample_spread(one_seed) is None
+
+
 def test_the_first_cohesion_guess_gives_the_tensile_strength_by_a_numerical_pull_off():
     scene = load_scene(LAB_SCENE)
     targets = {"c": 12056.0, "phi": 39.0}
@@ -189,6 +211,7 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     best = report["evaluations"][report["best"]]["parameters"]["soil.friction"]
     assert prim.GetAttribute("physics:dynamicFriction").Get() == pytest.approx(best, rel=1e-6)
     assert report["runs_made"] == 4 and len(list((out / "tests").glob("*.json"))) == 4
+    assert report["sample_spread"]["final"] is None  # one seed: no spread to give
 
     # the same command again (as after a time limit): every test from the folder's kept tests, the same search
     code_again = main(argv)

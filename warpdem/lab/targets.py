@@ -57,7 +57,7 @@ from pathlib import Path
 import numpy as np
 
 __all__ = ["TARGETS", "FREE_PARAMETERS", "TargetError", "Evaluation", "TargetResult", "calibrate_targets",
-           "search_targets", "first_cohesion_guess", "parse_targets"]
+           "search_targets", "first_cohesion_guess", "parse_targets", "sample_spread"]
 
 log = logging.getLogger("warpdem")
 
@@ -316,6 +316,37 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
     return evals, best, converged, notes
 
 
+def sample_spread(evaluation: Evaluation) -> dict | None:
+    """How much an evaluation's c and phi owe to its particular samples: the Mohr-Coulomb fit of each lattice
+    seed's tests alone, their standard deviations over the seeds (c [Pa], phi [deg]), and those over sqrt(seeds),
+    the uncertainty of the evaluation's values from the choice of samples. Every evaluation of a search uses the
+    same seeds (common random numbers), so this part of the error does not average out over evaluations: the
+    search fits its samples, and other samples give other values (docs/lab.md: on the 40 mm box one seed's c
+    scatters by 3.5 kPa, 29 % of seed 000's 12.06 kPa, over 32 seeds). None with fewer than two seeds of at least
+    two finished tests at two stresses."""
+    from .mohr_coulomb import fit_mohr_coulomb
+
+    by_seed: dict = {}
+    for t in evaluation.tests:
+        if t.get("status") == "done":
+            point = (float(t["lab.normal_stress"]), float(t["shear_strength"]))
+            by_seed.setdefault(int(t["lab.seed"]), []).append(point)
+    fits = {}
+    for seed, pts in sorted(by_seed.items()):
+        if len({p[0] for p in pts}) >= 2:
+            f = fit_mohr_coulomb([p[0] for p in pts], [p[1] for p in pts])
+            fits[seed] = (float(f.cohesion), float(f.friction_angle))
+    if len(fits) < 2:
+        return None
+    c = np.array([v[0] for v in fits.values()])
+    phi = np.array([v[1] for v in fits.values()])
+    n = len(fits)
+    return {"seeds": list(fits), "c_per_seed": c.tolist(), "phi_per_seed": phi.tolist(),
+            "c_sd": float(c.std(ddof=1)), "phi_sd": float(phi.std(ddof=1)),
+            "c_from_samples": float(c.std(ddof=1) / math.sqrt(n)),
+            "phi_from_samples": float(phi.std(ddof=1) / math.sqrt(n))}
+
+
 def _local_model(points: list, centre: np.ndarray, steps: np.ndarray, targets: int) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) of e_t ~ A_t + B_t (u - centre), one weighted least-squares fit a target (weights 1 / se^2) over the
     2 (n + 1) evaluations nearest ``centre`` (distance in finite-difference steps); ``points`` are (u, e, se)."""
@@ -516,7 +547,10 @@ def _write(folder: Path, result: TargetResult, calibrated, rows: list, setup: di
               "best": result.best, "setup": setup,
               "evaluations": [{k: v for k, v in e.as_dict().items() if k != "tests"} for e in result.evaluations],
               "verification": None if result.verification is None else
-              {k: v for k, v in result.verification.as_dict().items() if k != "tests"}}
+              {k: v for k, v in result.verification.as_dict().items() if k != "tests"},
+              "sample_spread": {"final": sample_spread(result.final),
+                                "verification": None if result.verification is None else
+                                sample_spread(result.verification)}}
     atomic_write_text(folder / "targets.json", json.dumps(report, indent=1))
     buffer = io.StringIO()
     keys = list(dict.fromkeys(k for r in rows for k in r))
@@ -541,6 +575,18 @@ def _markdown(result: TargetResult, setup: dict) -> str:
     for k, v in result.targets.items():
         lines.append(f"| {k} [{units[k]}] | {v:g} | {start.values[k]:.4g} | {100 * start.errors[k]:+.1f} % | "
                      f"{final.values[k]:.4g} | {100 * final.errors[k]:+.1f} % | {final.standard_errors[k]:.2g} |")
+    spread = sample_spread(final)
+    if spread is not None:
+        per_c = ", ".join(f"{v:.4g}" for v in spread["c_per_seed"])
+        per_phi = ", ".join(f"{v:.3g}" for v in spread["phi_per_seed"])
+        lines += ["", f"From its samples: the fit of each seed alone gives c {per_c} Pa and phi {per_phi} deg (seeds "
+                  f"{spread['seeds']}): the final values carry +- {spread['c_from_samples']:.2g} Pa and +- "
+                  f"{spread['phi_from_samples']:.2g} deg from the choice of samples (sd over the seeds / sqrt(seeds)). "
+                  "Every evaluation used these samples, so the search fitted them: on other samples expect "
+                  "differences of that size (the verification below); more seeds or a larger box narrow them."
+                  + (f" With {len(spread['seeds'])} seeds this spread is itself a rough estimate ("
+                     f"{len(spread['seeds']) - 1} degree(s) of freedom): on the 40 mm box one seed's c scattered by "
+                     "3.5 kPa over 32 seeds (docs/lab.md)." if len(spread["seeds"]) < 5 else "")]
     if result.verification is not None:
         ver = result.verification
         lines += ["", f"Verification at the final parameters on seeds {setup['verify_seeds']} (not used by the search): "
