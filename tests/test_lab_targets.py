@@ -17,6 +17,7 @@ warpdem/lab/targets.py).
 * Evaluations drawn with noise about a known response: the result chosen by its smoothed errors misses the
   targets (on the noise-free response) less often than the luckiest single evaluation.
 * The spread of an evaluation's c and phi over its samples: each seed's exact line recovered, the sd numpy's.
+* Kept tests (warpdem.lab.kept): finished and servo-refused tests kept batch by batch, a lost worker's not.
 """
 
 import json
@@ -95,6 +96,11 @@ def test_the_search_reaches_analytic_targets_and_their_exact_inverse():
     assert sets == [["start", "step along soil.friction", "step along soil.cohesion_energy_density"]]
     assert (best_again, converged_again) == (best, converged)
     assert [(e.purpose, e.parameters) for e in again] == [(e.purpose, e.parameters) for e in evals]
+    # a start that meets the targets: the first set is all run, and the result is the best of it, within them
+    at_inverse, best_at, converged_at, _ = search_targets(
+        evaluate, targets, free, {"soil.friction": mu, "soil.cohesion_energy_density": k}, tolerance=0.02,
+        max_evaluations=8, evaluate_many=evaluate_many)
+    assert converged_at and len(at_inverse) == 3 and at_inverse[best_at].worst <= 0.02
 
 
 def _noisy_response(mu: float, k: float) -> dict:
@@ -154,6 +160,50 @@ def test_the_spread_over_an_evaluations_samples_is_that_of_each_seeds_own_line()
     assert spread["phi_sd"] == pytest.approx(phi.std(ddof=1), rel=1e-9)
     one_seed = Evaluation(parameters={}, values={}, standard_errors={}, errors={}, tests=tests[:4], wall_s=0.0)
     assert sample_spread(one_seed) is None
+
+
+def test_kept_tests_are_kept_as_each_batch_finishes_and_only_finished_or_refused_ones(tmp_path, monkeypatch):
+    """warpdem.lab.kept.LabRowCache against a stand-in for run_lab_many: a finished test and one the servo refused
+    are kept, one whose worker died is not (it runs again); a batch is kept as it finishes, before a later one
+    fails; an unreadable kept file counts as not kept."""
+    import warpdem.lab.kept as kept
+
+    calls = []
+
+    def fake_run_lab_many(scene, settings_list, *, device, on_rows=None, **options):
+        calls.append([s["lab.seed"] for s in settings_list])
+        rows = []
+        for s in settings_list:
+            seed = s["lab.seed"]
+            rows.append({"status": "done", "shear_strength": 1000.0 * seed} if seed != 3 and seed != 4 else
+                        {"status": "failed", "error": "servo: off its target" if seed == 3 else
+                         "the worker running it died: BrokenProcessPool"})
+        half = len(rows) // 2
+        on_rows(list(range(half)), rows[:half])  # the first batch finished ...
+        if options.get("crash"):
+            raise RuntimeError("the machine went away")  # ... and the second never does
+        on_rows(list(range(half, len(rows))), rows[half:])
+        return rows
+
+    monkeypatch.setattr(kept, "run_lab_many", fake_run_lab_many)
+    scene = load_scene(LAB_SCENE)
+    cache = kept.LabRowCache(tmp_path / "tests", scene, "cpu")
+    tests = [{"lab.normal_stress": 20e3, "lab.seed": k} for k in (1, 2, 3, 4)]
+    rows = cache.rows(tests)
+    assert [r["status"] for r in rows] == ["done", "done", "failed", "failed"] and cache.made == 4
+    assert len(list((tmp_path / "tests").glob("*.json"))) == 3  # the lost worker's test is not kept
+    again = cache.rows(tests)
+    assert calls[-1] == [4] and again[:3] == rows[:3]  # only the lost worker's test ran again
+    # a crash after the first batch: that batch is kept all the same
+    more = [{"lab.normal_stress": 40e3, "lab.seed": k} for k in (5, 6, 7, 8)]
+    with pytest.raises(RuntimeError):
+        cache.rows(more, crash=True)
+    assert sum(cache._load(cache.key(t)) is not None for t in more) == 2
+    # a kept file cut short counts as not kept
+    path = tmp_path / "tests" / f"{cache.key(tests[0])}.json"
+    path.write_text(path.read_text()[:10])
+    cache.rows(tests)
+    assert calls[-1] == [1, 4]
 
 
 def test_the_first_cohesion_guess_gives_the_tensile_strength_by_a_numerical_pull_off():

@@ -14,7 +14,9 @@ within 10 % (issue 14's acceptance 3), and the evaluations used. One JSON line a
 
 Tried on it and not adopted (tools/BENCHMARKS.md, 2026-12-24 evening): a trust region (the centre kept at the best
 evaluation, the step cap halved after a step that made it worse), central differences in the first set, and a stop
-judged on the smoothed errors: none ended within 10 % more often.
+judged on the smoothed errors: none was clearly better. The stand-in draws each evaluation's noise afresh; the
+real search shares its samples between evaluations (common random numbers), so part of its noise is a common
+offset that no choice of result removes (docs/lab.md, "Why the verification misses").
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ K0 = 3.12e6
 def response(mu: float, k: float) -> dict:
     """The stand-in's noise-free c [Pa] and phi [deg] at friction mu [-] and cohesion energy density k [J/m^3]."""
     d = mu - 0.5
-    return {"c": 8000.0 * (k / K0) ** 3 * (1.0 + 0.5 * d), "phi": 30.8 + 19.5 * d - 8.0 * d * d + 3.0 * math.log(k / K0)}
+    return {"c": 8000.0 * (k / K0) ** 3 * (1.0 + 0.5 * d),
+            "phi": 30.8 + 19.5 * d - 8.0 * d * d + 3.0 * math.log(k / K0)}
 
 
 def trial(seed: int, se_c: float, se_phi: float, smoothed: bool, max_evaluations: int, tolerance: float):

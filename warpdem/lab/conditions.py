@@ -197,13 +197,15 @@ def _groups(settings_list: list, size: int) -> list[list[int]]:
 
 
 def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: int = 0, client=None,
-                 scheduler: str | None = None, batch="auto", samples=None) -> list[dict]:
+                 scheduler: str | None = None, batch="auto", samples=None, on_rows=None) -> list[dict]:
     """:func:`run_lab` of every settings dict: in this process (``workers`` 0), a local process pool, or a
     Dask cluster; tests that differ only in normal stress and seed run as batched worlds of one simulation
     (``batch``: at most this many a simulation; "auto": 16 on a GPU, on the CPU as many as spread the tests
     over the workers; 1: each alone). The numbers are those of each test alone. A run that fails is a row
     ``{"status": "failed", "error": ...}``; the others go on. ``samples``: a folder where prepared samples are
-    kept and shared (by tests that differ only in friction, rolling friction or cohesion; None: none kept)."""
+    kept and shared (by tests that differ only in friction, rolling friction or cohesion; None: none kept).
+    ``on_rows(indices, rows)``: called as each batch finishes (indices into ``settings_list``), so that a caller
+    can keep finished tests before the rest are done (on a Dask cluster: when all are)."""
     import warp as wp
 
     for s in settings_list:  # bad lab paths are refused before anything runs
@@ -235,18 +237,29 @@ def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: in
 
         with cf.ProcessPoolExecutor(max_workers=min(int(workers), len(tasks)),
                                     mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = [pool.submit(_run_task, t) for t in tasks]
-            rows = []
-            for f, g in zip(futures, groups):
+            futures = {pool.submit(_run_task, t): k for k, t in enumerate(tasks)}
+            rows = [None] * len(tasks)
+            for f in cf.as_completed(futures):
+                k = futures[f]
                 try:
-                    rows.append(f.result())
+                    rows[k] = f.result()
                 except Exception as exc:  # noqa: BLE001 - the worker died
-                    rows.append([{"status": "failed", "error": f"the worker running it died: {type(exc).__name__}: "
-                                  f"{exc}"}] * len(g))
+                    rows[k] = [{"status": "failed", "error": f"the worker running it died: {type(exc).__name__}: "
+                                f"{exc}"}] * len(groups[k])
+                if on_rows is not None:
+                    on_rows(groups[k], rows[k])
+            on_rows = None  # each batch told as it finished
     else:
-        rows = [_run_task(t) for t in tasks]
+        rows = []
+        for g, t in zip(groups, tasks):
+            rows.append(_run_task(t))
+            if on_rows is not None:
+                on_rows(g, rows[-1])
+        on_rows = None
     out = [None] * n
     for g, group_rows in zip(groups, rows):
         for i, row in zip(g, group_rows):
             out[i] = row
+        if on_rows is not None:  # a Dask cluster's batches, all at once
+            on_rows(g, group_rows)
     return out

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 from pathlib import Path
 
 from .conditions import run_lab_many
@@ -52,26 +51,42 @@ class LabRowCache:
 
     def rows(self, settings_list: list, **run_options) -> list[dict]:
         """The row of every test of ``settings_list``, those not kept run by :func:`run_lab_many` (``run_options``:
-        its ``workers``, ``samples``, ...) and then kept."""
+        its ``workers``, ``samples``, ...) and kept as each batch of them finishes. A kept file that cannot be
+        read (cut short by a full disk, say) counts as not kept."""
         keys = [self.key(s) for s in settings_list]
         out = [None] * len(keys)
         todo = []
         for i, k in enumerate(keys):
-            path = self.folder / f"{k}.json"
-            if path.exists():
-                kept = json.loads(path.read_text())
-                out[i] = kept["row"]
-            else:
+            row = self._load(k)
+            if row is None:
                 todo.append(i)
+            else:
+                out[i] = row
         if todo:
-            made = run_lab_many(self.scene, [settings_list[i] for i in todo], device=self.device, **run_options)
+            def keep(indices, rows):
+                for j, row in zip(indices, rows):
+                    i = todo[j]
+                    out[i] = row
+                    if row.get("status") == "done" or str(row.get("error", "")).startswith("servo:"):
+                        self._store(keys[i], settings_list[i], row)
+
+            made = run_lab_many(self.scene, [settings_list[i] for i in todo], device=self.device, on_rows=keep,
+                                **run_options)
             for i, row in zip(todo, made):
                 out[i] = row
-                if row.get("status") == "done" or str(row.get("error", "")).startswith("servo:"):
-                    path = self.folder / f"{keys[i]}.json"
-                    tmp = path.with_suffix(f".tmp{os.getpid()}")
-                    kept = {"settings": {k: repr(v) for k, v in settings_list[i].items()}, "row": row}
-                    tmp.write_text(json.dumps(kept, default=lambda o: o.item() if hasattr(o, "item") else str(o)))
-                    os.replace(tmp, path)
             self.made += len(todo)
         return out
+
+    def _load(self, key: str) -> dict | None:
+        path = self.folder / f"{key}.json"
+        try:
+            return json.loads(path.read_text())["row"]
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+
+    def _store(self, key: str, settings: dict, row: dict) -> None:
+        from ..scene.files import atomic_write_text
+
+        clean = {k: (v.item() if hasattr(v, "item") and getattr(v, "size", 1) == 1 else v) for k, v in row.items()}
+        atomic_write_text(self.folder / f"{key}.json",
+                          json.dumps({"settings": {k: repr(v) for k, v in settings.items()}, "row": clean}))

@@ -238,8 +238,9 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
             ends within 10 % of both targets more often.
 
     Returns:
-        (evaluations, index of the result (see ``smoothed``), converged (an evaluation reached the tolerance),
-        notes).
+        (evaluations, index of the result (see ``smoothed``; where an evaluation of the first set meets the
+        tolerance, the search stops and the result is the best of those), converged (the result's own errors within
+        the tolerance), notes).
     """
     names = list(targets)
     notes: list[str] = []
@@ -251,7 +252,9 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
     points: list = []  # (u, e, se of e)
 
     def params_of(u):
-        return {p.path: p.to_x(v) for p, v in zip(free, u)}
+        # rounded to 12 digits: a model step's value comes out of a least-squares solve, whose last bits may differ
+        # between machines; rounded, a resumed search asks for the tests it kept (warpdem.lab.kept), not new ones
+        return {p.path: float(f"{p.to_x(v):.12g}") for p, v in zip(free, u)}
 
     def keep(u, ev):
         evals.append(ev)
@@ -308,11 +311,15 @@ def search_targets(evaluate, targets: dict, free: list, start: dict, *, toleranc
         smooth = [float(np.max(np.abs(_local_model(points, q[0], steps, len(names))[0]))) for q in points]
         pick = int(np.argmin(smooth))
         if pick != best:
+            near = min(len(points), 2 * (n + 1))
             notes.append(f"the result is evaluation {pick} ({evals[pick].purpose}), whose errors smoothed over its "
-                         f"{2 * (n + 1)} nearest evaluations are the smallest ({100 * smooth[pick]:.1f} % at most); "
-                         f"evaluation {best}'s own were smaller ({100 * evals[best].worst:.1f} %), its smoothed "
-                         f"{100 * smooth[best]:.1f} %: the tests' noise")
+                         f"{near} nearest evaluations are the smallest (largest {smooth[pick]:.3f} in the search's "
+                         f"error coordinates, its own largest relative error {100 * evals[pick].worst:.1f} %); "
+                         f"evaluation {best}'s own errors were smaller ({100 * evals[best].worst:.1f} %), its smoothed "
+                         f"{smooth[best]:.3f}: the tests' noise")
             best = pick
+            # converged: the result itself within the tolerance on its own samples
+            converged = evals[best].worst <= tolerance
     return evals, best, converged, notes
 
 
