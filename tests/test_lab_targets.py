@@ -22,6 +22,7 @@ warpdem/lab/targets.py).
 
 import json
 import math
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -103,39 +104,16 @@ def test_the_search_reaches_analytic_targets_and_their_exact_inverse():
     assert converged_at and len(at_inverse) == 3 and at_inverse[best_at].worst <= 0.02
 
 
-def _noisy_response(mu: float, k: float) -> dict:
-    """tools/lab_search_noise.py's stand-in for the 80 mm box: c ~ k^3, phi saturating in friction."""
-    d = mu - 0.5
-    return {"c": 8000.0 * (k / 3.12e6) ** 3 * (1.0 + 0.5 * d),
-            "phi": 30.8 + 19.5 * d - 8.0 * d * d + 3.0 * math.log(k / 3.12e6)}
-
-
 def test_the_result_smoothed_over_nearby_evaluations_misses_the_targets_less_than_the_luckiest_draw():
     """Evaluations drawn about a known response with the 80 mm box's sampling errors (2 seeds: c se 2.5 kPa, phi
     se 1.5 deg): over 200 searches, the result chosen by its errors smoothed over its nearest evaluations ends
     within 10 % of both targets (judged on the noise-free response) more often than the evaluation of the
     smallest errors of its own, and its median true error is smaller. Measured with tools/lab_search_noise.py
     (400 trials): 0.495 against 0.42 within 10 %, median 10.3 % against 12.4 %; here at least 0.03 better."""
-    targets = {"c": 12056.0, "phi": 39.0}
-    free = [FREE_PARAMETERS["soil.friction"], FREE_PARAMETERS["soil.cohesion_energy_density"]]
-    true_errors = {False: [], True: []}
-    for smoothed in (False, True):
-        for seed in range(200):
-            rng = np.random.default_rng(seed)
+    sys.path.insert(0, str(ROOT / "tools"))
+    from lab_search_noise import trial  # the stand-in's response and one seeded search, judged on its truth
 
-            def evaluate(params, purpose):
-                v = _noisy_response(params["soil.friction"], params["soil.cohesion_energy_density"])
-                drawn = {"c": v["c"] + rng.normal() * 2500.0, "phi": v["phi"] + rng.normal() * 1.5}
-                return Evaluation(parameters=params, values=drawn, standard_errors={"c": 2500.0, "phi": 1.5},
-                                  errors={k: (drawn[k] - t) / t for k, t in targets.items()}, tests=[], wall_s=0.0,
-                                  purpose=purpose)
-
-            evals, best, _, _ = search_targets(evaluate, targets, free, {"soil.friction": 0.5,
-                                                                         "soil.cohesion_energy_density": 3.12e6},
-                                               tolerance=0.05, max_evaluations=8, smoothed=smoothed)
-            p = evals[best].parameters
-            v = _noisy_response(p["soil.friction"], p["soil.cohesion_energy_density"])
-            true_errors[smoothed].append(max(abs(v[k] - t) / t for k, t in targets.items()))
+    true_errors = {b: [trial(seed, 2500.0, 1.5, b, 8, 0.05)[0] for seed in range(200)] for b in (False, True)}
     own, smooth = (np.array(true_errors[b]) for b in (False, True))
     assert np.mean(smooth <= 0.10) >= np.mean(own <= 0.10) + 0.03, (np.mean(smooth <= 0.10), np.mean(own <= 0.10))
     assert np.median(smooth) < np.median(own)
