@@ -216,6 +216,33 @@ def test_lab_runs_batch_what_can_share_a_simulation():
         assert rows[k]["shear_strength"] == alone["shear_strength"] and rows[k]["dilation"] == alone["dilation"]
 
 
+def test_a_batch_whose_one_world_fails_is_made_again_without_it(monkeypatch):
+    """A world's overlap or NaN stops its whole batch; the error names the world (engine: tests/test_worlds.py),
+    so that test runs alone (its row says why it failed) and the others again as one batch, not each alone (on a
+    GPU a batch costs about what one test does). Stand-in batches: the order of the rows and the batches made are
+    what is checked; batched == alone is checked above and in tests/test_worlds.py."""
+    import warpdem.lab.conditions as conditions
+    from warpdem.engine.guards import SimulationError
+
+    made = []
+
+    def stand_in(scene, group, device="cpu", samples=None):
+        made.append([s["lab.normal_stress"] for s in group])
+        if 20e3 in made[-1]:
+            failure = SimulationError("overlap of 0.533 radii (limit 0.5) at step 7", particle=3)
+            failure.world = made[-1].index(20e3) if len(group) > 1 else None
+            raise failure
+        return [{"status": "done", "shear_strength": s["lab.normal_stress"] / 2} for s in group]
+
+    monkeypatch.setattr(conditions, "run_lab_batch", stand_in)
+    group = [{"lab.normal_stress": s} for s in (10e3, 20e3, 30e3, 40e3)]
+    rows = conditions._run_task((None, group, "cpu", None))
+    assert made == [[10e3, 20e3, 30e3, 40e3], [10e3, 30e3, 40e3], [20e3]]
+    assert [r["status"] for r in rows] == ["done", "failed", "done", "done"]
+    assert [r.get("shear_strength") for r in rows] == [5e3, None, 15e3, 20e3]
+    assert rows[1]["error"] == "SimulationError: overlap of 0.533 radii (limit 0.5) at step 7"
+
+
 def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesion(tmp_path):
     """The preparation (fall and consolidation at friction 0, no rolling friction; with lab.prep_cohesion 0 no
     cohesion either) is the same for every tested friction and cohesion: one sample_key, so a calibration's

@@ -80,3 +80,30 @@ def test_a_batch_that_fails_is_made_run_by_run(tmp_path, monkeypatch):
                        plots=False, batch=2)
     assert [r["status"] for r in result.rows] == ["done", "done"], [r["error"] for r in result.rows]
     assert [r["batch"] for r in result.rows] == [1, 1]
+
+
+def test_a_batch_whose_one_world_fails_is_made_again_without_it(tmp_path, monkeypatch):
+    # the error names the failing world (SimulationError.world, tests/test_worlds.py): that run is made alone
+    # and the others again as one batch (here the stand-in fails any batch that holds the 0.03 m run)
+    import warpdem.scene.batch
+    from warpdem.engine.guards import SimulationError
+
+    real = warpdem.scene.batch.run_batch
+    made = []
+
+    def failing_world(scenes, folders, **kwargs):
+        depths = [round(s.tools[0].depth, 6) for s in scenes]
+        made.append(depths)
+        if 0.03 in depths:
+            failure = SimulationError("overlap of 0.6 radii (limit 0.5) at step 3", particle=0)
+            failure.world = depths.index(0.03)
+            raise failure
+        return real(scenes, folders, **kwargs)
+
+    monkeypatch.setattr(warpdem.scene.batch, "run_batch", failing_world)
+    scene = tiny_scene()
+    result = run_sweep(scene, grid_plan(scene, ["tool.depth=0.02,0.03,0.025"]), tmp_path, workers=0,
+                       previews=False, plots=False, batch=3)
+    assert made == [[0.02, 0.03, 0.025], [0.02, 0.025]]  # the failing run then alone (run_one, not a batch)
+    assert [r["status"] for r in result.rows] == ["done"] * 3, [r["error"] for r in result.rows]
+    assert [r["batch"] for r in result.rows] == [2, 1, 2]

@@ -13,6 +13,7 @@ import pytest
 
 from warpdem import ContactLaw, ModelBuilder, Simulation
 from warpdem.engine.simulation import CONTACT_PATHS
+from warpdem.engine.guards import SimulationError, world_of_particle
 from warpdem.engine.model import ModelError
 from warpdem.interactions.tool import Tool, ToolError, ToolMotion, particles_overlapping
 from warpdem.interactions.tool_group import ToolGroup
@@ -160,3 +161,30 @@ def test_tool_group_errors_are_clear():
         ToolGroup([Tool("a", v, t, soil, world=0), Tool("b", v, t, soil, world=0)])
     with pytest.raises(ToolError, match="one record_every"):
         ToolGroup([Tool("a", v, t, soil, world=0), Tool("b", v, t, soil, world=1, record_every=5)])
+
+
+def test_a_failing_world_is_named_by_the_error():
+    # three worlds of 20 spheres each; world 1 alone holds a pair created 0.6 radii into each other (the overlap
+    # guard's limit is 0.5): the error must name that world (and a particle of its index range), so that a batch
+    # can be made again without it; the same bed without the pair runs
+    soil = material("soil")
+    bed = _bed()[:20]
+    bad = bed.copy()
+    bad[1] = bad[0] + np.array([1.4 * RADIUS, 0.0, 0.0])  # centres 1.4 r apart: overlap 0.6 r
+    builder = ModelBuilder()
+    builder.add_material(soil)
+    builder.set_pair("soil", "soil", friction=0.5, restitution=0.3)
+    for k, positions in enumerate((bed, bad, bed)):
+        if k:
+            builder.begin_world()
+        builder.add_particles(positions, RADIUS, soil)
+    builder.add_box_walls((0.0, 0.0, 0.0), BOX, soil, open_top=True)
+    model = builder.finalize(device=DEVICE)
+    sim = Simulation(model, dt=DT, contact=ContactLaw(normal="hertz", tangential="history"), check_interval=10)
+    with pytest.raises(SimulationError, match="overlap") as failure:
+        sim.step(10)
+    first, count = model.world_ranges[1]
+    assert failure.value.world == 1
+    assert first <= failure.value.particle < first + count
+    assert world_of_particle(model.world_ranges, model.world_ranges[2][0]) == 2
+    assert world_of_particle(model.world_ranges, model.particle_count) is None

@@ -16,7 +16,7 @@
 # EXTRA: more options of every box's command, e.g. EXTRA="--set contact.cohesion=sjkr_reduce_off".
 set -u
 OUT=${OUT:-out/lab_calibrate_gpu}; LIMIT=${LIMIT:-560}; DEV=${DEV:-cuda:0}; BOXES=${BOXES:-box80 box120}
-mkdir -p "$OUT"; export PYTHONPATH=$PWD:${PYTHONPATH:-}
+mkdir -p "$OUT"; export PYTHONPATH=$PWD:${PYTHONPATH:-} PYTHONUNBUFFERED=1  # progress lines reach the log as they come
 nvidia-smi --query-gpu=name,memory.total --format=csv,noheader > "$OUT/card.txt" 2>&1
 # side [m] : half height [m] (side over the box's height 2.67 at most: rough platens allow 4, docs/lab.md)
 declare -A GEOMETRY=([box80]=0.08:0.015 [box120]=0.12:0.0225)

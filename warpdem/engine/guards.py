@@ -17,12 +17,29 @@ from ..kernels.status import (INT_MAX, OVERLAP_KINDS, STATUS_BUCKET_OVERFLOW, ST
 from .model import Model
 
 __all__ = ["SimulationError", "TimeStepError", "ContactOverflow", "critical_time_step", "check_time_step",
-           "check_cohesion_spring", "read_status"]
+           "check_cohesion_spring", "read_status", "world_of_particle"]
 
 
 
 class SimulationError(RuntimeError):
-    """A run that cannot go on (NaN, overlap past its bound, ...); the message says where and why."""
+    """A run that cannot go on (NaN, overlap past its bound, ...); the message says where and why.
+    ``particle``: the index of the particle it happened to, where one is known (else None); ``world``: in a
+    simulation of batched worlds, the index of the world that holds it (else None; set by
+    ``Simulation.step``), so that a caller can run the other worlds again without it."""
+
+    def __init__(self, message: str, particle: int | None = None):
+        super().__init__(message)
+        self.particle = particle
+        self.world: int | None = None
+
+
+def world_of_particle(world_ranges, particle: int) -> int | None:
+    """The index of the batched world (``Model.world_ranges``: (first particle, count) each) that holds
+    ``particle``, or None if no world does."""
+    for k, (first, count) in enumerate(world_ranges):
+        if first <= particle < first + count:
+            return k
+    return None
 
 
 class TimeStepError(ValueError):
@@ -191,7 +208,7 @@ def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:
         raise SimulationError(
             f"non-finite position or velocity at step {step} (t = {step * dt:g} s), particle "
             f"{int(status[STATUS_NAN_PARTICLE])}: the time step is likely too large for the stiffness, or "
-            "particles were created overlapping")
+            "particles were created overlapping", particle=int(status[STATUS_NAN_PARTICLE]))
     if status[STATUS_OVERLAP_STEP] != INT_MAX:
         step = int(status[STATUS_OVERLAP_STEP])
         by = STATUS_OVERLAP_BY
@@ -201,4 +218,5 @@ def read_status(status: np.ndarray, dt: float, overlap_limit: float) -> None:
             f"overlap of {status[STATUS_OVERLAP_PERMILLE] / 1000.0:.3g} radii (limit {overlap_limit:g}) at step "
             f"{step} (t = {step * dt:g} s), particle {int(status[STATUS_OVERLAP_PARTICLE])}; largest overlap with "
             f"each kind of body: {', '.join(kinds)}: likely causes are a time step too large for the impact speed, "
-            "a stiffness too low for the load, or particles created overlapping")
+            "a stiffness too low for the load, or particles created overlapping",
+            particle=int(status[STATUS_OVERLAP_PARTICLE]))

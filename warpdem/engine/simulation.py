@@ -34,7 +34,8 @@ from ..kernels.integrate import advance_counters, integrate_particles
 from .capacity import allocate_scratch, grow_buckets, grow_capacity, measure_capacity
 from .contact_paths import CONTACT_PATHS, DENSE_NEIGHBORS, SLOT_THREADS_BELOW, choose_contact_path
 from .contact_paths import contact_path as make_contact_path
-from .guards import ContactOverflow, check_cohesion_spring, check_time_step, read_status
+from .guards import (ContactOverflow, SimulationError, check_cohesion_spring, check_time_step, read_status,
+                     world_of_particle)
 from .model import Model
 from .neighbor_lists import NeighborLists
 from .readers import SimulationReaders
@@ -247,7 +248,8 @@ class Simulation(SimulationReaders):
         """Advance ``count`` steps; ``progress(sim, steps_done)`` is called after each checked interval.
 
         Raises:
-            SimulationError: a particle's state became non-finite or an overlap passed its bound.
+            SimulationError: a particle's state became non-finite or an overlap passed its bound (with batched
+                worlds its ``world`` names the world that failed).
         """
         done = 0
         start = time.perf_counter()
@@ -261,6 +263,10 @@ class Simulation(SimulationReaders):
                 try:
                     read_status(self.state.status.numpy(), self.dt, self.overlap_limit)
                     break
+                except SimulationError as failure:
+                    if failure.particle is not None and self.model.world_count > 1:
+                        failure.world = world_of_particle(self.model.world_ranges, failure.particle)
+                    raise
                 except ContactOverflow as overflow:
                     if overflow.kind == "bucket":
                         grow_buckets(self, overflow.needed)

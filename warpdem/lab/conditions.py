@@ -187,10 +187,18 @@ def run_lab_batch(scene, settings_list: list, device: str = "cpu", samples=None)
 
 
 def _run_task(task) -> list:
+    """The rows of one batch. A batch that fails runs again: where the failure names its world (an overlap or a
+    NaN in one test, ``SimulationError.world``), that test alone and the others as one batch (each world's numbers
+    are those of its test alone, so the others' stand); otherwise each test alone, so each row says why it
+    failed."""
     scene, group, device, samples = task
     try:
         return run_lab_batch(scene, group, device, samples)
-    except Exception as exc:  # noqa: BLE001 - a failed batch: each test alone, so each row says why it failed
+    except Exception as exc:  # noqa: BLE001 - a failed batch
+        world = getattr(exc, "world", None)
+        if len(group) > 1 and world is not None and 0 <= world < len(group):
+            rest = _run_task((scene, group[:world] + group[world + 1:], device, samples))
+            return rest[:world] + _run_task((scene, [group[world]], device, samples)) + rest[world:]
         if len(group) > 1:
             return [row for s in group for row in _run_task((scene, [s], device, samples))]
         return [{"status": "failed", "error": f"{type(exc).__name__}: {exc}"[:2000]}]

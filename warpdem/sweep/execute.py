@@ -170,8 +170,10 @@ def _task_scenes(task: dict):
 
 def run_batch_tasks(tasks: list[dict]) -> list[dict]:
     """Run tasks that can share a simulation (:func:`batches`) as batched worlds (warpdem.scene.batch) and return
-    their rows; never raises. If the batch fails (one world's error stops them all), each task runs again
-    alone, so that a failing run is a row with its own reason and the others are done."""
+    their rows; never raises. If the batch fails (one world's error stops them all), it runs again: where the
+    error names its world (``SimulationError.world``: an overlap or a NaN in one run), that task alone and the
+    others as one batch; otherwise each task alone. Either way a failing run is a row with its own reason and the
+    others are done."""
     if len(tasks) == 1:
         return [run_one(tasks[0])]
     import warp as wp
@@ -208,7 +210,11 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             row["wall_time"] = round(wall / len(tasks), 3)  # its share: the rows' wall times add up to the batch's
             rows.append(row)
         return rows
-    except Exception:  # noqa: BLE001 - the batch failed: every run alone, each a row of its own
+    except Exception as exc:  # noqa: BLE001 - the batch failed
+        world = getattr(exc, "world", None)
+        if world is not None and 0 <= world < len(tasks):
+            rest = run_batch_tasks(tasks[:world] + tasks[world + 1:])
+            return rest[:world] + [run_one(tasks[world])] + rest[world:]
         return [run_one(task) for task in tasks]
 
 
