@@ -25,6 +25,7 @@ written out here in numpy, and a LIGGGHTS run recorded by tools/run_sjkr_pulloff
 
 import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -235,6 +236,48 @@ def test_two_spheres_pulled_apart_match_the_formula_and_liggghts_side_by_side(mo
     assert np.abs(lig_d - d).max() < 1e-8  # the same positions (float32 round-off)
     assert np.abs(lig_fz - fz).max() <= 1e-3 * expected
     assert -lig_fz.min() == pytest.approx(expected, rel=1e-3)  # LIGGGHTS against the formula
+
+
+# ---------------------------------------------------------------------------------------------
+# at rest: where the attraction balances the Hertz spring, and the warning of a deep one
+
+
+def k_for_resting_overlap(x: float, e_eff: float) -> float:
+    """The k [J/m^3] at which two equal spheres (R* = r/2) under sjkr rest at delta = x r, in closed form: the
+    exact area (pi/4) delta (4r - delta) against (4/3) E* sqrt(r/2) delta^1.5 gives k = 16 sqrt(x) E* /
+    (3 sqrt(2) pi (4 - x)), for any r (derived by hand; the engine and resting_overlap are checked against it)."""
+    return 16.0 * math.sqrt(x) * e_eff / (3.0 * math.sqrt(2.0) * math.pi * (4.0 - x))
+
+
+def test_two_cohesive_spheres_with_no_load_come_to_rest_at_the_balance_of_attraction_and_hertz():
+    """Two equal free spheres (r 5 mm, no gravity), started 0.5 x r into each other, pull in under sjkr and settle
+    (restitution 0.3) at delta = x r, x = 0.05: the engine's overlap within 0.5 % of the closed form above, and
+    resting_overlap (the guard's bisection) within 1e-9. At x = 0.15 (above a fifth of the overlap bound 0.5) the
+    run warns, naming the pair and the overlap; at x = 0.05 it does not."""
+    from warpdem.contact.parts.cohesion_sjkr import resting_overlap
+
+    e_eff = effective_youngs_modulus(E, NU, E, NU)
+    x = 0.05
+    k = k_for_resting_overlap(x, e_eff)
+    assert resting_overlap("sjkr", k, e_eff, R, R) == pytest.approx(x * R, rel=1e-9)
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(soil(k, restitution=0.3))
+    b.add_particles(np.array([[0.0, 0.0, 0.0], [2.0 * R - 0.5 * x * R, 0.0, 0.0]]), np.array([R, R]), "soil")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # no warning at x = 0.05
+        sim = Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="hertz", cohesion="sjkr"))
+    sim.step(20_000)  # 0.04 s: about 80 periods of the contact's oscillation
+    gap = float(np.linalg.norm(np.diff(sim.positions(), axis=0)))
+    assert 2.0 * R - gap == pytest.approx(x * R, rel=5e-3)
+    assert np.abs(sim.velocities()).max() < 1e-6  # at rest
+
+    deep = k_for_resting_overlap(0.15, e_eff)
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(soil(deep, restitution=0.3))
+    b.add_particles(np.array([[0.0, 0.0, 0.0], [2.0 * R, 0.0, 0.0]]), np.array([R, R]), "soil")
+    with pytest.warns(RuntimeWarning, match=r"'soil'-'soil' \(two spheres\).*overlap of 0\.15 radii \(30% of the "
+                                            r"overlap bound 0\.5"):
+        Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="hertz", cohesion="sjkr"))
 
 
 # ---------------------------------------------------------------------------------------------

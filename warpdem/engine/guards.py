@@ -17,7 +17,8 @@ from ..kernels.status import (INT_MAX, OVERLAP_KINDS, STATUS_BUCKET_OVERFLOW, ST
 from .model import Model
 
 __all__ = ["SimulationError", "TimeStepError", "ContactOverflow", "critical_time_step", "check_time_step",
-           "check_cohesion_spring", "read_status", "world_of_particle"]
+           "check_cohesion_spring", "check_cohesion_overlap", "read_status",
+           "world_of_particle", "RESTING_OVERLAP_SHARE"]
 
 
 
@@ -132,6 +133,19 @@ def check_time_step(model: Model, dt: float, normal: str, fraction: float, allow
     return t_crit, how
 
 
+def _cohesion_pairs(model: Model):
+    """(material count, each pair's k [J/m^3] (row a * M + b), each material's largest sphere radius [m] (0: none),
+    the materials of the walls): what the cohesion checks read."""
+    from ..contact.parts.cohesion_sjkr import COHESION_COLUMN, COHESION_ENERGY_DENSITY
+
+    count = len(model.materials)
+    k_coh = model.pair_table.columns([COHESION_COLUMN], [COHESION_ENERGY_DENSITY])[:, 0]
+    host = model.host
+    r_max = [float(host["radius"][host["material"] == i].max()) if (host["material"] == i).any() else 0.0
+             for i in range(count)]
+    return count, k_coh, r_max, set(int(w.material) for w in model.walls)
+
+
 def check_cohesion_spring(model: Model, contact) -> list[str]:
     """What an SJKR cohesion does beside a *linear* normal spring, where it cannot do what it is for.
 
@@ -154,15 +168,8 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
     cohesion = [SJKR_AREA_OF[n] for n in contact.names("cohesion") if n in SJKR_AREA_OF]
     if contact.normal != "linear" or not cohesion:
         return []
-    from ..contact.parts.cohesion_sjkr import COHESION_COLUMN, COHESION_ENERGY_DENSITY
-
-    count = len(model.materials)
-    k_coh = model.pair_table.columns([COHESION_COLUMN], [COHESION_ENERGY_DENSITY])[:, 0]
+    count, k_coh, r_max, walls = _cohesion_pairs(model)
     k_n = model.pair_table.arrays()["normal_stiffness"]
-    host = model.host
-    r_max = [float(host["radius"][host["material"] == i].max()) if (host["material"] == i).any() else 0.0
-             for i in range(count)]
-    walls = set(int(w.material) for w in model.walls)
     sphere_factor, surface_factor = (2.0, 2.0) if cohesion == ["sjkr"] else (4.0, 2.0)
     warnings_out = []
     for a in range(count):
@@ -194,6 +201,61 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
                 f"(K_n - k dA/d(delta)) delta stays repulsive (K_n {spring:.4g} N/m, attraction {slope:.4g} N/m, "
                 f"{slope / spring:.0%} of it): the contacts are softer but hold no tension and the bulk gains no "
                 "cohesion; use contact.normal = hertz or hysteretic for a pull-off force (docs/effects/sjkr.md)")
+    return warnings_out
+
+
+RESTING_OVERLAP_SHARE = 0.2
+"""The share of the overlap bound (``Simulation(overlap_limit=...)``) above which SJKR's overlap at rest beside
+Hertz is warned of: in the 80 mm shear box at 20-80 kPa (docs/lab.md, "2026-12-25") a resting overlap of 13 % of
+the radius (0.27 of the bound 0.5) let half the tests pass the bound, 3.5 % (0.07 of it) none."""
+
+
+def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[str]:
+    """Where SJKR beside the Hertz spring holds touching bodies deep in each other with no load at all.
+
+    The overlap at rest is where k A(delta) balances (4/3) E* sqrt(R*) delta^(3/2)
+    (warpdem.contact.parts.cohesion_sjkr.resting_overlap): for equal spheres under ``sjkr`` delta / r = 2 (3 pi
+    k / (4 E*))^2, set by k / E* alone. Hertz is a small-strain contact (delta << R); a bulk whose contacts rest
+    at a large share of the overlap bound passes it under load (a shear band, a tool), and the run stops there.
+
+    Returns:
+        A warning for each material pair (two spheres, or a sphere on a wall or tool) whose overlap at rest
+        exceeds :data:`RESTING_OVERLAP_SHARE` of ``overlap_limit`` (a fraction of the smaller radius), naming
+        the pair, the overlap and the k / E* that sets it; empty when the law is not Hertz with an SJKR part.
+    """
+    from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF, resting_overlap
+
+    variants = [n for n in contact.names("cohesion") if n in SJKR_AREA_OF]
+    if contact.normal != "hertz" or not variants:
+        return []
+    count, k_coh, r_max, walls = _cohesion_pairs(model)
+    e_eff = model.pair_table.arrays()["youngs_eff"]
+    warnings_out = []
+    for a in range(count):
+        for b in range(a, count):
+            k = float(k_coh[a * count + b])
+            if k <= 0.0:
+                continue
+            cases = []  # (overlap / smaller radius, what meets what)
+            if r_max[a] > 0.0 and r_max[b] > 0.0:
+                delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r_max[a], r_max[b])
+                cases.append((delta / min(r_max[a], r_max[b]), "two spheres"))
+            for sphere, surface in ((a, b), (b, a)):
+                if r_max[sphere] > 0.0 and (r_max[surface] == 0.0 or surface in walls):
+                    delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r_max[sphere])
+                    cases.append((delta / r_max[sphere], "a sphere on a wall or tool"))
+            if not cases:
+                continue
+            ratio, what = max(cases)
+            if ratio > RESTING_OVERLAP_SHARE * overlap_limit:
+                e_star = float(e_eff[a * count + b])
+                warnings_out.append(
+                    f"cohesion {variants[0]} beside Hertz: for '{model.materials[a].name}'-"
+                    f"'{model.materials[b].name}' ({what}) the attraction holds a contact with no load at an overlap "
+                    f"of {ratio:.3g} radii ({ratio / overlap_limit:.0%} of the overlap bound {overlap_limit:g}; k = "
+                    f"{k:.4g} J/m^3, E* = {e_star:.4g} Pa): under load the bound may stop the run. "
+                    "The overlap at rest grows as (k / E*)^2: lower k or stiffen the soil (docs/effects/sjkr.md, "
+                    "\"At rest\")")
     return warnings_out
 
 

@@ -34,8 +34,8 @@ from ..kernels.integrate import advance_counters, integrate_particles
 from .capacity import allocate_scratch, grow_buckets, grow_capacity, measure_capacity
 from .contact_paths import CONTACT_PATHS, DENSE_NEIGHBORS, SLOT_THREADS_BELOW, choose_contact_path
 from .contact_paths import contact_path as make_contact_path
-from .guards import (ContactOverflow, SimulationError, check_cohesion_spring, check_time_step, read_status,
-                     world_of_particle)
+from .guards import (ContactOverflow, SimulationError, check_cohesion_overlap, check_cohesion_spring, check_time_step,
+                     read_status, world_of_particle)
 from .model import Model
 from .neighbor_lists import NeighborLists
 from .readers import SimulationReaders
@@ -123,6 +123,9 @@ class Simulation(SimulationReaders):
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
         for message in check_cohesion_spring(model, self.contact):
             warnings.warn(message, RuntimeWarning, stacklevel=2)
+        if overlap_limit > 0:  # (refused below otherwise)
+            for message in check_cohesion_overlap(model, self.contact, float(overlap_limit)):
+                warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.skin = default_skin(model) if skin is None else float(skin)
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")

@@ -132,6 +132,48 @@ def hertz_pull_off_force(k: float, e_star: float, r_star: float) -> float:
     return 2.0 * math.pi ** 3 / 3.0 * r_star ** 2 * k ** 3 / e_star ** 2
 
 
+def sjkr_area(variant: str, delta: float, r1: float, r2: float | None) -> float:
+    """The contact area A [m^2] of ``variant`` ("sjkr" or "sjkr2", their ``_reduce_off`` forms alike) at overlap
+    ``delta`` [m] of spheres r1, r2 [m] (r2 None: a sphere on a wall or a triangle): the module docstring's
+    formulas, in float64 on the host."""
+    if SJKR_AREA_OF[variant] == "sjkr":
+        if r2 is None:
+            return math.pi * delta * (2.0 * r1 - delta)
+        d = r1 + r2 - delta
+        return math.pi / 4.0 * delta * (2.0 * (r1 + r2) - delta) * (2.0 * r1 - delta) * (2.0 * r2 - delta) / d ** 2
+    if r2 is None:
+        return 2.0 * math.pi * r1 * delta
+    return 4.0 * math.pi * (r1 * r2 / (r1 + r2)) * delta
+
+
+def resting_overlap(variant: str, k: float, e_star: float, r1: float, r2: float | None = None) -> float:
+    """The overlap [m] at which SJKR's attraction k A(delta) (:func:`sjkr_area`; k [J/m^3]) balances the Hertz
+    spring (4/3) E* sqrt(R*) delta^(3/2) (E* [Pa]; R* = r1 r2 / (r1 + r2), r1 against a wall): where two bodies
+    touching with no load come to rest. For small overlaps of equal spheres under ``sjkr``, delta / r =
+    2 (3 pi k / (4 E*))^2, independent of r (docs/effects/sjkr.md, "At rest"). Bisection in float64 on (0, the
+    smaller radius]; the smaller radius itself if the attraction is larger all the way there."""
+    r_star = r1 if r2 is None else r1 * r2 / (r1 + r2)
+    if k <= 0.0:
+        return 0.0
+    top = r1 if r2 is None else min(r1, r2)
+
+    def net(delta):  # > 0: Hertz wins (repulsive)
+        return 4.0 / 3.0 * e_star * math.sqrt(r_star) * delta ** 1.5 - k * sjkr_area(variant, delta, r1, r2)
+
+    if net(top) <= 0.0:
+        return top
+    low, high = 0.0, top
+    for _ in range(200):
+        mid = 0.5 * (low + high)
+        if net(mid) > 0.0:
+            high = mid
+        else:
+            low = mid
+        if high - low <= 1e-15 * top:
+            break
+    return 0.5 * (low + high)
+
+
 def energy_density_for_tensile_strength(sigma_t: float, e_star: float, radius: float) -> float:
     """The SJKR energy density k [J/m^3] that gives a packing of equal spheres of ``radius`` [m] (R* = r/2)
     beside the Hertz spring (E* [Pa]) the tensile strength ``sigma_t`` [Pa] by Rumpf's estimate
