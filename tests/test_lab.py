@@ -217,30 +217,47 @@ def test_lab_runs_batch_what_can_share_a_simulation():
 
 
 def test_a_batch_whose_one_world_fails_is_made_again_without_it(monkeypatch):
-    """A world's overlap or NaN stops its whole batch; the error names the world (engine: tests/test_worlds.py),
-    so that test runs alone (its row says why it failed) and the others again as one batch, not each alone (on a
-    GPU a batch costs about what one test does). Stand-in batches: the order of the rows and the batches made are
+    """A world's overlap or NaN stops its whole batch; the error names the world (engine: tests/test_worlds.py).
+    On a GPU (a batch costs about what one test does) that test then runs alone (its row says why it failed) and
+    the others again as one batch, up to (n - 1) // 2 times, then each alone; on the CPU (a batch costs in
+    proportion to its tests) each alone at once. Stand-in batches: the order of the rows and the batches made are
     what is checked; batched == alone is checked above and in tests/test_worlds.py."""
+    import warpdem.engine.guards as guards
     import warpdem.lab.conditions as conditions
     from warpdem.engine.guards import SimulationError
 
     made = []
+    failing = set()
 
     def stand_in(scene, group, device="cpu", samples=None):
         made.append([s["lab.normal_stress"] for s in group])
-        if 20e3 in made[-1]:
+        bad = [k for k, sigma in enumerate(made[-1]) if sigma in failing]
+        if bad:
             failure = SimulationError("overlap of 0.533 radii (limit 0.5) at step 7", particle=3)
-            failure.world = made[-1].index(20e3) if len(group) > 1 else None
+            failure.world = bad[0] if len(group) > 1 else None
             raise failure
         return [{"status": "done", "shear_strength": s["lab.normal_stress"] / 2} for s in group]
 
     monkeypatch.setattr(conditions, "run_lab_batch", stand_in)
     group = [{"lab.normal_stress": s} for s in (10e3, 20e3, 30e3, 40e3)]
-    rows = conditions._run_task((None, group, "cpu", None))
+
+    def run(device, bad):
+        made.clear()
+        failing.clear()
+        failing.update(bad)
+        return conditions._run_task((None, group, device, None))
+
+    rows = run("cpu", {20e3})  # the CPU: each alone
+    assert made == [[10e3, 20e3, 30e3, 40e3], [10e3], [20e3], [30e3], [40e3]]
+    monkeypatch.setattr(guards, "runs_on_gpu", lambda device: True)
+    rows = run("cuda:0", {20e3})  # a GPU: the failing test alone, the others as one batch
     assert made == [[10e3, 20e3, 30e3, 40e3], [10e3, 30e3, 40e3], [20e3]]
     assert [r["status"] for r in rows] == ["done", "failed", "done", "done"]
     assert [r.get("shear_strength") for r in rows] == [5e3, None, 15e3, 20e3]
     assert rows[1]["error"] == "SimulationError: overlap of 0.533 radii (limit 0.5) at step 7"
+    rows = run("cuda:0", {20e3, 30e3})  # (4 - 1) // 2 = 1 isolation pays; the second failure: each alone
+    assert made == [[10e3, 20e3, 30e3, 40e3], [10e3, 30e3, 40e3], [10e3], [30e3], [40e3], [20e3]]
+    assert [r["status"] for r in rows] == ["done", "failed", "failed", "done"]
 
 
 def test_a_prepared_sample_is_shared_by_tests_that_differ_in_friction_or_cohesion(tmp_path):

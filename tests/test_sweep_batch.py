@@ -83,10 +83,14 @@ def test_a_batch_that_fails_is_made_run_by_run(tmp_path, monkeypatch):
 
 
 def test_a_batch_whose_one_world_fails_is_made_again_without_it(tmp_path, monkeypatch):
-    # the error names the failing world (SimulationError.world, tests/test_worlds.py): that run is made alone
-    # and the others again as one batch (here the stand-in fails any batch that holds the 0.03 m run)
+    # the error names the failing world (SimulationError.world, tests/test_worlds.py): on a GPU that run is made
+    # alone and the others again as one batch (here the stand-in fails any batch that holds the 0.03 m run, and
+    # the device is taken for a GPU: on the CPU each run is made alone, as in the test above)
+    import warpdem.engine.guards
     import warpdem.scene.batch
     from warpdem.engine.guards import SimulationError
+
+    monkeypatch.setattr(warpdem.engine.guards, "runs_on_gpu", lambda device: True)
 
     real = warpdem.scene.batch.run_batch
     made = []

@@ -3,6 +3,9 @@ give against the shear box's for the same soil.
 
     PYTHONPATH=. python tools/lab_triaxial_ci.py [--seeds 2] [--scale 1] [--out out/lab_triaxial_ci]
     PYTHONPATH=. python tools/lab_triaxial_ci.py --axial-speed 0.05     # seed 000's platen speed
+    PYTHONPATH=. python tools/lab_triaxial_ci.py --plane-strain --set contact.normal=hertz \
+        --set contact.cohesion=sjkr --set soil.friction=1.087 --set soil.cohesion_energy_density=2.81e6
+        # the 40 mm box's calibrated material (docs/lab.md, "With 8 seeds")
 
 The CI soil of scenes/lab_shear_ci.usda (friction 0.5, no cohesion, linear springs, dt 5e-6 s) in the default
 TriaxialPrism (seed 000's 63.4 x 31.7 x 31.7 mm; ``--scale`` multiplies both dimensions) at seed 000's confining
@@ -40,8 +43,21 @@ def main():
     parser.add_argument("--plane-strain", action="store_true", help="hold the y walls in the axial loading")
     parser.add_argument("--out", default="out/lab_triaxial_ci")
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                        help="a scene setting of every test (repeatable), e.g. contact.normal=hertz")
     args = parser.parse_args()
     scene = load_scene("scenes/lab_shear_ci.usda")
+    if args.set:
+        from warpdem.calibration.cli import _value
+        from warpdem.sweep.plan import scene_for
+
+        pairs = [tuple(part.strip() for part in text.partition("=")[::2]) for text in args.set]
+        for (path, value), text in zip(pairs, args.set):
+            if not path or not value:
+                parser.error(f"--set '{text}': give PATH=VALUE, e.g. contact.normal=hertz")
+            if path.startswith("lab."):
+                parser.error(f"--set '{text}': lab.* paths are the shear box's; the prism takes scene paths only")
+        scene = scene_for(scene, {path: _value(path, value, "scenes/lab_shear_ci.usda") for path, value in pairs})
     base = TriaxialPrism()
     prism = dataclasses.replace(base, width=base.width * args.scale, height=base.height * args.scale,
                                 plane_strain=args.plane_strain,
@@ -66,7 +82,8 @@ def main():
     Path(args.out).mkdir(parents=True, exist_ok=True)
     (Path(args.out) / "lab_triaxial_ci.json").write_text(json.dumps({
         "tests": tests, "fits": fits, "rising": rising, "wall_s": wall, "device": args.device,
-        "prism": dataclasses.asdict(prism), "shear_box_phi": SHEAR_BOX_PHI}, indent=1))
+        "prism": dataclasses.asdict(prism), "settings": args.set,
+        "shear_box_phi": None if args.set else SHEAR_BOX_PHI}, indent=1))
     size = np.mean([t["size"] for t in tests], axis=0)
     print(f"{len(tests)} tests, {wall:.0f} s ({wall / len(tests):.1f} s a test), {tests[0]['particles']} spheres; "
           f"prism at the start of the loading {1e3 * size[0]:.1f} x {1e3 * size[1]:.1f} x {1e3 * size[2]:.1f} mm = "
@@ -85,6 +102,9 @@ def main():
               f"{f['friction_angle_se']:.1f} |")
     print(f"\npeak deviator rises with σ3 for every seed: {all(rising.values())} ({rising})")
     phi = fits["pooled"]["friction_angle"]
+    if args.set:  # another material: the box's phi of the CI soil does not apply
+        print(f"settings {args.set}: compare with the shear box of the same material")
+        return
     for box, value in SHEAR_BOX_PHI.items():
         print(f"shear box {box}: φ {value}°, triaxial − shear box {phi - value:+.1f}° "
               f"({'within' if abs(phi - value) <= 3 else 'not within'} 3°)")

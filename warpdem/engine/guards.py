@@ -18,13 +18,14 @@ from .model import Model
 
 __all__ = ["SimulationError", "TimeStepError", "ContactOverflow", "critical_time_step", "check_time_step",
            "check_cohesion_spring", "check_cohesion_overlap", "read_status",
-           "world_of_particle", "RESTING_OVERLAP_SHARE"]
+           "world_of_particle", "world_to_rerun_without", "runs_on_gpu", "RESTING_OVERLAP_SHARE"]
 
 
 
 class SimulationError(RuntimeError):
     """A run that cannot go on (NaN, overlap past its bound, ...); the message says where and why.
-    ``particle``: the index of the particle it happened to, where one is known (else None); ``world``: in a
+    ``particle``: the index of the particle it happened to, where one is known (else None; the simulation's own
+    numbering, which a spatial reorder changes: ``Simulation.particle_order`` maps it back); ``world``: in a
     simulation of batched worlds, the index of the world that holds it (else None; set by
     ``Simulation.step``), so that a caller can run the other worlds again without it."""
 
@@ -32,6 +33,28 @@ class SimulationError(RuntimeError):
         super().__init__(message)
         self.particle = particle
         self.world: int | None = None
+
+
+def runs_on_gpu(device) -> bool:
+    """Whether the Warp ``device`` (a name or a device) is a GPU (False where it cannot be resolved)."""
+    import warp as wp
+
+    try:
+        return not wp.get_device(device).is_cpu
+    except (ValueError, RuntimeError, TypeError):
+        return False
+
+
+def world_to_rerun_without(failure: BaseException, worlds: int, device, isolations_left: int) -> int | None:
+    """The world of a failed batch of ``worlds`` worlds to run alone while the others run again as one batch, or
+    None: then each runs alone. Only where ``failure`` names its world (``SimulationError.world``) and only on a
+    GPU, where a batch costs about what one run does: f failing worlds then cost 2 f + 1 runs against 1 + n run by
+    run, so at most (n - 1) // 2 isolations pay (the caller counts them down in ``isolations_left``); on the CPU a
+    batch costs in proportion to its worlds, and run by run is never dearer."""
+    world = getattr(failure, "world", None)
+    if worlds < 2 or isolations_left < 1 or world is None or not 0 <= world < worlds or not runs_on_gpu(device):
+        return None
+    return int(world)
 
 
 def world_of_particle(world_ranges, particle: int) -> int | None:
@@ -219,8 +242,9 @@ def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[
     at a large share of the overlap bound passes it under load (a shear band, a tool), and the run stops there.
 
     Returns:
-        A warning for each material pair (two spheres, or a sphere on a wall or tool) whose overlap at rest
-        exceeds :data:`RESTING_OVERLAP_SHARE` of ``overlap_limit`` (a fraction of the smaller radius), naming
+        A warning for each material pair (two spheres, the smallest against the largest too, or a sphere on a wall
+        or tool) whose overlap at rest exceeds :data:`RESTING_OVERLAP_SHARE` of ``overlap_limit`` (a fraction of
+        the smaller radius, as the guard counts it; the first SJKR part of the law), naming
         the pair, the overlap and the k / E* that sets it; empty when the law is not Hertz with an SJKR part.
     """
     from ..contact.parts.cohesion_sjkr import SJKR_AREA_OF, resting_overlap
@@ -230,6 +254,9 @@ def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[
         return []
     count, k_coh, r_max, walls = _cohesion_pairs(model)
     e_eff = model.pair_table.arrays()["youngs_eff"]
+    host = model.host
+    r_min = [float(host["radius"][host["material"] == i].min()) if (host["material"] == i).any() else 0.0
+             for i in range(count)]
     warnings_out = []
     for a in range(count):
         for b in range(a, count):
@@ -237,9 +264,10 @@ def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[
             if k <= 0.0:
                 continue
             cases = []  # (overlap / smaller radius, what meets what)
-            if r_max[a] > 0.0 and r_max[b] > 0.0:
-                delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r_max[a], r_max[b])
-                cases.append((delta / min(r_max[a], r_max[b]), "two spheres"))
+            if r_max[a] > 0.0 and r_max[b] > 0.0:  # the guard divides by the smaller radius: small against large
+                for r1, r2 in {(r_max[a], r_max[b]), (r_min[a], r_max[b]), (r_max[a], r_min[b])}:
+                    delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r1, r2)
+                    cases.append((delta / min(r1, r2), "two spheres"))
             for sphere, surface in ((a, b), (b, a)):
                 if r_max[sphere] > 0.0 and (r_max[surface] == 0.0 or surface in walls):
                     delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r_max[sphere])

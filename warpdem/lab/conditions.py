@@ -186,18 +186,22 @@ def run_lab_batch(scene, settings_list: list, device: str = "cpu", samples=None)
     return [_measures(r, share, boxes[0][1].servo_error_limit) for r in results]
 
 
-def _run_task(task) -> list:
-    """The rows of one batch. A batch that fails runs again: where the failure names its world (an overlap or a
-    NaN in one test, ``SimulationError.world``), that test alone and the others as one batch (each world's numbers
-    are those of its test alone, so the others' stand); otherwise each test alone, so each row says why it
-    failed."""
+def _run_task(task, isolations_left: int | None = None) -> list:
+    """The rows of one batch. A batch that fails runs again: on a GPU, where the failure names its world (an
+    overlap or a NaN in one test, ``SimulationError.world``), that test alone and the others as one batch (each
+    world's numbers are those of its test alone, so the others' stand), up to (n - 1) // 2 times
+    (warpdem.engine.guards.world_to_rerun_without); otherwise each test alone, so each row says why it failed."""
+    from ..engine.guards import world_to_rerun_without
+
     scene, group, device, samples = task
+    if isolations_left is None:
+        isolations_left = (len(group) - 1) // 2
     try:
         return run_lab_batch(scene, group, device, samples)
     except Exception as exc:  # noqa: BLE001 - a failed batch
-        world = getattr(exc, "world", None)
-        if len(group) > 1 and world is not None and 0 <= world < len(group):
-            rest = _run_task((scene, group[:world] + group[world + 1:], device, samples))
+        world = world_to_rerun_without(exc, len(group), device, isolations_left)
+        if world is not None:
+            rest = _run_task((scene, group[:world] + group[world + 1:], device, samples), isolations_left - 1)
             return rest[:world] + _run_task((scene, [group[world]], device, samples)) + rest[world:]
         if len(group) > 1:
             return [row for s in group for row in _run_task((scene, [s], device, samples))]

@@ -168,12 +168,12 @@ def _task_scenes(task: dict):
     return scene, bed_scene
 
 
-def run_batch_tasks(tasks: list[dict]) -> list[dict]:
+def run_batch_tasks(tasks: list[dict], isolations_left: int | None = None) -> list[dict]:
     """Run tasks that can share a simulation (:func:`batches`) as batched worlds (warpdem.scene.batch) and return
-    their rows; never raises. If the batch fails (one world's error stops them all), it runs again: where the
-    error names its world (``SimulationError.world``: an overlap or a NaN in one run), that task alone and the
-    others as one batch; otherwise each task alone. Either way a failing run is a row with its own reason and the
-    others are done."""
+    their rows; never raises. If the batch fails (one world's error stops them all), it runs again: on a GPU, where
+    the error names its world (``SimulationError.world``: an overlap or a NaN in one run), that task alone and the
+    others as one batch, up to (n - 1) // 2 times (warpdem.engine.guards.world_to_rerun_without); otherwise each
+    task alone. Either way a failing run is a row with its own reason and the others are done."""
     if len(tasks) == 1:
         return [run_one(tasks[0])]
     import warp as wp
@@ -211,9 +211,12 @@ def run_batch_tasks(tasks: list[dict]) -> list[dict]:
             rows.append(row)
         return rows
     except Exception as exc:  # noqa: BLE001 - the batch failed
-        world = getattr(exc, "world", None)
-        if world is not None and 0 <= world < len(tasks):
-            rest = run_batch_tasks(tasks[:world] + tasks[world + 1:])
+        from ..engine.guards import world_to_rerun_without
+
+        left = (len(tasks) - 1) // 2 if isolations_left is None else isolations_left
+        world = world_to_rerun_without(exc, len(tasks), tasks[0].get("device") or _WORKER_DEVICE, left)
+        if world is not None:
+            rest = run_batch_tasks(tasks[:world] + tasks[world + 1:], left - 1)
             return rest[:world] + [run_one(tasks[world])] + rest[world:]
         return [run_one(task) for task in tasks]
 
