@@ -280,6 +280,30 @@ def test_two_cohesive_spheres_with_no_load_come_to_rest_at_the_balance_of_attrac
         Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="hertz", cohesion="sjkr"))
 
 
+def test_the_resting_overlap_on_a_surface_is_warned_of_for_walls_and_tools_not_for_a_material_without_spheres():
+    """Sphere on a surface (R* = r, the pair's E*): warned where the material is a wall's or a tool's; a second
+    soil material with no spheres (a soil layer above the bed) is neither, and is not taken for one."""
+    import dataclasses
+
+    from warpdem.engine.guards import check_cohesion_overlap
+
+    e_eff = effective_youngs_modulus(E, NU, E, NU)
+    # two spheres rest at 0.08 r; a sphere on the near-rigid "layer" (E* about twice the soil's) at about 0.04 r
+    k = k_for_resting_overlap(0.08, e_eff)
+    b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+    b.add_material(soil(k))
+    b.add_material(dataclasses.replace(soil(k), name="layer", youngs_modulus=1e3 * E))
+    b.add_particles(np.array([[0.0, 0.0, 0.0]]), np.array([R]), "soil")
+    model = b.finalize(DEVICE)
+    law = ContactLaw(normal="hertz", cohesion="sjkr")
+    assert check_cohesion_overlap(model, law, 0.5) == []  # a fifth of 0.5: 0.1 r, above both
+    # a fifth of 0.15: 0.03 r, below both; "layer" has no spheres: a surface only where named one (a tool's)
+    alone = check_cohesion_overlap(model, law, 0.15)
+    assert len(alone) == 1 and "'soil'-'soil' (two spheres)" in alone[0]
+    named = check_cohesion_overlap(model, law, 0.15, surfaces={1})
+    assert len(named) == 2 and "'soil'-'layer' (a sphere on a wall or tool)" in named[1]
+
+
 # ---------------------------------------------------------------------------------------------
 # a cohesive column hanging from a plate
 

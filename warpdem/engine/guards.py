@@ -233,13 +233,15 @@ Hertz is warned of: in the 80 mm shear box at 20-80 kPa (docs/lab.md, "2026-12-2
 the radius (0.27 of the bound 0.5) let half the tests pass the bound, 3.5 % (0.07 of it) none."""
 
 
-def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[str]:
+def check_cohesion_overlap(model: Model, contact, overlap_limit: float, surfaces=()) -> list[str]:
     """Where SJKR beside the Hertz spring holds touching bodies deep in each other with no load at all.
 
     The overlap at rest is where k A(delta) balances (4/3) E* sqrt(R*) delta^(3/2)
     (warpdem.contact.parts.cohesion_sjkr.resting_overlap): for equal spheres under ``sjkr`` delta / r = 2 (3 pi
     k / (4 E*))^2, set by k / E* alone. Hertz is a small-strain contact (delta << R); a bulk whose contacts rest
     at a large share of the overlap bound passes it under load (a shear band, a tool), and the run stops there.
+
+    ``surfaces``: the materials of the tools (indices into ``model.materials``); the walls' are the model's.
 
     Returns:
         A warning for each material pair (two spheres, the smallest against the largest too, or a sphere on a wall
@@ -268,8 +270,8 @@ def check_cohesion_overlap(model: Model, contact, overlap_limit: float) -> list[
                 for r1, r2 in {(r_max[a], r_max[b]), (r_min[a], r_max[b]), (r_max[a], r_min[b])}:
                     delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r1, r2)
                     cases.append((delta / min(r1, r2), "two spheres"))
-            for sphere, surface in ((a, b), (b, a)):
-                if r_max[sphere] > 0.0 and (r_max[surface] == 0.0 or surface in walls):
+            for sphere, surface in ((a, b), (b, a)):  # (a material without spheres need not be a surface: a layer)
+                if r_max[sphere] > 0.0 and (surface in walls or surface in surfaces):
                     delta = resting_overlap(variants[0], k, float(e_eff[a * count + b]), r_max[sphere])
                     cases.append((delta / r_max[sphere], "a sphere on a wall or tool"))
             if not cases:

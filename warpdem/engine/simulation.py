@@ -123,9 +123,6 @@ class Simulation(SimulationReaders):
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
         for message in check_cohesion_spring(model, self.contact):
             warnings.warn(message, RuntimeWarning, stacklevel=2)
-        if overlap_limit > 0:  # (refused below otherwise)
-            for message in check_cohesion_overlap(model, self.contact, float(overlap_limit)):
-                warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.skin = default_skin(model) if skin is None else float(skin)
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")
@@ -160,6 +157,10 @@ class Simulation(SimulationReaders):
         allocate_scratch(self, capacity)
         for interaction in self.interactions:
             interaction.bind(self)
+        tools = [t for i in self.interactions for t in (getattr(i, "tools", None) or [i])]
+        surfaces = {int(t.material_index) for t in tools if getattr(t, "material_index", None) is not None}
+        for message in check_cohesion_overlap(model, self.contact, self.overlap_limit, surfaces):
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.reorder_every = self._reorder_interval(reorder_every)
         self.reorders = 0
         self._next_reorder = self.reorder_every  # step count at which the next reorder is due
