@@ -157,16 +157,17 @@ def check_time_step(model: Model, dt: float, normal: str, fraction: float, allow
 
 
 def _cohesion_pairs(model: Model):
-    """(material count, each pair's k [J/m^3] (row a * M + b), each material's largest sphere radius [m] (0: none),
-    the materials of the walls): what the cohesion checks read."""
+    """(material count, each pair's k [J/m^3] (row a * M + b), each material's largest and smallest sphere radius
+    [m] (0: none), the materials of the walls): what the cohesion checks read."""
     from ..contact.parts.cohesion_sjkr import COHESION_COLUMN, COHESION_ENERGY_DENSITY
 
     count = len(model.materials)
     k_coh = model.pair_table.columns([COHESION_COLUMN], [COHESION_ENERGY_DENSITY])[:, 0]
     host = model.host
-    r_max = [float(host["radius"][host["material"] == i].max()) if (host["material"] == i).any() else 0.0
-             for i in range(count)]
-    return count, k_coh, r_max, set(int(w.material) for w in model.walls)
+    radii = [host["radius"][host["material"] == i] for i in range(count)]
+    r_max = [float(r.max()) if len(r) else 0.0 for r in radii]
+    r_min = [float(r.min()) if len(r) else 0.0 for r in radii]
+    return count, k_coh, r_max, r_min, set(int(w.material) for w in model.walls)
 
 
 def check_cohesion_spring(model: Model, contact) -> list[str]:
@@ -191,7 +192,7 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
     cohesion = [SJKR_AREA_OF[n] for n in contact.names("cohesion") if n in SJKR_AREA_OF]
     if contact.normal != "linear" or not cohesion:
         return []
-    count, k_coh, r_max, walls = _cohesion_pairs(model)
+    count, k_coh, r_max, _, walls = _cohesion_pairs(model)
     k_n = model.pair_table.arrays()["normal_stiffness"]
     sphere_factor, surface_factor = (2.0, 2.0) if cohesion == ["sjkr"] else (4.0, 2.0)
     warnings_out = []
@@ -254,11 +255,8 @@ def check_cohesion_overlap(model: Model, contact, overlap_limit: float, surfaces
     variants = [n for n in contact.names("cohesion") if n in SJKR_AREA_OF]
     if contact.normal != "hertz" or not variants:
         return []
-    count, k_coh, r_max, walls = _cohesion_pairs(model)
+    count, k_coh, r_max, r_min, walls = _cohesion_pairs(model)
     e_eff = model.pair_table.arrays()["youngs_eff"]
-    host = model.host
-    r_min = [float(host["radius"][host["material"] == i].min()) if (host["material"] == i).any() else 0.0
-             for i in range(count)]
     warnings_out = []
     for a in range(count):
         for b in range(a, count):

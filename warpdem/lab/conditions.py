@@ -226,17 +226,13 @@ def run_lab_many(scene, settings_list: list, *, device: str = "cpu", workers: in
     kept and shared (by tests that differ only in friction or rolling friction; None: none kept).
     ``on_rows(indices, rows)``: called as each batch finishes (indices into ``settings_list``), so that a caller
     can keep finished tests before the rest are done (on a Dask cluster: when all are)."""
-    import warp as wp
-
     for s in settings_list:  # bad lab paths are refused before anything runs
         box_of(s)
     n = len(settings_list)
     if batch == "auto":
-        try:
-            gpu = not wp.get_device(device).is_cpu
-        except (ValueError, RuntimeError):
-            gpu = False
-        size = 16 if gpu else max(1, math.ceil(n / max(1, int(workers) if client is None and scheduler is None else 1)))
+        from ..engine.guards import runs_on_gpu
+
+        size = 16 if runs_on_gpu(device) else max(1, math.ceil(n / max(1, int(workers) if client is None and scheduler is None else 1)))
     else:
         size = max(1, int(batch))
     groups = _groups(settings_list, size)

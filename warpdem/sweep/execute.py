@@ -245,12 +245,9 @@ def batch_size(batch, device) -> int:
     if batch in (None, "", 0, 1, "1"):
         return 1
     if batch == "auto":
-        import warp as wp
+        from ..engine.guards import runs_on_gpu
 
-        try:
-            return 1 if wp.get_device(device).is_cpu else 16
-        except (ValueError, RuntimeError):
-            return 1
+        return 16 if runs_on_gpu(device) else 1
     size = int(batch)
     if size < 1:
         raise SweepError([f"batch = {batch}: give a number of worlds >= 1, or 'auto'"])
