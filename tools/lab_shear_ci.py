@@ -6,6 +6,9 @@
     PYTHONPATH=. python tools/lab_shear_ci.py --set hertz_cohesion --k 0,3.12e6,6.24e6 --side 0.12 \
         --lab lab.half_height=0.0225 --lab lab.platen_friction=1.0 --lab lab.displacement=0.006 \
         --stresses 20e3,40e3,60e3,80e3 --seeds 2 --device cuda:0 --workers 3   # c against k in a larger box
+    PYTHONPATH=. python tools/lab_shear_ci.py --material "contact.normal=hertz,soil.friction=0.7" \
+        --material "contact.normal=hertz,soil.friction=0.7,contact.cohesion=sjkr_reduce_off,\
+soil.cohesion_energy_density=1.9e6" ...   # given materials (each a condition), no trends
 
 Each condition of CONDITIONS (cohesionless beds at inter-particle friction 0.2, 0.5 and 0.8, rolling
 friction 0.1 at friction 0.5, SJKR cohesion 2e5 and 5e5 J/m^3 at friction 0.5) runs the direct shear test
@@ -70,6 +73,20 @@ def fit(sigma, tau) -> dict:
             "friction_angle_se": f.friction_angle_se}
 
 
+def _material(text: str) -> dict:
+    """Scene settings of a --material text (PATH=VALUE,...): numbers where they parse, else text."""
+    settings = {}
+    for item in text.split(","):
+        path, _, value = item.strip().partition("=")
+        if not path or not value or path.startswith("lab."):
+            raise SystemExit(f"--material {text!r}: give scene PATH=VALUE pairs, comma separated (lab.* with --lab)")
+        try:
+            settings[path] = float(value)
+        except ValueError:
+            settings[path] = value
+    return settings
+
+
 def main():
     from warpdem.lab.conditions import run_lab_many
     from warpdem.scene.usd import load_scene
@@ -87,8 +104,15 @@ def main():
     parser.add_argument("--stresses", help="normal stresses [Pa], comma separated (default the set's)")
     parser.add_argument("--lab", action="append", default=[], metavar="lab.PATH=VALUE",
                         help="a lab setting of every test (repeatable), e.g. lab.half_height=0.0225")
+    parser.add_argument("--material", action="append", default=[], metavar="PATH=VALUE,...",
+                        help="a condition of scene settings, comma separated (repeatable): replaces the set's "
+                             "conditions; no trends are judged")
     args = parser.parse_args()
     conditions, trends_asked, stresses = SETS[args.set]
+    if args.material:
+        if args.k:
+            raise SystemExit("--material and --k: give one")
+        conditions, trends_asked = {m: _material(m) for m in args.material}, []
     if args.k:
         if args.set != "hertz_cohesion":
             raise SystemExit("--k goes with --set hertz_cohesion")
