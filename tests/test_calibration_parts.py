@@ -902,3 +902,74 @@ def test_the_command_line_passes_the_common_offset_option_on(tmp_path, monkeypat
     code = main(["calibrate", "--measured", str(tmp_path / "data.csv"), "--scene", str(tmp_path / "s.usda"), "-o",
                  str(tmp_path / "out"), *flag])
     assert code != 0 and seen["common_offset"] is bool(flag), seen
+
+
+def test_triaxial_measured_data_and_their_errors(tmp_path):
+    """Triaxial tests as measured data: lab.confining_pressure in kPa converted to Pa, the triaxial measures
+    quantities; refused before any run, each named: shear and triaxial rows in one file, a shear measure beside
+    triaxial rows, a path of the other test, and (in calibrate) a prism narrower than 4 sphere diameters."""
+    from warpdem.calibration.loop import CalibrationError, calibrate
+    from warpdem.lab.conditions import LabConditionError, check_lab, prism_of
+    from warpdem.scene.usd import load_scene
+
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    path = _write(tmp_path / "tri.csv", [["lab.confining_pressure", "peak_deviator_stress", "youngs_modulus"],
+                                         ["kPa", "kPa", "MPa"], ["18", "52.0", "3.6"], ["54", "183", "5.7"]])
+    d = read_measured(path, scene)
+    assert d.factors == ["lab.confining_pressure"] and d.quantities == ["peak_deviator_stress", "youngs_modulus"]
+    assert d.conditions[1]["lab.confining_pressure"] == pytest.approx(54e3, rel=1e-12)
+    assert d.values[1, 1] == pytest.approx(5.7e6, rel=1e-12)
+    both = _write(tmp_path / "both.csv", [["lab.normal_stress", "lab.confining_pressure", "peak_deviator_stress"],
+                                          ["kPa", "kPa", "kPa"], ["20", "", "50"], ["", "18", "52"]])
+    with pytest.raises(MeasuredDataError) as e:
+        read_measured(both, scene)
+    assert "in one file" in str(e.value) and "its own data file" in str(e.value)
+    wrong = _write(tmp_path / "wrong.csv", [["lab.confining_pressure", "shear_strength"], ["kPa", "kPa"],
+                                            ["18", "52"]])
+    with pytest.raises(MeasuredDataError, match="shear_strength: not measures of the triaxial test"):
+        read_measured(wrong, scene)
+    with pytest.raises(LabConditionError, match="lab.side: settings of the direct shear test"):
+        check_lab({"lab.confining_pressure": 18e3, "lab.side": 0.08})
+    sigma3, prism = prism_of({"lab.confining_pressure": 18e3, "lab.plane_strain": 1, "lab.axial_strain": 0.03})
+    assert sigma3 == 18e3 and prism.plane_strain is True and prism.axial_strain == 0.03
+    with pytest.raises(CalibrationError, match=r"data row 1 with --set lab.width: TriaxialPrism.width = 0.02 m"):
+        calibrate(path, scene, tmp_path / "out", settings={"lab.width": 0.02}, effects="soil_friction")
+    assert not (tmp_path / "out" / "cache").exists()  # nothing ran
+
+
+def test_shear_data_report_the_mohr_coulomb_line_before_and_after(tmp_path, monkeypatch):
+    """calibrate() on direct shear data with the lab runs replaced by an analytic soil, tau = c + sigma tan(phi) with
+    phi = atan(friction) and c = 0, replicates differing by a small seed-dependent offset: data made at friction 0.7
+    and c = 0 (the scene's friction 0.5, free). The report's Mohr-Coulomb summary is the straight line through the
+    measured points (c 0, phi atan 0.7 = 34.99 deg, exactly) and through the model's before (atan 0.5 = 26.57 deg)
+    and after (the fitted friction's), and mohr_coulomb.png is drawn."""
+    import json
+
+    from warpdem.calibration.loop import calibrate
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.lab import conditions
+    from warpdem.scene.usd import load_scene
+
+    def soil(s):
+        seed_offset = 1 + 1e-3 * int(s.get("lab.seed", 1))
+        tau = float(s["lab.normal_stress"]) * float(s.get("soil.friction", 0.5)) * seed_offset
+        return {"status": "done", "wall_time": 0.1, **{measure_key(q): math.nan for q in QUANTITIES},
+                "shear_strength": tau}
+
+    monkeypatch.setattr(conditions, "run_lab_many", lambda scene, settings_list, **o: [soil(s) for s in settings_list])
+    scene = load_scene("scenes/lab_shear_ci.usda")
+    stresses = (20e3, 40e3, 60e3, 80e3)
+    rows = [[repr(s), repr(0.7 * s), repr(0.01 * s)] for s in stresses]
+    path = _write(tmp_path / "shear.csv", [["lab.normal_stress", "shear_strength", "shear_strength_sd"],
+                                           ["Pa", "Pa", "Pa"]] + rows)
+    calibrate(path, scene, tmp_path / "out", effects="rolling_resistance", free=("soil.friction",), replicates=2)
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    mc = report["mohr_coulomb"]
+    assert mc["test"] == "shear" and mc["strength"] == "shear_strength"
+    assert mc["measured"]["friction_angle [deg]"] == pytest.approx(math.degrees(math.atan(0.7)), abs=1e-9)
+    assert mc["measured"]["cohesion [Pa]"] == pytest.approx(0.0, abs=1e-6)
+    assert mc["before"]["friction_angle [deg]"] == pytest.approx(math.degrees(math.atan(0.5 * 1.0015)), abs=1e-6)
+    friction = report["parameters"]["soil.friction"]["value"]
+    assert mc["after"]["friction_angle [deg]"] == pytest.approx(math.degrees(math.atan(friction * 1.0015)), abs=1e-6)
+    assert abs(mc["after"]["friction_angle_error [deg]"]) < 0.5 < abs(mc["before"]["friction_angle_error [deg]"])
+    assert (tmp_path / "out" / "mohr_coulomb.png").stat().st_size > 1000

@@ -233,3 +233,45 @@ def test_plane_strain_holds_the_y_walls_and_sigma2_lies_between():
     k = r.peak_index
     sigma2, sigma1 = r.intermediate_stress[k], r.axial_stress[k]
     assert r.confining_pressure < sigma2 < sigma1, (r.confining_pressure, sigma2, sigma1)
+
+
+def test_a_cached_preparation_gives_the_same_loading(tmp_path):
+    """With a SampleCache (what the calibration loop's lab runs pass) the first batch prepares and keeps its samples;
+    a second batch at another inter-particle friction (the preparation's friction is prep_friction, 0, whatever the
+    tested one) loads them from the folder and starts the axial loading at once: its loading rows are, array for
+    array, those of the same test prepared afresh (the preparation is the same; the servos' integrals carry over)."""
+    from warpdem.lab.sample import SampleCache
+    from warpdem.sweep.plan import scene_for
+
+    scene = load_scene(SCENE)
+    prism = TriaxialPrism(settle_time=0.04, fall_time=0.02, axial_strain=0.005, samples=20)
+    cache = SampleCache(tmp_path / "samples")
+    first = triaxial_tests(scene, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE, samples_cache=cache)
+    assert len(list((tmp_path / "samples").glob("*.npz"))) == 2
+    other = scene_for(scene, {"soil.friction": 0.8})
+    fresh = triaxial_tests(other, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE)
+    cached = triaxial_tests(other, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE,
+                            samples_cache=SampleCache(tmp_path / "samples"))  # a new process: from the files
+    for a, b, c in zip(fresh, cached, first):
+        assert b.shearing.all() and not a.shearing.all()  # the cached run has no preparation rows
+        assert b.steps < a.steps and b.initial_size == a.initial_size
+        for name in ("time", "axial_stress", "lateral_stress", "width_x", "width_y", "height"):
+            assert np.array_equal(getattr(a, name)[a.shearing], getattr(b, name)), name
+        assert not np.array_equal(a.axial_stress[a.shearing], c.axial_stress[c.shearing])  # the friction matters
+
+
+def test_a_lab_row_does_not_depend_on_the_batch_it_runs_in():
+    """run_lab_many groups triaxial tests into batches by their settings; a test's row is the same whichever tests
+    share its batch and whichever comes first (the schedule's fall time is taken from one lattice seed for all, not
+    from the first test's): here seed 2 at 54 kPa alone, and after a test of seed 3 in one batch."""
+    from warpdem.lab.conditions import run_lab_many
+
+    scene = load_scene(SCENE)
+    base = {"lab.settle_time": 0.12, "lab.axial_strain": 0.005, "lab.confining_pressure": 54e3,
+            "lab.servo_error_limit": 1.0}  # (the default fall time, about 0.1 s; a short test: plumbing, not physics)
+    alone, = run_lab_many(scene, [{**base, "lab.seed": 2}], device=DEVICE)
+    other, second = run_lab_many(scene, [{**base, "lab.seed": 3}, {**base, "lab.seed": 2}], device=DEVICE, batch=2)
+    assert alone["status"] == second["status"] == "done"
+    for key in ("peak_deviator_stress", "youngs_modulus", "poisson_ratio", "servo_error"):
+        assert alone[key] == second[key], key
+    assert other["peak_deviator_stress"] != second["peak_deviator_stress"]

@@ -15,7 +15,8 @@ def add_parser(sub) -> None:
     """Add the ``calibrate`` subcommand to an argparse subparsers object."""
     p = sub.add_parser("calibrate", help="measured data -> the effect the model lacks -> add it, refit, report "
                                          "(docs/calibration.md)")
-    p.add_argument("--measured", required=True, help="measured data CSV: header, units row, one row per condition")
+    p.add_argument("--measured", required=True, help="measured data CSV: header, units row, one row per condition "
+                   "(tool runs, or lab tests: lab.normal_stress for direct shear, lab.confining_pressure for triaxial)")
     p.add_argument("--scene", required=True, help="scene file (.usda/.usdc/.usd) the conditions are applied to")
     p.add_argument("-o", "--output", required=True, help="report folder (report.md, report.json, calibrated.usda)")
     p.add_argument("--effects", default="all", help="candidate effects: all, or names (comma separated)")

@@ -463,6 +463,24 @@ def preflight(scene: Scene, settings_list: list, *, lab: bool = False) -> list[s
     return found
 
 
+def _check_lab_rows(scene: Scene, data: MeasuredData, lab_settings: dict) -> None:
+    """Every lab row with the ``--set`` lab settings must be a test that can run (a triaxial prism at least
+    :data:`~warpdem.lab.triaxial.MIN_DIAMETERS` of the scene's spheres wide); raises CalibrationError naming it."""
+    from ..lab.conditions import TRIAXIAL, LabConditionError, check_lab
+    from ..lab.triaxial import TriaxialError, check
+
+    found = []
+    for r, c in enumerate(data.conditions):
+        try:
+            kind, stress, shape = check_lab({**lab_settings, **c})
+            if kind == TRIAXIAL:
+                check(scene, shape, [stress])
+        except (LabConditionError, TriaxialError) as exc:
+            found.append(f"data row {r + 1}{' with --set ' + ', '.join(lab_settings) if lab_settings else ''}: {exc}")
+    if found:
+        raise CalibrationError("the lab tests cannot run:\n  - " + "\n  - ".join(dict.fromkeys(found)))
+
+
 def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, window=None, replicates: int = 3,
               replicate_mode: str = "auto", replicate_shift: float | None = None, device: str = "cpu", workers: int = 0,
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
@@ -546,14 +564,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     lab = is_lab_data(data)
     if lab_settings and not lab:
         raise CalibrationError(f"--set {', '.join(lab_settings)}: lab settings, but the data are not lab tests "
-                               "(no lab.normal_stress column)")
-    if lab_settings:
-        from ..lab.conditions import LabConditionError, box_of
-
-        try:
-            box_of({"lab.normal_stress": 1.0, **lab_settings})
-        except LabConditionError as exc:
-            raise CalibrationError(f"--set: {exc}") from None
+                               "(no lab.normal_stress or lab.confining_pressure column)")
+    if lab:
+        _check_lab_rows(scene, data, lab_settings)
     if lab and replicate_mode == "auto":
         replicate_mode = "lab"
     candidates = list(select(scene, effects, free=free, lab=lab))
@@ -1289,20 +1302,34 @@ def _consistent_ranges(pairs: list, problem: _Problem) -> list:
 
 
 def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> dict:
-    """Lab data of shear strength at two or more normal stresses: the Mohr-Coulomb c [Pa] and phi [deg] of
-    the measured points and of the model's predictions before and after, and the errors (fitted rows)."""
-    from ..lab.mohr_coulomb import fit_mohr_coulomb
+    """Lab data at two or more stresses: the Mohr-Coulomb c [Pa] and phi [deg] of the measured points and of the
+    model's predictions before and after, and the errors (fitted rows). Direct shear tests: the line through the
+    peak shear stresses against the normal stress (``shear_strength``); triaxial tests: the envelope of the peak
+    Mohr circles (``peak_axial_stress``, or ``peak_deviator_stress`` + sigma_3, against the confining pressure).
+    ``test`` says which, ``stress``/``strength`` name what was fitted."""
+    from ..lab.mohr_coulomb import fit_mohr_coulomb, fit_mohr_coulomb_triaxial
 
-    if "shear_strength" not in data.quantities or "lab.normal_stress" not in data.factors:
+    if "lab.normal_stress" in data.factors and "shear_strength" in data.quantities:
+        test, stress, column, offset = "shear", "lab.normal_stress", "shear_strength", False
+    elif "lab.confining_pressure" in data.factors and "peak_axial_stress" in data.quantities:
+        test, stress, column, offset = "triaxial", "lab.confining_pressure", "peak_axial_stress", False
+    elif "lab.confining_pressure" in data.factors and "peak_deviator_stress" in data.quantities:
+        test, stress, column, offset = "triaxial", "lab.confining_pressure", "peak_deviator_stress", True
+    else:
         return {}
-    j = data.quantities.index("shear_strength")
+    j = data.quantities.index(column)
     rows = [r for r in data.fitted if np.isfinite(data.values[r, j])]
-    sigma = np.array([float(data.conditions[r]["lab.normal_stress"]) for r in rows])
+    sigma = np.array([float(data.conditions[r][stress]) for r in rows])
     if len(np.unique(sigma)) < 2:
         return {}
-    out = {}
-    for name, tau in (("measured", data.values[rows, j]), ("before", before[rows, j]), ("after", after[rows, j])):
-        fit = fit_mohr_coulomb(sigma, tau)
+    fit_line = fit_mohr_coulomb if test == "shear" else fit_mohr_coulomb_triaxial
+    out = {"test": test, "stress": stress, "strength": column}
+    for name, y in (("measured", data.values[rows, j]), ("before", before[rows, j]), ("after", after[rows, j])):
+        try:
+            fit = fit_line(sigma, y + sigma if offset else y)
+        except ValueError as exc:  # e.g. triaxial peaks whose sigma_1 does not rise faster than sigma_3
+            out[name] = {"cohesion [Pa]": math.nan, "friction_angle [deg]": math.nan, "error": str(exc)}
+            continue
         out[name] = {"cohesion [Pa]": fit.cohesion, "friction_angle [deg]": fit.friction_angle}
     c, phi = out["measured"]["cohesion [Pa]"], out["measured"]["friction_angle [deg]"]
     for name in ("before", "after"):

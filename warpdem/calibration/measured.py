@@ -17,8 +17,9 @@ Layout (one row a tested condition)::
 - Lines starting with ``#`` are comments.
 
 Lab tests (:mod:`warpdem.lab.conditions`) are data too: a ``lab.normal_stress`` condition column and
-lab measures (``shear_strength``, the peak shear stress, with ``shear_strength_sd``); each row is then one
-direct shear test of the scene's soil, not a tool run.
+shear measures (``shear_strength``, the peak shear stress, with ``shear_strength_sd``) make each row one
+direct shear test of the scene's soil, not a tool run; a ``lab.confining_pressure`` column and triaxial measures
+(``peak_deviator_stress``, ``peak_axial_stress``, ``youngs_modulus``, ...) one triaxial test. One test a file.
 
 Every problem (unknown column, wrong unit, a value that is not a number, a missing value) is
 reported at once, naming the row (as the file counts lines) and the column, before any run starts.
@@ -33,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..lab.conditions import LAB_MEASURES, LabConditionError, box_of, is_lab_path, lab_unit
+from ..lab.conditions import (LAB_MEASURES, LabConditionError, check_lab, is_lab_path, lab_test_of, lab_unit,
+                              measures_of_test)
 from ..scene.tree import Scene, SceneError
 
 __all__ = ["MeasuredData", "MeasuredDataError", "read_measured", "QUANTITIES", "UNITS", "convert",
@@ -68,7 +70,7 @@ QUANTITIES = {
     "forward_movement_depth": ("forward_movement_depth", "m", "depth below the tool of forward soil movement"),
     "displacement_mean": ("displacement_mean", "m", "mean displacement of the soil in the tool's path"),
 }
-# the lab tests' measures (warpdem.lab.conditions; conditions lab.normal_stress, ...)
+# the lab tests' measures (warpdem.lab.conditions; conditions lab.normal_stress or lab.confining_pressure, ...)
 QUANTITIES.update({name: (name, unit, what) for name, (unit, what) in LAB_MEASURES.items()})
 
 _SCENE_DIMENSION = {"m": "m", "m/s": "m/s", "s": "s", "deg": "deg", "-": "-", "kg/m^3": "kg/m^3", "Pa": "Pa",
@@ -173,7 +175,7 @@ def measured_from_rows(scene: Scene, header: list, units: list, rows: list, *, s
             if want is None:
                 found.append(f"{where}: neither a measured quantity ({', '.join(QUANTITIES)}, each with an optional "
                              f"_sd column) nor a parameter path of scene '{scene.name}' (e.g. tool.depth, tool.speed, "
-                             "tool.geometry.rake_deg, or a lab test's lab.normal_stress)")
+                             "tool.geometry.rake_deg, or a lab test's lab.normal_stress or lab.confining_pressure)")
                 continue
         if unit not in UNITS:
             found.append(f"{where}: unit '{unit}' (row 2) is not one of {', '.join(UNITS)}")
@@ -214,8 +216,8 @@ def measured_from_rows(scene: Scene, header: list, units: list, rows: list, *, s
                     found.append(f"{where}: '{text}' is not 0 or 1")
                 hold = text in ("1", "true")
                 continue
-            if text == "" and kind != "condition":
-                continue  # a quantity not measured in this row
+            if text == "" and (kind != "condition" or is_lab_path(header[c])):
+                continue  # a quantity not measured in this row, a lab setting left at its default
             try:
                 number = float(text)
             except ValueError:
@@ -275,16 +277,31 @@ def _check_conditions(scene: Scene, data: MeasuredData) -> None:
             found.append(f"columns {', '.join(tool_q)}: tool-run quantities beside lab conditions "
                          f"({', '.join(f for f in data.factors if is_lab_path(f))}): give lab tests and tool runs "
                          "as two data files")
+        kinds = {}
         for r, c in enumerate(data.conditions):
             try:
-                box_of(c)
+                check_lab(c)
+                kinds.setdefault(lab_test_of(c), r)
             except LabConditionError as exc:
                 found.append(f"data row {r + 1}: {exc}")
+        if len(kinds) > 1:
+            found.append(f"direct shear tests (data row {kinds['shear'] + 1}: lab.normal_stress) and triaxial tests "
+                         f"(data row {kinds['triaxial'] + 1}: lab.confining_pressure) in one file: give each test its "
+                         "own data file")
+        elif kinds:
+            kind = next(iter(kinds))
+            own = measures_of_test(kind)
+            other = [q for q in data.quantities if q in LAB_MEASURES and q not in own]
+            if other:
+                found.append(f"columns {', '.join(other)}: not measures of the "
+                             f"{'direct shear' if kind == 'shear' else 'triaxial'} test these rows describe (its "
+                             f"measures: {', '.join(own)})")
     else:
         lab_q = [q for q in data.quantities if q in LAB_MEASURES]
         if lab_q:
             found.append(f"columns {', '.join(lab_q)}: lab measures need the lab test's conditions "
-                         "(a lab.normal_stress column)")
+                         "(a lab.normal_stress column for direct shear tests, a lab.confining_pressure column for "
+                         "triaxial tests)")
     if found:
         raise MeasuredDataError(found, source=data.source)
     rows = [with_travel(scene, {k: v for k, v in c.items() if not is_lab_path(k)}) for c in data.conditions]

@@ -120,8 +120,12 @@ def _markdown(r: dict, pngs: list) -> str:
             lines.append(f"| model {name} | {_fmt(1e-3 * e['cohesion [Pa]'], 4)} | {_fmt(e['friction_angle [deg]'], 4)} | "
                          f"{_fmt(100 * e['cohesion_error [-]'])} | {_fmt(e['friction_angle_error [deg]'])} |")
         lines.append("")
-        lines.append("(c and φ of straight lines fitted to the measured shear strengths and to the model's predictions "
-                     "at the same normal stresses.)")
+        if mc.get("test") == "triaxial":
+            lines.append(f"(c and φ of the envelopes of the peak Mohr circles, σ1 = N σ3 + 2c√N fitted to the "
+                         f"measured and the model's {mc['strength']} at the same confining pressures.)")
+        else:
+            lines.append("(c and φ of straight lines fitted to the measured shear strengths and to the model's "
+                         "predictions at the same normal stresses.)")
     if r["heldout"]:
         lines += ["", f"Held-out rows {r['heldout']['rows']}: MAPE before/after " + ", ".join(
             f"{q} {_fmt(r['heldout']['before'].get(q, {}).get('mape_pct'))}/"
@@ -246,21 +250,30 @@ def _plots(result, data, folder: Path) -> list:
         out.append(_save(fig, folder / "residual_vs_factors.png"))
 
     mc = result.mohr_coulomb
-    if mc:
-        j = Q.index("shear_strength")
-        sigma = np.array([c["lab.normal_stress"] for c in data.conditions], float)
-        grid = np.linspace(0.0, 1.1 * sigma.max(), 50)
+    if mc:  # shear: tau(sigma), lines c + sigma tan(phi); triaxial: sigma_1(sigma_3), lines N sigma_3 + 2c sqrt(N)
+        triaxial = mc.get("test", "shear") == "triaxial"
+        strength = mc.get("strength", "shear_strength")
+        j = Q.index(strength)
+        stress = np.array([c[mc.get("stress", "lab.normal_stress")] for c in data.conditions], float)
+        offset = stress if strength == "peak_deviator_stress" else 0.0
+        grid = np.linspace(0.0, 1.1 * stress.max(), 50)
         fig, ax = plt.subplots(figsize=(6, 4.2))
         for key, style, label in (("measured", "ko", "measured"), ("before", "C0o", "model before"),
                                   ("after", "C1s", "model after")):
-            tau = t["measured"][:, j] if key == "measured" else t[key][:, j]
-            line = mc[key]
-            ax.plot(1e-3 * sigma, 1e-3 * tau, style, mfc="none" if key == "before" else None,
-                    label=f"{label}: c {1e-3 * line['cohesion [Pa]']:.3g} kPa, φ {line['friction_angle [deg]']:.3g}°")
-            ax.plot(1e-3 * grid, 1e-3 * (line["cohesion [Pa]"] + grid * math.tan(math.radians(line["friction_angle [deg]"]))),
-                    style[:2] + ("--" if key != "after" else "-"), lw=0.8)
-        ax.set_xlabel("normal stress [kPa]")
-        ax.set_ylabel("shear strength [kPa]")
+            y = (t["measured"][:, j] if key == "measured" else t[key][:, j]) + offset
+            c, phi = mc[key]["cohesion [Pa]"], math.radians(mc[key]["friction_angle [deg]"])
+            ax.plot(1e-3 * stress, 1e-3 * y, style, mfc="none" if key == "before" else None,
+                    label=f"{label}: c {1e-3 * c:.3g} kPa, φ {mc[key]['friction_angle [deg]']:.3g}°")
+            if not math.isfinite(phi):
+                continue
+            if triaxial:
+                n = (1.0 + math.sin(phi)) / (1.0 - math.sin(phi))
+                line = n * grid + 2.0 * c * math.sqrt(n)
+            else:
+                line = c + grid * math.tan(phi)
+            ax.plot(1e-3 * grid, 1e-3 * line, style[:2] + ("--" if key != "after" else "-"), lw=0.8)
+        ax.set_xlabel("confining pressure σ3 [kPa]" if triaxial else "normal stress [kPa]")
+        ax.set_ylabel("peak axial stress σ1 [kPa]" if triaxial else "shear strength [kPa]")
         ax.set_xlim(left=0)
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=8)

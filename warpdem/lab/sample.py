@@ -232,9 +232,9 @@ def sample_key(prep_scene, box: LabSample, normal_stress: float, device) -> str:
 
 class SampleCache:
     """Prepared samples by :func:`sample_key`: in memory, and in ``folder`` (.npz, written whole)
-    when one is given, so that worker processes and later runs share them."""
-
-    FIELDS = ("positions", "velocities", "angular_velocities", "radii", "lid_integral")
+    when one is given, so that worker processes and later runs share them. A sample is a dict of arrays, numbers
+    and one level of dicts of those (a prism's face positions): kept as they are, read back as they were (a
+    number as a Python float or int)."""
 
     def __init__(self, folder=None):
         from pathlib import Path
@@ -249,8 +249,15 @@ class SampleCache:
             path = self.folder / f"{key}.npz"
             if path.exists():
                 with np.load(path) as f:
-                    sample = {k: f[k] for k in self.FIELDS}
-                    sample.update(top=float(f["top"]), lid=float(f["lid"]), settle_steps=int(f["settle_steps"]))
+                    sample: dict = {}
+                    for name in f.files:
+                        value = f[name]
+                        value = value.item() if value.ndim == 0 else value
+                        outer, _, inner = name.partition(_NESTED)
+                        if inner:
+                            sample.setdefault(outer, {})[inner] = value
+                        else:
+                            sample[name] = value
                 self._memory[key] = sample
                 return sample
         return None
@@ -260,7 +267,14 @@ class SampleCache:
         if self.folder is not None:
             from ..scene.files import atomic_save_npz
 
+            flat = {}
+            for name, value in sample.items():
+                if isinstance(value, dict):
+                    flat.update({f"{name}{_NESTED}{k}": np.asarray(v) for k, v in value.items()})
+                else:
+                    flat[name] = np.asarray(value)
             self.folder.mkdir(parents=True, exist_ok=True)
-            atomic_save_npz(self.folder / f"{key}.npz", {**{k: np.asarray(sample[k]) for k in self.FIELDS},
-                                                         "top": sample["top"], "lid": sample["lid"],
-                                                         "settle_steps": sample["settle_steps"]})
+            atomic_save_npz(self.folder / f"{key}.npz", flat)
+
+
+_NESTED = "__"  # a nested dict's entries in a sample file: "<outer>__<inner>"

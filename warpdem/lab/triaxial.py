@@ -47,7 +47,7 @@ from ..interactions.tool_group import ToolGroup
 from ..scene.file_bed import bed_radius_range
 from .kernels_triaxial import confining_target_scales
 from .sample import (BOX_MATERIAL, LabSample, face_stiffness, lattice_sample, preparation_scene, prism_faces,
-                     rectangle_mesh, sample_builder, servo_error)
+                     rectangle_mesh, sample_builder, sample_key, servo_error)
 from .servo import DriveGroup, DrivenTool, ServoDrive, StartDrive
 
 __all__ = ["TriaxialPrism", "TriaxialResult", "TriaxialError", "triaxial_tests", "triaxial_measures", "build_worlds",
@@ -465,12 +465,19 @@ def _prepared(sim, worlds) -> list[dict]:
 
 
 def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPrism(), *, seeds=None,
-                   device=None, samples=None) -> list[TriaxialResult]:
+                   device=None, samples=None, samples_cache=None) -> list[TriaxialResult]:
     """One triaxial test of ``scene``'s soil per confining pressure [Pa] (with each lattice seed of ``seeds``,
-    default the prism's), all as batched worlds of one simulation a phase (each world as if it ran alone).
+    default the prism's), all as batched worlds of one simulation a phase (each world as if it ran alone). The
+    schedule (:func:`schedule`: the fall time from the lattice's top) is that of ``prism.seed`` for every test, so
+    a test's numbers are those of the same test with the same ``prism`` alone, whatever the other tests' seeds.
 
     ``samples``: None (each test's sample prepared as the module docstring says), or per test a prepared sample
     (:func:`build_worlds`) to load at once (no preparation; e.g. a regular lattice with a known elastic answer).
+    ``samples_cache``: a :class:`~warpdem.lab.sample.SampleCache` of prepared samples (with ``samples`` None). The
+    preparation does not depend on the tested friction or rolling friction (nor on the cohesion with
+    ``prep_cohesion`` False: :func:`~warpdem.lab.sample.preparation_scene`), so tests that differ only in those (a
+    calibration's friction steps) share it: with every sample of the batch in the cache the axial loading starts at
+    once (the results then hold its rows only; the loading is bitwise the same).
 
     Raises:
         TriaxialError: a confining pressure <= 0, a prism smaller than :data:`MIN_DIAMETERS` sphere diameters, a
@@ -484,25 +491,42 @@ def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPr
     tests = list(zip(pressures, seeds))
     start = time.perf_counter()
     phases = [[] for _ in tests]
+    integrals = None  # per test, the lateral servos' integrals at the end of the preparation [N s]
+    settled = [0] * len(tests)  # per test, the preparation's steps
     if samples is None:
         prep_scene = scene if prism.prep_friction is None else preparation_scene(scene, prism)
-        first, worlds1, plan = build_worlds(prep_scene, tests, prism, device=device)
-        first.step(plan["settle_steps"])
-        samples = _prepared(first, worlds1)
-        for k, w1 in enumerate(worlds1):
-            phases[k].append((first, w1, 0, False))
+        keys = [sample_key(prep_scene, replace(prism, seed=seed), sigma3, device) for sigma3, seed in tests]
+        cached = [None if samples_cache is None else samples_cache.get(k) for k in keys]
+        if all(c is not None for c in cached):
+            samples = [{k: c[k] for k in _PREPARED} for c in cached]
+            integrals = [c["integrals"] for c in cached]
+            settled = [int(c["settle_steps"]) for c in cached]
+        else:
+            first, worlds1, plan = build_worlds(prep_scene, tests, prism, device=device)
+            first.step(plan["settle_steps"])
+            samples = _prepared(first, worlds1)
+            integrals = [{name: w1["tools"][name]._drive(first, "integral").numpy().copy() for name in LATERAL_FACES}
+                         for w1 in worlds1]
+            settled = [first.state.step_count] * len(tests)
+            for k, w1 in enumerate(worlds1):
+                phases[k].append((first, w1, 0, False))
+            if samples_cache is not None:
+                for key, smp, integ in zip(keys, samples, integrals):
+                    samples_cache.put(key, {**smp, "integrals": integ, "settle_steps": settled[0]})
     sim, worlds, plan = build_worlds(scene, tests, prism, device=device, samples=samples)
     for k, w2 in enumerate(worlds):
-        if phases[k]:  # the lateral servos' integrals carry over from the preparation
-            first, w1 = phases[k][0][:2]
+        if integrals is not None:  # the lateral servos' integrals carry over from the preparation
             for name in LATERAL_FACES:
-                w2["tools"][name]._drive(sim, "integral").assign(w1["tools"][name]._drive(first, "integral"))
-        phases[k].append((sim, w2, phases[k][0][0].state.step_count if phases[k] else 0, True))
+                w2["tools"][name]._drive(sim, "integral").assign(integrals[k][name])
+        phases[k].append((sim, w2, settled[k], True))
     sim.step(plan["shear_steps"])
     wall = time.perf_counter() - start
     return [replace(_result(sigma3, ph, n, sum(p[0].state.step_count for p in ph), wall / len(tests)),
                     plane_strain=bool(prism.plane_strain))
             for (sigma3, _), ph, (_, n) in zip(tests, phases, sim.model.world_ranges)]
+
+
+_PREPARED = ("positions", "velocities", "angular_velocities", "radii", "faces")  # a prepared sample (build_worlds)
 
 
 def _result(sigma3: float, phases: list, particles: int, steps: int, wall_seconds: float) -> TriaxialResult:
