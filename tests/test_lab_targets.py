@@ -291,3 +291,26 @@ def test_the_command_writes_its_report_and_a_material_a_scene_can_reference(tmp_
     assert code_again == code and again["runs"] == 4 and again["runs_made"] == 0
     assert [(e["parameters"], e["values"]) for e in again["evaluations"]] == [
         (e["parameters"], e["values"]) for e in report["evaluations"]]
+
+
+def test_the_triaxial_prism_as_the_test_reaches_a_friction_angle(tmp_path, capsys):
+    """`warpdem lab calibrate --test triaxial`: the search reads c and phi from the envelope of the prism's peak
+    circles (CI soil, one seed, 18/54/91 kPa to 2 % of axial strain; about 26 deg at the scene's friction 0.5 and
+    29-30 deg at 0.8 there, tests/test_calibration_triaxial.py) and reaches phi = 28 deg within its 5 % tolerance
+    by varying soil.friction; the report names the test. A shear box's option with the triaxial test is refused."""
+    from warpdem.cli import main
+
+    out = tmp_path / "tri"
+    argv = ["lab", "calibrate", str(LAB_SCENE), "--test", "triaxial", "--target", "phi=28", "--free", "soil.friction",
+            "--seeds", "1", "--verify-seeds", "", "--max-evaluations", "5", "--set", "lab.axial_strain=0.02",
+            "--workers", "0", "-o", str(out)]
+    assert main(argv) == 0
+    report = json.loads((out / "targets.json").read_text())
+    final = report["evaluations"][report["best"]]
+    assert report["converged"] and report["setup"]["test"] == "triaxial"
+    assert abs(final["values"]["phi"] - 28.0) <= 0.05 * 28.0, final
+    assert 0.5 < final["parameters"]["soil.friction"] < 1.0
+    assert "Triaxial tests at sigma_3 = 18, 54, 91 kPa" in (out / "targets.md").read_text()
+    assert main(["lab", "calibrate", str(LAB_SCENE), "--test", "triaxial", "--target", "phi=28", "--free",
+                 "soil.friction", "--normal-stress", "20e3,40e3", "-o", str(tmp_path / "x")]) == 2
+    assert "--normal-stress goes with the shear test" in capsys.readouterr().err

@@ -48,15 +48,20 @@ def add_parser(sub) -> None:
     t.add_argument("--axial-speed", type=float, help="speed of the top platen [m/s] (default 0.02; seed 000: 0.05)")
     t.add_argument("--axial-strain", type=float, help="axial strain at the end of the test [-] (default 0.08)")
     t.set_defaults(handler=_triaxial)
-    c = tests.add_parser("calibrate", help="search micro-parameters until the shear box gives target c and phi "
-                                           "(warpdem/lab/targets.py)")
+    c = tests.add_parser("calibrate", help="search micro-parameters until the shear box (or the triaxial prism) "
+                                           "gives target c and phi (warpdem/lab/targets.py)")
     c.add_argument("scene", help="scene file: its soil, wall material, contact law and dt")
     c.add_argument("--target", required=True, help="targets NAME=VALUE, comma separated: c [Pa], phi [deg], "
                                                    "e.g. c=12056,phi=39")
     c.add_argument("--free", required=True, help="free micro-parameters, comma separated: soil.friction, "
                                                  "soil.rolling_friction, soil.cohesion_energy_density")
-    c.add_argument("--normal-stress", default="20e3,40e3,60e3,80e3",
-                   help="normal stresses [Pa] of every evaluation's tests (default 20e3,40e3,60e3,80e3)")
+    c.add_argument("--test", choices=("shear", "triaxial"), default="shear",
+                   help="the lab test whose Mohr-Coulomb c and phi are the targets' (default shear: the direct shear "
+                        "box; triaxial: the prism, the envelope of its peak circles)")
+    c.add_argument("--normal-stress", default=None,
+                   help="normal stresses [Pa] of every evaluation's shear tests (default 20e3,40e3,60e3,80e3)")
+    c.add_argument("--confining", default=None,
+                   help="confining pressures [Pa] of every evaluation's triaxial tests (default 18e3,54e3,91e3)")
     c.add_argument("--seeds", default="1,2", help="lattice seeds of every evaluation (default 1,2)")
     c.add_argument("--verify-seeds", default="101,102",
                    help="seeds of the verification at the result, never used by the search ('' for none)")
@@ -375,7 +380,13 @@ def _calibrate(args) -> int:
         targets = parse_targets(args.target)
     except TargetError as exc:
         raise SceneError([str(exc)], source="warpdem lab calibrate") from None
-    stresses = _stresses(args.normal_stress)
+    own, other = ("--normal-stress", "--confining") if args.test == "shear" else ("--confining", "--normal-stress")
+    if getattr(args, other[2:].replace("-", "_")) is not None:
+        raise SceneError([f"{other} goes with the {'triaxial' if args.test == 'shear' else 'shear'} test; --test "
+                          f"{args.test} takes {own}"], source="warpdem lab calibrate")
+    given = getattr(args, own[2:].replace("-", "_"))
+    stresses = _stresses(given if given is not None else "20e3,40e3,60e3,80e3" if args.test == "shear"
+                         else "18e3,54e3,91e3", own, "warpdem lab calibrate")
     seeds = _seeds(args.seeds, "--seeds")
     verify = _seeds(args.verify_seeds, "--verify-seeds")
     settings = {}
@@ -394,7 +405,7 @@ def _calibrate(args) -> int:
         result = calibrate_targets(scene, targets, args.free, normal_stresses=stresses, seeds=seeds,
                                    verify_seeds=verify, settings=settings, tolerance=args.tolerance,
                                    max_evaluations=args.max_evaluations, device=args.device, workers=args.workers,
-                                   folder=folder, progress=progress)
+                                   folder=folder, progress=progress, test=args.test)
     except TargetError as exc:
         raise SceneError([str(exc)], source="warpdem lab calibrate") from None
     final = result.final

@@ -3,7 +3,8 @@
 A soil's cohesion c [Pa] and friction angle phi [deg] can be measured; the contact law's inter-particle
 friction, rolling friction and cohesion energy density cannot. This module searches the free
 micro-parameters until the Mohr-Coulomb fit of a series of virtual direct shear tests
-(:mod:`warpdem.lab.shear_box`, :mod:`warpdem.lab.mohr_coulomb`) gives the target c and phi::
+(:mod:`warpdem.lab.shear_box`, :mod:`warpdem.lab.mohr_coulomb`), or with ``test="triaxial"`` of triaxial tests
+(:mod:`warpdem.lab.triaxial`: the envelope of the peak Mohr circles), gives the target c and phi::
 
     from warpdem.lab.targets import calibrate_targets
     result = calibrate_targets(scene, {"c": 12056.0, "phi": 39.0},
@@ -65,9 +66,39 @@ log = logging.getLogger("warpdem")
 
 # target name -> (SI unit, what it is, scale of its error when the target is 0)
 TARGETS = {
-    "c": ("Pa", "cohesion: the intercept of the Mohr-Coulomb line through the direct shear peaks", 1000.0),
+    "c": ("Pa", "cohesion: the intercept of the Mohr-Coulomb line through the direct shear peaks (or of the "
+                "envelope of the triaxial peaks' circles)", 1000.0),
     "phi": ("deg", "friction angle: the angle of that line's slope", 1.0),
 }
+
+
+@dataclasses.dataclass(frozen=True)
+class LabTest:
+    """What a target search runs and fits: the stress path of its tests, the measure the Mohr-Coulomb fit reads, the
+    fit, and what a row keeps."""
+
+    name: str           # "shear" (the direct shear box) or "triaxial" (the prism)
+    stress: str         # the lab path of the tests' stress [Pa]
+    strength: str       # the measure fitted against it [Pa]
+    what: str           # how the report names the tests
+    kept: tuple         # the row's measures kept in each evaluation's tests
+
+    def fit(self, stress, strength):
+        """The Mohr-Coulomb fit of the tests' strengths against their stresses (warpdem.lab.mohr_coulomb)."""
+        from .mohr_coulomb import fit_mohr_coulomb, fit_mohr_coulomb_triaxial
+
+        return (fit_mohr_coulomb if self.name == "shear" else fit_mohr_coulomb_triaxial)(stress, strength)
+
+
+TESTS = {
+    "shear": LabTest("shear", "lab.normal_stress", "shear_strength", "Shear tests",
+                     ("shear_strength", "servo_error", "peak_at_end", "still_rising", "sheared", "wall_time")),
+    "triaxial": LabTest("triaxial", "lab.confining_pressure", "peak_axial_stress", "Triaxial tests",
+                        ("peak_axial_stress", "peak_deviator_stress", "youngs_modulus", "servo_error", "peak_at_end",
+                         "wall_time")),
+}
+"""The lab tests a target search can run: the direct shear box (c and phi of the line through the peak shear
+stresses) and the triaxial prism (c and phi of the envelope of the peak Mohr circles, sigma_1 against sigma_3)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -341,17 +372,19 @@ def sample_spread(evaluation: Evaluation) -> dict | None:
     search fits its samples, and other samples give other values (docs/lab.md: on the 40 mm box one seed's c
     scatters by 3.5 kPa, 29 % of seed 000's 12.06 kPa, over 32 seeds). None with fewer than two seeds of at least
     two finished tests at two stresses."""
-    from .mohr_coulomb import fit_mohr_coulomb
-
     by_seed: dict = {}
     for t in evaluation.tests:
         if t.get("status") == "done":
-            point = (float(t["lab.normal_stress"]), float(t["shear_strength"]))
+            test = TESTS["triaxial" if "lab.confining_pressure" in t else "shear"]
+            point = (float(t[test.stress]), float(t[test.strength]))
             by_seed.setdefault(int(t["lab.seed"]), []).append(point)
     fits = {}
     for seed, pts in sorted(by_seed.items()):
         if len({p[0] for p in pts}) >= 2:
-            f = fit_mohr_coulomb([p[0] for p in pts], [p[1] for p in pts])
+            try:
+                f = test.fit([p[0] for p in pts], [p[1] for p in pts])
+            except ValueError:  # e.g. one seed's triaxial peaks with sigma_1 rising slower than sigma_3
+                continue
             fits[seed] = (float(f.cohesion), float(f.friction_angle))
     if len(fits) < 2:
         return None
@@ -433,14 +466,19 @@ def _local_model(points: list, centre: np.ndarray, steps: np.ndarray, targets: i
 def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3, 60e3, 80e3), seeds=(1, 2),
                       verify_seeds=(101, 102), settings: dict | None = None, start: dict | None = None,
                       tolerance: float = 0.05, max_evaluations: int = 8, device: str = "cpu", workers: int = 0,
-                      folder=None, progress=None) -> TargetResult:
-    """Search ``free`` micro-parameters until the shear box gives ``targets`` (see the module docstring).
+                      folder=None, progress=None, test: str = "shear") -> TargetResult:
+    """Search ``free`` micro-parameters until the shear box (or the triaxial prism) gives ``targets`` (see the
+    module docstring).
 
     Args:
         scene: The scene (its soil, wall material, contact law and dt), or a scene file.
         targets: {"c": [Pa], "phi": [deg]} (either or both).
         free: Free parameter paths (keys of :data:`FREE_PARAMETERS`), a list or comma-separated text.
-        normal_stresses: The series' normal stresses [Pa].
+        normal_stresses: The series' stresses [Pa]: the direct shear tests' normal stresses, or with ``test``
+            "triaxial" the triaxial tests' confining pressures.
+        test: "shear" (the direct shear box, :mod:`warpdem.lab.shear_box`) or "triaxial" (the prism,
+            :mod:`warpdem.lab.triaxial`: c and phi of the envelope of the peak Mohr circles); ``lab.*`` settings are
+            that test's (warpdem.lab.conditions).
         seeds: Lattice seeds of every evaluation's tests (replicates at each stress).
         verify_seeds: Seeds of the verification of the result (not used by the search; empty: none).
         settings: Settings of every test (scene paths and ``lab.*`` box paths, e.g. ``lab.side``).
@@ -459,9 +497,8 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     from ..scene.paths import get_parameter
     from ..scene.usd_read import load_scene
     from ..sweep.plan import scene_for
-    from .conditions import box_of, run_lab_many
+    from .conditions import LabConditionError, check_lab, run_lab_many
     from .kept import LabRowCache
-    from .mohr_coulomb import fit_mohr_coulomb
 
     began = time.perf_counter()
     if isinstance(scene, (str, Path)):
@@ -480,8 +517,21 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
         raise TargetError(f"normal stresses {stresses}: give at least two different positive stresses [Pa]")
     if not seeds:
         raise TargetError("give at least one lattice seed")
-    box_of({**settings, "lab.normal_stress": stresses[0]})  # bad lab paths refused now
+    if test not in TESTS:
+        raise TargetError(f"test {test!r}: one of {', '.join(TESTS)}")
+    lab_test = TESTS[test]
     base = scene_for(scene, {k: v for k, v in settings.items() if not k.startswith("lab.")})
+    try:  # bad lab paths refused now, and a prism too small for the scene's spheres
+        kind, _, shape = check_lab({**settings, lab_test.stress: stresses[0]})
+        if kind == "triaxial":
+            from .triaxial import TriaxialError, check
+
+            try:
+                check(base, shape, stresses)
+            except TriaxialError as exc:
+                raise LabConditionError(str(exc)) from None
+    except LabConditionError as exc:
+        raise TargetError(f"{lab_test.what}: {exc}") from None
     cohesion_free = "soil.cohesion_energy_density" in free_paths
     switch = {}
     if cohesion_free:
@@ -521,7 +571,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
 
     def tests_of(params: dict, test_seeds) -> list:
         condition = {**settings, **switch, **params}
-        return [{**condition, "lab.normal_stress": s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
+        return [{**condition, lab_test.stress: s, "lab.seed": int(seed)} for seed in test_seeds for s in stresses]
 
     def run_tests(tests: list) -> list:
         if kept_tests is None:
@@ -550,28 +600,34 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     def _evaluation(params: dict, purpose: str, tests: list, rows: list, wall: float) -> Evaluation:
         failed = [r for r in rows if r.get("status") != "done"]
         kept = [(t, r) for t, r in zip(tests, rows) if r.get("status") == "done"]
-        if failed and (len(kept) < 3 or len({t["lab.normal_stress"] for t, _ in kept}) < 2):
-            raise TargetError(f"{len(failed)} of {len(rows)} shear tests failed at {params}: {failed[0].get('error')}")
+        if failed and (len(kept) < 3 or len({t[lab_test.stress] for t, _ in kept}) < 2):
+            raise TargetError(f"{len(failed)} of {len(rows)} {lab_test.what.lower()} failed at {params}: "
+                              f"{failed[0].get('error')}")
         for t, r in zip(tests, rows):  # a refused test (e.g. its servo did not hold) is left out of the fit, said
             if r.get("status") != "done":
-                say(f"{purpose}: the test at {t['lab.normal_stress']:.6g} Pa, seed {t['lab.seed']} is left out: "
+                say(f"{purpose}: the test at {t[lab_test.stress]:.6g} Pa, seed {t['lab.seed']} is left out: "
                     f"{r.get('error')}")
         rising = sum(1 for _, r in kept if r.get("still_rising"))
         if rising:
             say(f"{purpose}: {rising} of {len(kept)} tests were still rising at lab.max_displacement: their strengths "
                 "are lower bounds (a longer lab.max_displacement measures them)")
+        at_end = sum(1 for _, r in kept if r.get("peak_at_end")) if test == "triaxial" else 0
+        if at_end:
+            say(f"{purpose}: {at_end} of {len(kept)} tests peaked at the end of the axial loading: their strengths "
+                "are lower bounds (a longer lab.axial_strain measures them)")
         runs[0] += len(rows)
-        sigma = [t["lab.normal_stress"] for t, _ in kept]
-        tau = [r["shear_strength"] for _, r in kept]
-        fit = fit_mohr_coulomb(sigma, tau)
+        sigma = [t[lab_test.stress] for t, _ in kept]
+        strength = [r[lab_test.strength] for _, r in kept]
+        try:
+            fit = lab_test.fit(sigma, strength)
+        except ValueError as exc:  # triaxial peaks whose sigma_1 does not rise faster than sigma_3
+            raise TargetError(f"{purpose} at {params}: {exc}") from None
         values = {"c": fit.cohesion, "phi": fit.friction_angle}
         se = {"c": fit.cohesion_se, "phi": fit.friction_angle_se}
         e = Evaluation(parameters=dict(params), values={k: values[k] for k in targets},
                        standard_errors={k: se[k] for k in targets}, errors=_errors(values, targets),
-                       tests=[{"lab.normal_stress": t["lab.normal_stress"], "lab.seed": t["lab.seed"],
-                               "status": r.get("status"),
-                               **{k: r.get(k, math.nan) for k in ("shear_strength", "servo_error", "peak_at_end",
-                                                                  "still_rising", "sheared", "wall_time")}}
+                       tests=[{lab_test.stress: t[lab_test.stress], "lab.seed": t["lab.seed"],
+                               "status": r.get("status"), **{k: r.get(k, math.nan) for k in lab_test.kept}}
                               for t, r in zip(tests, rows)],
                        wall_s=wall, purpose=purpose)
         rows_all.extend({"evaluation": purpose, **params, **row} for row in e.tests)
@@ -601,7 +657,7 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     if folder is not None:
         _write(Path(folder), result, scene_for(base, {**switch, **evaluations[best].parameters}), rows_all,
                dict(stresses=stresses, seeds=list(seeds), verify_seeds=list(verify_seeds), settings=settings,
-                    device=device))
+                    device=device, test=test))
     return result
 
 
@@ -642,7 +698,9 @@ def _markdown(result: TargetResult, setup: dict) -> str:
     units = {k: TARGETS[k][0] for k in result.targets}
     start, final = result.start, result.final
     lines = [f"# Calibration of micro-parameters to {', '.join(f'{k} = {v:g} {units[k]}' for k, v in result.targets.items())}",
-             "", f"Free: {', '.join(result.free)}. Shear tests at {', '.join(f'{s / 1e3:g}' for s in setup['stresses'])} kPa, "
+             "", f"Free: {', '.join(result.free)}. {TESTS[setup.get('test', 'shear')].what} at "
+             f"{'sigma_3 = ' if setup.get('test') == 'triaxial' else ''}"
+             f"{', '.join(f'{s / 1e3:g}' for s in setup['stresses'])} kPa, "
              f"seeds {setup['seeds']} (every evaluation), {result.runs} DEM tests, {result.wall_s:.0f} s on {setup['device']}. "
              f"{'Converged' if result.converged else 'Not converged'} (tolerance {100 * result.tolerance:.0f} %).", "",
              "| target | value | start | error | final | error | se of final |", "|---|---|---|---|---|---|---|"]
@@ -657,7 +715,7 @@ def _markdown(result: TargetResult, setup: dict) -> str:
                   f"{spread['seeds']}): the final values carry +- {spread['c_from_samples']:.2g} Pa and +- "
                   f"{spread['phi_from_samples']:.2g} deg from the choice of samples (sd over the seeds / sqrt(seeds)). "
                   "Every evaluation used these samples, so the search fitted them: on other samples expect "
-                  "differences of that size (the verification below); more seeds or a larger box narrow them."
+                  "differences of that size (the verification below); more seeds or a larger sample narrow them."
                   + (f" With {len(spread['seeds'])} seeds this spread is itself a rough estimate ("
                      f"{len(spread['seeds']) - 1} degree(s) of freedom): on the 40 mm box one seed's c scattered by "
                      "3.5 kPa over 32 seeds (docs/lab.md)." if len(spread["seeds"]) < 5 else "")]
