@@ -253,10 +253,16 @@ def test_a_cached_preparation_gives_the_same_loading(tmp_path):
     cached = triaxial_tests(other, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE,
                             samples_cache=SampleCache(tmp_path / "samples"))  # a new process: from the files
     for a, b, c in zip(fresh, cached, first):
-        assert b.shearing.all() and not a.shearing.all()  # the cached run has no preparation rows
+        assert (~b.shearing).sum() == 1 and (~a.shearing).sum() > 1  # the cached run keeps the preparation's last row
         assert b.steps < a.steps and b.initial_size == a.initial_size
+        rows_a, rows_b = a.loading_rows(), b.loading_rows()  # that row, then the loading
         for name in ("time", "axial_stress", "lateral_stress", "width_x", "width_y", "height"):
-            assert np.array_equal(getattr(a, name)[a.shearing], getattr(b, name)), name
+            assert np.array_equal(getattr(a, name)[rows_a], getattr(b, name)[rows_b]), name
+        measures_a, measures_b = triaxial_measures(a), triaxial_measures(b)
+        assert measures_a.keys() == measures_b.keys()
+        for key in measures_a:  # E and nu start from the preparation's last row: the same in both
+            same = measures_a[key] == measures_b[key]
+            assert same or (math.isnan(measures_a[key]) and math.isnan(measures_b[key])), key
         assert not np.array_equal(a.axial_stress[a.shearing], c.axial_stress[c.shearing])  # the friction matters
 
 

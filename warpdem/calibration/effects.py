@@ -233,7 +233,7 @@ def library(scene: Scene) -> list[Effect]:
         "-", mu_r, tuple(round(mu_r + d, 6) for d in (0.1, 0.25) if mu_r + d <= 0.6), (0.0, 0.6),
         switch=(() if rolling != "none" else (("contact.rolling", "epsd2"),)),
         separates_by="the vertical force, or the angle of repose", in_lab=True,
-        separates_in_lab="the angle of repose, or the dilation in the shear"))
+        separates_in_lab="the angle of repose, or the dilation (the shear box's lid, the triaxial dilatancy angle)"))
     if "liquid_bridge" not in cohesion_parts:
         out.append(Effect(
             "rate", "rate dependence: the viscous (lubrication) force of pore-liquid bridges, ∝ viscosity × "
@@ -251,7 +251,7 @@ def library(scene: Scene) -> list[Effect]:
     out.append(Effect("soil_friction", "sliding friction between soil particles", "soil.friction", "-", mu,
                       _shift_levels(mu, 0.05, 1.5, 0.25, 0.3), (0.05, 1.5),
                       separates_by="a direct shear box test (the friction angle)", in_lab=True,
-                      separates_in_lab="shear tests over a wider range of normal stress"))
+                      separates_in_lab="lab tests over a wider range of stress (normal stress or confining pressure)"))
     if pair and _has(scene, pair + ".friction"):
         mu_t = float(get_parameter(scene, pair + ".friction"))
         out.append(Effect("tool_friction", "sliding friction between soil and the tool", pair + ".friction", "-", mu_t,

@@ -1173,14 +1173,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     after = result.mohr_coulomb.get("after")
     if after and (abs(after["cohesion_error [-]"]) > 0.1 or abs(after["friction_angle_error [-]"]) > 0.1):
         measured = result.mohr_coulomb["measured"]
-        sd = noise.get("shear_strength", {}).get("simulation_sd_of_mean")
+        strength = result.mohr_coulomb["strength"]
+        sd = noise.get(strength, {}).get("simulation_sd_of_mean")
+        stresses = "confining pressures" if result.mohr_coulomb["test"] == "triaxial" else "normal stresses"
         result.notes.append(
             f"Mohr-Coulomb line of the final model: c {after['cohesion [Pa]']:.4g} Pa, phi "
             f"{after['friction_angle [deg]']:.3g} deg, against the measured c {measured['cohesion [Pa]']:.4g} Pa, "
             f"phi {measured['friction_angle [deg]']:.3g} deg (off by {100 * after['cohesion_error [-]']:.0f} % and "
-            f"{after['friction_angle_error [deg]']:.2g} deg): the shear strengths it was fitted to do not pin c and "
-            f"phi on this design" + (f" (simulation sd of a condition's mean {sd:.3g} Pa)" if sd else "")
-            + "; more normal stresses, more replicates or a larger sample would")
+            f"{after['friction_angle_error [deg]']:.2g} deg): the {strength} values it was fitted to do not pin c "
+            f"and phi on this design" + (f" (simulation sd of a condition's mean {sd:.3g} Pa)" if sd else "")
+            + f"; more {stresses}, more replicates or a larger sample would")
     from .report import write_report
 
     write_report(result, data, scene, plots=plots)
@@ -1318,7 +1320,9 @@ def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> 
     else:
         return {}
     j = data.quantities.index(column)
-    rows = [r for r in data.fitted if np.isfinite(data.values[r, j])]
+    # rows where the measured value and both models' predictions exist (a failed run gives NaN): one set of points
+    rows = [r for r in data.fitted if np.isfinite(data.values[r, j]) and np.isfinite(before[r, j])
+            and np.isfinite(after[r, j])]
     sigma = np.array([float(data.conditions[r][stress]) for r in rows])
     if len(np.unique(sigma)) < 2:
         return {}

@@ -258,11 +258,13 @@ def triaxial_measures(result: TriaxialResult) -> dict:
     eps_v = result.volumetric_strain
     near = result.shearing & (np.abs(result.axial_strain - result.axial_strain[peak]) <= DILATANCY_WINDOW)
     slope = float(np.polyfit(result.axial_strain[near], eps_v[near], 1)[0]) if near.sum() >= 3 else math.nan
+    sin_psi = -slope / (2.0 - slope) if math.isfinite(slope) and slope != 2.0 else math.nan
     return {"peak_deviator_stress": result.peak_deviator_stress,
             "peak_axial_stress": result.confining_pressure + result.peak_deviator_stress,
             "axial_strain_at_peak": float(result.axial_strain[peak]), "youngs_modulus": float(modulus),
             "poisson_ratio": float(ratio), "volumetric_strain_at_peak": float(eps_v[peak]),
-            "dilatancy_angle": math.degrees(math.asin(-slope / (2.0 - slope))) if math.isfinite(slope) else math.nan,
+            # |sin psi| > 1 (a volume change faster than the axial strain allows, e.g. a collapsing sample): no angle
+            "dilatancy_angle": math.degrees(math.asin(sin_psi)) if abs(sin_psi) <= 1.0 else math.nan,
             "confining_error": result.confining_error()}
 
 
@@ -477,7 +479,8 @@ def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPr
     preparation does not depend on the tested friction or rolling friction (nor on the cohesion with
     ``prep_cohesion`` False: :func:`~warpdem.lab.sample.preparation_scene`), so tests that differ only in those (a
     calibration's friction steps) share it: with every sample of the batch in the cache the axial loading starts at
-    once (the results then hold its rows only; the loading is bitwise the same).
+    once (the results then hold the preparation's last row, the state the loading starts from, and the loading's
+    rows; the loading and every measure are bitwise the same).
 
     Raises:
         TriaxialError: a confining pressure <= 0, a prism smaller than :data:`MIN_DIAMETERS` sphere diameters, a
@@ -490,69 +493,79 @@ def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPr
                             f"{'' if samples is None else f', {len(samples)} samples'}: give one of each a test")
     tests = list(zip(pressures, seeds))
     start = time.perf_counter()
-    phases = [[] for _ in tests]
+    blocks = [[] for _ in tests]  # per test, its history rows phase by phase (_phase_rows)
     integrals = None  # per test, the lateral servos' integrals at the end of the preparation [N s]
     settled = [0] * len(tests)  # per test, the preparation's steps
+    prep_steps = [0] * len(tests)  # per test, the steps its preparation took in this call
     if samples is None:
         prep_scene = scene if prism.prep_friction is None else preparation_scene(scene, prism)
-        keys = [sample_key(prep_scene, replace(prism, seed=seed), sigma3, device) for sigma3, seed in tests]
+        # the key holds the schedule the preparation runs (from prism.seed's lattice), not only the test's seed
+        fall, settle = schedule(scene, prism)
+        keys = [sample_key(prep_scene, replace(prism, seed=seed, fall_time=fall, settle_time=settle), sigma3, device)
+                for sigma3, seed in tests]
         cached = [None if samples_cache is None else samples_cache.get(k) for k in keys]
         if all(c is not None for c in cached):
             samples = [{k: c[k] for k in _PREPARED} for c in cached]
             integrals = [c["integrals"] for c in cached]
             settled = [int(c["settle_steps"]) for c in cached]
+            for k, c in enumerate(cached):  # the preparation's last row: the state the loading starts from
+                blocks[k].append(c["last_row"])
         else:
             first, worlds1, plan = build_worlds(prep_scene, tests, prism, device=device)
             first.step(plan["settle_steps"])
             samples = _prepared(first, worlds1)
             integrals = [{name: w1["tools"][name]._drive(first, "integral").numpy().copy() for name in LATERAL_FACES}
                          for w1 in worlds1]
-            settled = [first.state.step_count] * len(tests)
+            settled = prep_steps = [first.state.step_count] * len(tests)
             for k, w1 in enumerate(worlds1):
-                phases[k].append((first, w1, 0, False))
+                blocks[k].append(_phase_rows(first, w1, 0, False))
             if samples_cache is not None:
-                for key, smp, integ in zip(keys, samples, integrals):
-                    samples_cache.put(key, {**smp, "integrals": integ, "settle_steps": settled[0]})
+                for key, smp, integ, rows in zip(keys, samples, integrals, blocks):
+                    last = {name: v[-1:] for name, v in rows[0].items()}
+                    samples_cache.put(key, {**smp, "integrals": integ, "settle_steps": settled[0], "last_row": last})
     sim, worlds, plan = build_worlds(scene, tests, prism, device=device, samples=samples)
     for k, w2 in enumerate(worlds):
         if integrals is not None:  # the lateral servos' integrals carry over from the preparation
             for name in LATERAL_FACES:
                 w2["tools"][name]._drive(sim, "integral").assign(integrals[k][name])
-        phases[k].append((sim, w2, settled[k], True))
     sim.step(plan["shear_steps"])
+    for k, w2 in enumerate(worlds):
+        blocks[k].append(_phase_rows(sim, w2, settled[k], True))
     wall = time.perf_counter() - start
-    return [replace(_result(sigma3, ph, n, sum(p[0].state.step_count for p in ph), wall / len(tests)),
-                    plane_strain=bool(prism.plane_strain))
-            for (sigma3, _), ph, (_, n) in zip(tests, phases, sim.model.world_ranges)]
+    return [_result(sigma3, rows, n, steps + sim.state.step_count, wall / len(tests), world["faces"], sim.dt,
+                    bool(prism.plane_strain))
+            for (sigma3, _), rows, (_, n), steps, world in zip(tests, blocks, sim.model.world_ranges, prep_steps,
+                                                                worlds)]
 
 
 _PREPARED = ("positions", "velocities", "angular_velocities", "radii", "faces")  # a prepared sample (build_worlds)
 
 
-def _result(sigma3: float, phases: list, particles: int, steps: int, wall_seconds: float) -> TriaxialResult:
-    """The TriaxialResult of one world from its phases: (sim, world, first step, axial loading or not)."""
-    rows = {k: [] for k in ("time", "sigma1", "lateral", "wx", "wy", "h", "shearing")}
-    for sim, world, step0, loading in phases:
-        tools = world["tools"]
-        low, high, _ = world["geometry"]
-        offsets = {name: tools[name].offset_history() for name in ("top", *LATERAL_FACES)}
-        wx, wy, h = prism_size(low, high, offsets)
-        top, bottom = tools["top"].force_history(), tools["bottom"].force_history()
-        rows["time"].append(top["time"] + step0 * sim.dt)
-        rows["sigma1"].append(0.5 * (top["force"][:, 2] - bottom["force"][:, 2]) / (wx * wy))
-        lateral = []
-        for name in LATERAL_FACES:
-            force = tools[name].force_history()["force"] @ np.asarray(_OUTWARD[name])
-            lateral.append(force / (h * (wy if name[0] == "x" else wx)))
-        rows["lateral"].append(np.stack(lateral, axis=1))
-        rows["wx"].append(wx)
-        rows["wy"].append(wy)
-        rows["h"].append(h)
-        rows["shearing"].append(np.full(len(wx), loading))
-    j = {k: np.concatenate(v) for k, v in rows.items()}
-    faces = phases[-1][1]["faces"]
+def _phase_rows(sim, world, step0: int, loading: bool) -> dict:
+    """One world's history rows of one phase (a simulation ``sim`` whose first step is ``step0`` of the test; the
+    axial loading or not): time [s], sigma_1 [Pa], the lateral walls' stresses (S, 4) [Pa], w_x, w_y, h [m], and
+    whether each row is of the axial loading."""
+    tools = world["tools"]
+    low, high, _ = world["geometry"]
+    offsets = {name: tools[name].offset_history() for name in ("top", *LATERAL_FACES)}
+    wx, wy, h = prism_size(low, high, offsets)
+    top, bottom = tools["top"].force_history(), tools["bottom"].force_history()
+    lateral = []
+    for name in LATERAL_FACES:
+        force = tools[name].force_history()["force"] @ np.asarray(_OUTWARD[name])
+        lateral.append(force / (h * (wy if name[0] == "x" else wx)))
+    sigma1 = 0.5 * (top["force"][:, 2] - bottom["force"][:, 2]) / (wx * wy)
+    return {"time": top["time"] + step0 * sim.dt, "sigma1": sigma1, "lateral": np.stack(lateral, axis=1), "wx": wx,
+            "wy": wy, "h": h, "shearing": np.full(len(wx), loading)}
+
+
+def _result(sigma3: float, blocks: list, particles: int, steps: int, wall_seconds: float, faces: dict, dt: float,
+            plane_strain: bool) -> TriaxialResult:
+    """The TriaxialResult of one world from its phases' rows (:func:`_phase_rows`, in order; a preparation from the
+    cache is its last row), the faces at the start of the axial loading [m] and the time step [s]."""
+    j = {k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]}
     size = (faces["x1"] - faces["x0"], faces["y1"] - faces["y0"], faces["top"] - faces["bottom"])
     return TriaxialResult(confining_pressure=float(sigma3), time=j["time"], axial_stress=j["sigma1"],
                           lateral_stress=j["lateral"], width_x=j["wx"], width_y=j["wy"], height=j["h"],
-                          shearing=j["shearing"], initial_size=size, particles=int(particles), steps=int(steps),
-                          wall_seconds=wall_seconds, info=dict(dt=phases[-1][0].dt))
+                          shearing=j["shearing"].astype(bool), initial_size=size, particles=int(particles),
+                          steps=int(steps), wall_seconds=wall_seconds, info=dict(dt=dt), plane_strain=plane_strain)
