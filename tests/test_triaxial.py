@@ -264,6 +264,13 @@ def test_a_cached_preparation_gives_the_same_loading(tmp_path):
             same = measures_a[key] == measures_b[key]
             assert same or (math.isnan(measures_a[key]) and math.isnan(measures_b[key])), key
         assert not np.array_equal(a.axial_stress[a.shearing], c.axial_stress[c.shearing])  # the friction matters
+    for path in (tmp_path / "samples").glob("*.npz"):  # a sample kept without its last row (an older format)
+        with np.load(path) as f:
+            older = {k: f[k] for k in f.files if not k.startswith("last_row")}
+        np.savez(path, **older)
+    again = triaxial_tests(other, [18e3, 54e3], prism, seeds=[1, 2], device=DEVICE,
+                           samples_cache=SampleCache(tmp_path / "samples"))
+    assert all((~r.shearing).sum() > 1 for r in again)  # prepared again, not loaded without its start
 
 
 def test_a_lab_row_does_not_depend_on_the_batch_it_runs_in():

@@ -120,8 +120,9 @@ def _markdown(r: dict, pngs: list) -> str:
             lines.append(f"| model {name} | {_fmt(1e-3 * e['cohesion [Pa]'], 4)} | {_fmt(e['friction_angle [deg]'], 4)} | "
                          f"{_fmt(100 * e['cohesion_error [-]'])} | {_fmt(e['friction_angle_error [deg]'])} |")
         lines.append("")
-        lines += [f"No Mohr–Coulomb fit of the {name} values: {mc[name]['error']}"
-                  for name in ("measured", "before", "after") if mc[name].get("error")]
+        for name in ("measured", "before", "after"):
+            if mc[name].get("error"):
+                lines += [f"No Mohr–Coulomb fit of the {name} values: {mc[name]['error']}", ""]
         if mc.get("test") == "triaxial":
             lines.append(f"(c and φ of the envelopes of the peak Mohr circles, σ1 = N σ3 + 2c√N fitted to the "
                          f"measured and the model's {mc['strength']} at the same confining pressures.)")

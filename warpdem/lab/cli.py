@@ -386,7 +386,8 @@ def _calibrate(args) -> int:
                           f"{args.test} takes {own}"], source="warpdem lab calibrate")
     given = getattr(args, own[2:].replace("-", "_"))
     stresses = _stresses(given if given is not None else "20e3,40e3,60e3,80e3" if args.test == "shear"
-                         else "18e3,54e3,91e3", own, "warpdem lab calibrate")
+                         else "18e3,54e3,91e3", own, "warpdem lab calibrate",
+                         "20e3,40e3,60e3" if args.test == "shear" else "18e3,54e3,91e3")
     seeds = _seeds(args.seeds, "--seeds")
     verify = _seeds(args.verify_seeds, "--verify-seeds")
     settings = {}

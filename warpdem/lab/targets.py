@@ -514,7 +514,8 @@ def calibrate_targets(scene, targets: dict, free, *, normal_stresses=(20e3, 40e3
     settings = dict(settings or {})
     stresses = [float(s) for s in normal_stresses]
     if len(set(stresses)) < 2 or any(not s > 0 for s in stresses):
-        raise TargetError(f"normal stresses {stresses}: give at least two different positive stresses [Pa]")
+        what = "confining pressures" if test == "triaxial" else "normal stresses"
+        raise TargetError(f"{what} {stresses}: give at least two different positive stresses [Pa]")
     if not seeds:
         raise TargetError("give at least one lattice seed")
     if test not in TESTS:

@@ -504,6 +504,9 @@ def triaxial_tests(scene, confining_pressures, prism: TriaxialPrism = TriaxialPr
         keys = [sample_key(prep_scene, replace(prism, seed=seed, fall_time=fall, settle_time=settle), sigma3, device)
                 for sigma3, seed in tests]
         cached = [None if samples_cache is None else samples_cache.get(k) for k in keys]
+        # a sample kept without its last row (by the code of 3ca7f7e-ee9a243, whose key may equal this one's when the
+        # schedule was given) cannot start E and nu where a fresh one does: prepared again
+        cached = [c if c is not None and "last_row" in c else None for c in cached]
         if all(c is not None for c in cached):
             samples = [{k: c[k] for k in _PREPARED} for c in cached]
             integrals = [c["integrals"] for c in cached]
