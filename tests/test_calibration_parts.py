@@ -906,8 +906,8 @@ def test_the_command_line_passes_the_common_offset_option_on(tmp_path, monkeypat
 
 def test_triaxial_measured_data_and_their_errors(tmp_path):
     """Triaxial tests as measured data: lab.confining_pressure in kPa converted to Pa, the triaxial measures
-    quantities; refused before any run, each named: shear and triaxial rows in one file, a shear measure beside
-    triaxial rows, a path of the other test, and (in calibrate) a prism narrower than 4 sphere diameters."""
+    quantities; refused before any run, each named: a row with a measure of the other test, a row of both stresses,
+    a path of the other test, and (in calibrate) a prism narrower than 4 sphere diameters."""
     from warpdem.calibration.loop import CalibrationError, calibrate
     from warpdem.lab.conditions import LabConditionError, check_lab, prism_of
     from warpdem.scene.usd import load_scene
@@ -921,13 +921,17 @@ def test_triaxial_measured_data_and_their_errors(tmp_path):
     assert d.values[1, 1] == pytest.approx(5.7e6, rel=1e-12)
     both = _write(tmp_path / "both.csv", [["lab.normal_stress", "lab.confining_pressure", "peak_deviator_stress"],
                                           ["kPa", "kPa", "kPa"], ["20", "", "50"], ["", "18", "52"]])
-    with pytest.raises(MeasuredDataError) as e:
+    with pytest.raises(MeasuredDataError) as e:  # a shear row with a triaxial measure
         read_measured(both, scene)
-    assert "in one file" in str(e.value) and "its own data file" in str(e.value)
+    assert "data row 1, columns peak_deviator_stress: not measures of the direct shear test" in str(e.value)
+    assert "data row 2" not in str(e.value)
     wrong = _write(tmp_path / "wrong.csv", [["lab.confining_pressure", "shear_strength"], ["kPa", "kPa"],
                                             ["18", "52"]])
     with pytest.raises(MeasuredDataError, match="shear_strength: not measures of the triaxial test"):
         read_measured(wrong, scene)
+    with pytest.raises(MeasuredDataError, match="not both"):
+        read_measured(_write(tmp_path / "two.csv", [["lab.normal_stress", "lab.confining_pressure", "shear_strength"],
+                                                    ["kPa", "kPa", "kPa"], ["20", "18", "50"]]), scene)
     with pytest.raises(LabConditionError, match="lab.side: settings of the direct shear test"):
         check_lab({"lab.confining_pressure": 18e3, "lab.side": 0.08})
     sigma3, prism = prism_of({"lab.confining_pressure": 18e3, "lab.plane_strain": 1, "lab.axial_strain": 0.03})
@@ -973,3 +977,53 @@ def test_shear_data_report_the_mohr_coulomb_line_before_and_after(tmp_path, monk
     assert mc["after"]["friction_angle [deg]"] == pytest.approx(math.degrees(math.atan(friction * 1.0015)), abs=1e-6)
     assert abs(mc["after"]["friction_angle_error [deg]"]) < 0.5 < abs(mc["before"]["friction_angle_error [deg]"])
     assert (tmp_path / "out" / "mohr_coulomb.png").stat().st_size > 1000
+
+
+def test_shear_and_triaxial_rows_in_one_file_are_fitted_together(tmp_path, monkeypatch):
+    """One data file of direct shear rows (shear_strength at lab.normal_stress) and triaxial rows (peak_deviator_stress
+    at lab.confining_pressure), the other test's columns left empty, through calibrate() with the lab runs replaced by
+    an analytic soil, linear in the friction f: tau = sigma f and the triaxial peak q = 4 f sigma_3 (a cohesionless
+    soil: phi = atan f in the box, asin((N - 1) / (N + 1)) with N = 1 + 4 f in the prism), times (1 + 0.001 x the
+    seed's last digit). Data at f = 0.7 on seed 101, the scene's 0.5 free: the free fit reaches f = 0.7 (within the
+    seeds' 0.05 % offset) from both tests at once, nothing to add, and the report has the Mohr-Coulomb summary of
+    each test (table and plot). (Linear, because the free parameters get one linearised step: with q following
+    N(phi = atan f) that step ended 1.5 % off at these 1 % uncertainties.)"""
+    import json
+
+    from warpdem.calibration.loop import calibrate
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.lab import conditions
+    from warpdem.scene.usd import load_scene
+
+    def soil(s):
+        f, offset = float(s.get("soil.friction", 0.5)), 1 + 1e-3 * (int(s.get("lab.seed", 1)) % 10)
+        out = {"status": "done", "wall_time": 0.1, **{measure_key(q): math.nan for q in QUANTITIES}}
+        if "lab.normal_stress" in s:
+            out["shear_strength"] = float(s["lab.normal_stress"]) * f * offset
+        else:  # N = sigma_1 / sigma_3 = 1 + 4 f
+            out["peak_deviator_stress"] = 4.0 * f * float(s["lab.confining_pressure"]) * offset
+        return out
+
+    monkeypatch.setattr(conditions, "run_lab_many", lambda scene, settings_list, **o: [soil(s) for s in settings_list])
+    rows = [[repr(s), "", repr(v), repr(0.01 * v), "", ""] for s in (20e3, 40e3, 80e3)
+            for v in [soil({"soil.friction": 0.7, "lab.normal_stress": s, "lab.seed": 101})["shear_strength"]]]
+    rows += [["", repr(s), "", "", repr(v), repr(0.01 * v)] for s in (18e3, 54e3, 91e3) for v in
+             [soil({"soil.friction": 0.7, "lab.confining_pressure": s, "lab.seed": 101})["peak_deviator_stress"]]]
+    path = _write(tmp_path / "both.csv", [["lab.normal_stress", "lab.confining_pressure", "shear_strength",
+                                           "shear_strength_sd", "peak_deviator_stress", "peak_deviator_stress_sd"],
+                                          ["Pa"] * 6] + rows)
+    calibrate(path, load_scene("scenes/lab_shear_ci.usda"), tmp_path / "out", effects="rolling_resistance",
+              free=("soil.friction",), replicates=2)
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["verdict"] == "nothing_to_add", report["verdict"]
+    assert report["parameters"]["soil.friction"]["value"] == pytest.approx(0.7, rel=2e-3)
+    assert [m["test"] for m in report["mohr_coulomb_tests"]] == ["shear", "triaxial"]
+    assert report["mohr_coulomb"]["test"] == "shear"
+    phi = {"shear": math.degrees(math.atan(0.7)), "triaxial": math.degrees(math.asin(2.8 / 4.8))}  # 34.99, 35.69
+    for mc in report["mohr_coulomb_tests"]:
+        assert mc["measured"]["friction_angle [deg]"] == pytest.approx(phi[mc["test"]], abs=0.05)
+        assert abs(mc["after"]["friction_angle_error [deg]"]) < 0.1 < abs(mc["before"]["friction_angle_error [deg]"])
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "lab data: direct shear tests" in text and "lab data: triaxial tests" in text
+    for name in ("mohr_coulomb.png", "mohr_coulomb_triaxial.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 1000

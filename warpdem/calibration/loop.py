@@ -148,8 +148,9 @@ class Calibration:
     folder: Path | None = None
     calibrated_scene: object = None
     tables: dict = dataclasses.field(default_factory=dict)
-    mohr_coulomb: dict = dataclasses.field(default_factory=dict)
+    mohr_coulomb: dict = dataclasses.field(default_factory=dict)  # lab data: the first test's summary (shear first)
     consistent_ranges: list = dataclasses.field(default_factory=list)
+    mohr_coulomb_tests: list = dataclasses.field(default_factory=list)  # every lab test's summary in the data
 
     def as_dict(self) -> dict:
         out = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("calibrated_scene", "tables", "folder")}
@@ -1169,13 +1170,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         calibrated_scene=calibrated, consistent_ranges=consistent_ranges,
         tables={"measured": data.values, "u": u_shown, "u_before": u_base_shown, "before": y_base, "after": model_pred,
                 "null": null_pred, "rows": rows})
-    result.mohr_coulomb = _mohr_coulomb(data, y_base, model_pred) if lab else {}
-    after = result.mohr_coulomb.get("after")
-    if after and (abs(after["cohesion_error [-]"]) > 0.1 or abs(after["friction_angle_error [-]"]) > 0.1):
-        measured = result.mohr_coulomb["measured"]
-        strength = result.mohr_coulomb["strength"]
+    result.mohr_coulomb_tests = [m for m in (_mohr_coulomb(data, y_base, model_pred, test) for test in
+                                             ("shear", "triaxial")) if m] if lab else []
+    result.mohr_coulomb = result.mohr_coulomb_tests[0] if result.mohr_coulomb_tests else {}
+    for mc in result.mohr_coulomb_tests:
+        after = mc["after"]
+        if not (abs(after["cohesion_error [-]"]) > 0.1 or abs(after["friction_angle_error [-]"]) > 0.1):
+            continue
+        measured, strength = mc["measured"], mc["strength"]
         sd = noise.get(strength, {}).get("simulation_sd_of_mean")
-        stresses = "confining pressures" if result.mohr_coulomb["test"] == "triaxial" else "normal stresses"
+        stresses = "confining pressures" if mc["test"] == "triaxial" else "normal stresses"
         result.notes.append(
             f"Mohr-Coulomb line of the final model: c {after['cohesion [Pa]']:.4g} Pa, phi "
             f"{after['friction_angle [deg]']:.3g} deg, against the measured c {measured['cohesion [Pa]']:.4g} Pa, "
@@ -1303,26 +1307,27 @@ def _consistent_ranges(pairs: list, problem: _Problem) -> list:
     return out
 
 
-def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray) -> dict:
-    """Lab data at two or more stresses: the Mohr-Coulomb c [Pa] and phi [deg] of the measured points and of the
-    model's predictions before and after, and the errors (fitted rows). Direct shear tests: the line through the
-    peak shear stresses against the normal stress (``shear_strength``); triaxial tests: the envelope of the peak
-    Mohr circles (``peak_axial_stress``, or ``peak_deviator_stress`` + sigma_3, against the confining pressure).
-    ``test`` says which, ``stress``/``strength`` name what was fitted."""
+def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray, test: str = "shear") -> dict:
+    """Lab data of the lab test ``test`` ("shear", "triaxial") at two or more stresses: the Mohr-Coulomb c [Pa] and
+    phi [deg] of the measured points and of the model's predictions before and after, and the errors (fitted rows of
+    that test; {} where the data have fewer). Direct shear tests: the line through the peak shear stresses against
+    the normal stress (``shear_strength``); triaxial tests: the envelope of the peak Mohr circles
+    (``peak_axial_stress``, or ``peak_deviator_stress`` + sigma_3, against the confining pressure). ``test`` says
+    which, ``stress``/``strength`` name what was fitted."""
     from ..lab.mohr_coulomb import fit_mohr_coulomb, fit_mohr_coulomb_triaxial
 
-    if "lab.normal_stress" in data.factors and "shear_strength" in data.quantities:
-        test, stress, column, offset = "shear", "lab.normal_stress", "shear_strength", False
-    elif "lab.confining_pressure" in data.factors and "peak_axial_stress" in data.quantities:
-        test, stress, column, offset = "triaxial", "lab.confining_pressure", "peak_axial_stress", False
-    elif "lab.confining_pressure" in data.factors and "peak_deviator_stress" in data.quantities:
-        test, stress, column, offset = "triaxial", "lab.confining_pressure", "peak_deviator_stress", True
+    if test == "shear" and "lab.normal_stress" in data.factors and "shear_strength" in data.quantities:
+        stress, column, offset = "lab.normal_stress", "shear_strength", False
+    elif test == "triaxial" and "lab.confining_pressure" in data.factors and "peak_axial_stress" in data.quantities:
+        stress, column, offset = "lab.confining_pressure", "peak_axial_stress", False
+    elif test == "triaxial" and "lab.confining_pressure" in data.factors and "peak_deviator_stress" in data.quantities:
+        stress, column, offset = "lab.confining_pressure", "peak_deviator_stress", True
     else:
         return {}
     j = data.quantities.index(column)
-    # rows where the measured value and both models' predictions exist (a failed run gives NaN): one set of points
-    rows = [r for r in data.fitted if np.isfinite(data.values[r, j]) and np.isfinite(before[r, j])
-            and np.isfinite(after[r, j])]
+    # rows of this test where the measured value and both models' predictions exist (a failed run gives NaN)
+    rows = [r for r in data.fitted if stress in data.conditions[r] and np.isfinite(data.values[r, j])
+            and np.isfinite(before[r, j]) and np.isfinite(after[r, j])]
     sigma = np.array([float(data.conditions[r][stress]) for r in rows])
     if len(np.unique(sigma)) < 2:
         return {}

@@ -277,25 +277,22 @@ def _check_conditions(scene: Scene, data: MeasuredData) -> None:
             found.append(f"columns {', '.join(tool_q)}: tool-run quantities beside lab conditions "
                          f"({', '.join(f for f in data.factors if is_lab_path(f))}): give lab tests and tool runs "
                          "as two data files")
-        kinds = {}
         for r, c in enumerate(data.conditions):
             try:
                 check_lab(c)
-                kinds.setdefault(lab_test_of(c), r)
             except LabConditionError as exc:
                 found.append(f"data row {r + 1}: {exc}")
-        if len(kinds) > 1:
-            found.append(f"direct shear tests (data row {kinds['shear'] + 1}: lab.normal_stress) and triaxial tests "
-                         f"(data row {kinds['triaxial'] + 1}: lab.confining_pressure) in one file: give each test its "
-                         "own data file")
-        elif kinds:
-            kind = next(iter(kinds))
+        for r, c in enumerate(data.conditions):  # a row's values must be measures of its own test
+            try:
+                kind = lab_test_of(c)
+            except LabConditionError:
+                continue  # said above
             own = measures_of_test(kind)
-            other = [q for q in data.quantities if q in LAB_MEASURES and q not in own]
+            other = [q for j, q in enumerate(data.quantities) if q not in own and math.isfinite(data.values[r, j])]
             if other:
-                found.append(f"columns {', '.join(other)}: not measures of the "
-                             f"{'direct shear' if kind == 'shear' else 'triaxial'} test these rows describe (its "
-                             f"measures: {', '.join(own)})")
+                found.append(f"data row {r + 1}, columns {', '.join(other)}: not measures of the "
+                             f"{'direct shear' if kind == 'shear' else 'triaxial'} test the row describes (its "
+                             f"measures: {', '.join(own)}; leave the other test's columns empty in its rows)")
     else:
         lab_q = [q for q in data.quantities if q in LAB_MEASURES]
         if lab_q:

@@ -77,6 +77,11 @@ def _fmt(v, digits=3) -> str:
     return str(v)
 
 
+def _scaled(v, factor: float):
+    """v x factor, None where v is None (a NaN in report.json)."""
+    return None if v is None else factor * v
+
+
 def _markdown(r: dict, pngs: list) -> str:
     d = r["design"]
     lines = [f"# Calibration of scene '{d.get('scene', '?')}' against {d['source']}", ""]
@@ -109,16 +114,18 @@ def _markdown(r: dict, pngs: list) -> str:
         lines.append(f"| {q} | {_fmt(b.get('mape_pct'))} | {_fmt(a.get('mape_pct'))} | {_fmt(b.get('rmse'))} | "
                      f"{_fmt(a.get('rmse'))} | {_fmt(b.get('bias'))} | {_fmt(a.get('bias'))} | "
                      f"{_fmt(b.get('chi2_per_dof'))} | {_fmt(a.get('chi2_per_dof'))} |")
-    mc = r.get("mohr_coulomb") or {}
-    if mc:
+    for mc in r.get("mohr_coulomb_tests") or ([r["mohr_coulomb"]] if r.get("mohr_coulomb") else []):
         m = mc["measured"]
-        lines += ["", "## Mohr–Coulomb (lab data)", "",
+        title = "triaxial tests" if mc.get("test") == "triaxial" else "direct shear tests"
+        lines += ["", f"## Mohr–Coulomb (lab data: {title})", "",
                   "| | c [kPa] | φ [deg] | c error [%] | φ error [deg] |", "|---|---|---|---|---|",
-                  f"| measured | {_fmt(1e-3 * m['cohesion [Pa]'], 4)} | {_fmt(m['friction_angle [deg]'], 4)} | | |"]
+                  f"| measured | {_fmt(_scaled(m['cohesion [Pa]'], 1e-3), 4)} | "
+                  f"{_fmt(m['friction_angle [deg]'], 4)} | | |"]
         for name in ("before", "after"):
             e = mc[name]
-            lines.append(f"| model {name} | {_fmt(1e-3 * e['cohesion [Pa]'], 4)} | {_fmt(e['friction_angle [deg]'], 4)} | "
-                         f"{_fmt(100 * e['cohesion_error [-]'])} | {_fmt(e['friction_angle_error [deg]'])} |")
+            lines.append(f"| model {name} | {_fmt(_scaled(e['cohesion [Pa]'], 1e-3), 4)} | "
+                         f"{_fmt(e['friction_angle [deg]'], 4)} | {_fmt(_scaled(e['cohesion_error [-]'], 100))} | "
+                         f"{_fmt(e['friction_angle_error [deg]'])} |")
         lines.append("")
         for name in ("measured", "before", "after"):
             if mc[name].get("error"):
@@ -252,14 +259,14 @@ def _plots(result, data, folder: Path) -> list:
                     ax.legend(fontsize=8)
         out.append(_save(fig, folder / "residual_vs_factors.png"))
 
-    mc = result.mohr_coulomb
-    if mc:  # shear: tau(sigma), lines c + sigma tan(phi); triaxial: sigma_1(sigma_3), lines N sigma_3 + 2c sqrt(N)
+    # shear: tau(sigma), lines c + sigma tan(phi); triaxial: sigma_1(sigma_3), lines N sigma_3 + 2c sqrt(N)
+    for k, mc in enumerate(result.mohr_coulomb_tests or ([result.mohr_coulomb] if result.mohr_coulomb else [])):
         triaxial = mc.get("test", "shear") == "triaxial"
         strength = mc.get("strength", "shear_strength")
         j = Q.index(strength)
-        stress = np.array([c[mc.get("stress", "lab.normal_stress")] for c in data.conditions], float)
+        stress = np.array([c.get(mc.get("stress", "lab.normal_stress"), math.nan) for c in data.conditions], float)
         offset = stress if strength == "peak_deviator_stress" else 0.0
-        grid = np.linspace(0.0, 1.1 * stress.max(), 50)
+        grid = np.linspace(0.0, 1.1 * np.nanmax(stress), 50)
         fig, ax = plt.subplots(figsize=(6, 4.2))
         for key, style, label in (("measured", "ko", "measured"), ("before", "C0o", "model before"),
                                   ("after", "C1s", "model after")):
@@ -280,7 +287,7 @@ def _plots(result, data, folder: Path) -> list:
         ax.set_xlim(left=0)
         ax.set_ylim(bottom=0)
         ax.legend(fontsize=8)
-        out.append(_save(fig, folder / "mohr_coulomb.png"))
+        out.append(_save(fig, folder / ("mohr_coulomb.png" if k == 0 else f"mohr_coulomb_{mc['test']}.png")))
 
     interpolated = [c for c in result.ranking if c["stage"] == "interpolated"]
     if interpolated:
