@@ -1025,5 +1025,5 @@ def test_shear_and_triaxial_rows_in_one_file_are_fitted_together(tmp_path, monke
         assert abs(mc["after"]["friction_angle_error [deg]"]) < 0.1 < abs(mc["before"]["friction_angle_error [deg]"])
     text = (tmp_path / "out" / "report.md").read_text()
     assert "lab data: direct shear tests" in text and "lab data: triaxial tests" in text
-    for name in ("mohr_coulomb.png", "mohr_coulomb_triaxial.png"):
+    for name in ("mohr_coulomb.png", "mohr_coulomb_triaxial.png", "residual_vs_factors.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000

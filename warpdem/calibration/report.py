@@ -14,6 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..lab.conditions import is_lab_path
+
 __all__ = ["write_report"]
 
 
@@ -241,13 +243,15 @@ def _plots(result, data, folder: Path) -> list:
     fig.suptitle(f"verdict: {result.verdict}" + (f" ({', '.join(result.effects_added)})" if result.effects_added else ""))
     out.append(_save(fig, folder / "measured_vs_simulated.png"))
 
-    numeric = [f for f in data.factors if all(isinstance(c.get(f), (int, float)) for c in data.conditions)]
+    # a factor every row gives as a number, or (a file of direct shear and triaxial rows) the rows that give it
+    numeric = [f for f in data.factors if all(isinstance(c.get(f), (int, float)) or (is_lab_path(f) and f not in c)
+                                              for c in data.conditions)]
     if numeric:
         fig, axes = plt.subplots(len(Q), len(numeric), figsize=(3.6 * len(numeric), 3 * len(Q)), squeeze=False)
         for j, q in enumerate(Q):
             for k, f in enumerate(numeric):
                 ax = axes[j, k]
-                x = np.array([c[f] for c in data.conditions], float)
+                x = np.array([c.get(f, math.nan) for c in data.conditions], float)
                 for key, style in (("before", "o"), ("after", "s")):
                     r = (t["measured"][:, j] - t[key][:, j]) / t["u_before" if key == "before" else "u"][:, j]
                     ax.plot(x, r, style, mfc="none" if key == "before" else None, label=key)
