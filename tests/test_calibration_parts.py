@@ -1025,5 +1025,11 @@ def test_shear_and_triaxial_rows_in_one_file_are_fitted_together(tmp_path, monke
         assert abs(mc["after"]["friction_angle_error [deg]"]) < 0.1 < abs(mc["before"]["friction_angle_error [deg]"])
     text = (tmp_path / "out" / "report.md").read_text()
     assert "lab data: direct shear tests" in text and "lab data: triaxial tests" in text
+    from warpdem.calibration.synthetic import write_measured  # the same data written and read back, cell for cell
+
+    data = read_measured(path, load_scene("scenes/lab_shear_ci.usda"))
+    again = read_measured(write_measured(tmp_path / "again.csv", data), load_scene("scenes/lab_shear_ci.usda"))
+    assert again.conditions == data.conditions and np.array_equal(np.isnan(again.values), np.isnan(data.values))
+    assert np.allclose(again.values[~np.isnan(data.values)], data.values[~np.isnan(data.values)], rtol=1e-15)
     for name in ("mohr_coulomb.png", "mohr_coulomb_triaxial.png", "residual_vs_factors.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000

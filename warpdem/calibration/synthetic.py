@@ -10,6 +10,7 @@ share their noise.
 from __future__ import annotations
 
 import csv
+import math
 from pathlib import Path
 
 import numpy as np
@@ -80,12 +81,14 @@ def engine_made_data(scene: Scene, conditions: list, cache, *, effects: dict | N
 
 
 def write_measured(path, data: MeasuredData) -> Path:
-    """Write ``data`` as a measured-data CSV (SI units; see :mod:`warpdem.calibration.measured`)."""
+    """Write ``data`` as a measured-data CSV (SI units; see :mod:`warpdem.calibration.measured`): a condition a row
+    does not set (a lab file's other test's stress) and a value a row has not (NaN) as empty cells."""
+    from ..lab.conditions import is_lab_path, lab_unit
     from ..sweep.plan import unit_of
 
     path = Path(path)
     header = list(data.factors)
-    units = [unit_of(f) for f in data.factors]
+    units = [lab_unit(f) if is_lab_path(f) else unit_of(f) for f in data.factors]
     for q in data.quantities:
         header += [q, q + "_sd"]
         units += [QUANTITIES[q][1]] * 2
@@ -96,8 +99,9 @@ def write_measured(path, data: MeasuredData) -> Path:
         w.writerow(header)
         w.writerow(units)
         for i, c in enumerate(data.conditions):
-            row = [repr(c[f]) if isinstance(c[f], float) else c[f] for f in data.factors]
+            row = [repr(c[f]) if isinstance(c.get(f), float) else c.get(f, "") for f in data.factors]
             for j in range(len(data.quantities)):
-                row += [repr(float(data.values[i, j])), repr(float(data.sd[i, j]))]
+                measured = math.isfinite(float(data.values[i, j]))
+                row += ([repr(float(data.values[i, j])), repr(float(data.sd[i, j]))] if measured else ["", ""])
             w.writerow(row)
     return path
