@@ -168,23 +168,9 @@ def box_of(settings: dict, box: ShearBox = ShearBox()) -> tuple[float, ShearBox]
 
     Raises:
         LabConditionError: an unknown lab path, no or a non-positive normal stress, a box value <= 0, a path of the
-            triaxial test.
+            triaxial test, a box too flat (shape_problem) or a shear schedule that cannot run.
     """
-    problems, changes, sigma = _lab_values(settings)
-    if not problems:
-        try:
-            if lab_test_of(settings) != SHEAR:
-                problems.append("lab.normal_stress: a direct shear test needs its normal stress [Pa]")
-        except LabConditionError as exc:
-            problems.append(str(exc))
-    if not problems:
-        shaped = dataclasses.replace(box, **changes)
-        problem = shape_problem(shaped) or schedule_problem(shaped)
-        if problem:
-            problems.append(problem)
-    if problems:
-        raise LabConditionError("; ".join(problems))
-    return sigma, shaped
+    return _test_of(settings, SHEAR, box)
 
 
 def prism_of(settings: dict, prism: TriaxialPrism = TriaxialPrism()) -> tuple[float, TriaxialPrism]:
@@ -195,16 +181,27 @@ def prism_of(settings: dict, prism: TriaxialPrism = TriaxialPrism()) -> tuple[fl
         LabConditionError: an unknown lab path, no or a non-positive confining pressure, a prism value <= 0, a path
             of the direct shear test.
     """
-    problems, changes, sigma3 = _lab_values(settings)
+    return _test_of(settings, TRIAXIAL, prism)
+
+
+def _test_of(settings: dict, kind: str, base):
+    """(stress [Pa], ``base`` with the settings' fields) of a lab test of ``kind``; every problem named at once."""
+    problems, changes, stress = _lab_values(settings)
     if not problems:
         try:
-            if lab_test_of(settings) != TRIAXIAL:
-                problems.append("lab.confining_pressure: a triaxial test needs its confining pressure [Pa]")
+            if lab_test_of(settings) != kind:
+                problems.append("lab.normal_stress: a direct shear test needs its normal stress [Pa]" if kind == SHEAR
+                                else "lab.confining_pressure: a triaxial test needs its confining pressure [Pa]")
         except LabConditionError as exc:
             problems.append(str(exc))
+    if not problems:
+        shaped = dataclasses.replace(base, **changes)
+        problem = (shape_problem(shaped) or schedule_problem(shaped)) if kind == SHEAR else None
+        if problem:
+            problems.append(problem)
     if problems:
         raise LabConditionError("; ".join(problems))
-    return sigma3, dataclasses.replace(prism, **changes)
+    return stress, shaped
 
 
 def check_lab(settings: dict):
