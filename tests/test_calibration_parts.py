@@ -742,7 +742,7 @@ def test_a_free_step_the_physics_refuses_is_tried_at_half_then_not_taken(tmp_pat
     to 0.6): both steps fail; the reference is the refusal window itself."""
     result = _analytic_loop(tmp_path, monkeypatch, 0.0, twin=True, free=("soil.friction",), data_friction=0.6,
                             refuse_friction=(0.58, 0.75))
-    refused = [n for n in result.notes if "step (soil.friction" in n and "runs failed" in n]
+    refused = [n for n in result.notes if n.startswith("the free parameters' step") and "runs failed" in n]
     assert len(refused) == 2, result.notes  # the whole step and the half step
     assert any("could not be run" in n and "keeps the parameters as given" in n for n in result.notes), result.notes
     assert result.parameters["soil.friction"]["value"] == 0.5, result.parameters
@@ -986,8 +986,7 @@ def test_shear_and_triaxial_rows_in_one_file_are_fitted_together(tmp_path, monke
     soil: phi = atan f in the box, asin((N - 1) / (N + 1)) with N = 1 + 4 f in the prism), times (1 + 0.001 x the
     seed's last digit). Data at f = 0.7 on seed 101, the scene's 0.5 free: the free fit reaches f = 0.7 (within the
     seeds' 0.05 % offset) from both tests at once, nothing to add, and the report has the Mohr-Coulomb summary of
-    each test (table and plot). (Linear, because the free parameters get one linearised step: with q following
-    N(phi = atan f) that step ended 1.5 % off at these 1 % uncertainties.)"""
+    each test (table and plot). (A response curved in f: the next test.)"""
     import json
 
     from warpdem.calibration.loop import calibrate
@@ -1033,3 +1032,76 @@ def test_shear_and_triaxial_rows_in_one_file_are_fitted_together(tmp_path, monke
     assert np.allclose(again.values[~np.isnan(data.values)], data.values[~np.isnan(data.values)], rtol=1e-15)
     for name in ("mohr_coulomb.png", "mohr_coulomb_triaxial.png", "residual_vs_factors.png"):
         assert (tmp_path / "out" / name).stat().st_size > 1000
+
+
+def test_a_free_parameter_whose_response_curves_is_iterated_to_the_data(tmp_path, monkeypatch):
+    """The free parameters' fit is iterated where their response curves (2026-12-25: one linearised step and a half
+    step ended 1.5 % off, `unexplained`). Triaxial rows with the lab runs replaced by an analytic cohesionless soil
+    whose peak follows the Mohr-Coulomb envelope, q = sigma_3 (N - 1), N = (1 + sin phi) / (1 - sin phi), phi =
+    atan f (curved in f: dq/df at f = 0.7 is 1.9 x that at 0.5), times (1 + 0.001 x the seed's last digit); data at
+    f = 0.7 on seed 101 with 1 % uncertainties, the scene's 0.5 free, the one candidate (rolling resistance) without
+    effect on it. The reference is the generating f itself: the fit reaches it within the seeds' offset (0.05 % of
+    q: under 0.1 % of f), chi2 within the noise, nothing to add, its interval the analytic standard error of f;
+    the iterations are reported, and the measured c (zero but for round-off) gets no relative error."""
+    import json
+
+    from warpdem.calibration.loop import calibrate
+    from warpdem.calibration.measured import QUANTITIES, measure_key
+    from warpdem.lab import conditions
+    from warpdem.scene.usd import load_scene
+
+    def soil(s):
+        f, offset = float(s.get("soil.friction", 0.5)), 1 + 1e-3 * (int(s.get("lab.seed", 1)) % 10)
+        sin_phi = math.sin(math.atan(f))
+        q = float(s["lab.confining_pressure"]) * ((1 + sin_phi) / (1 - sin_phi) - 1)
+        return {"status": "done", "wall_time": 0.1, **{measure_key(q_): math.nan for q_ in QUANTITIES},
+                "peak_deviator_stress": q * offset}
+
+    monkeypatch.setattr(conditions, "run_lab_many", lambda scene, settings_list, **o: [soil(s) for s in settings_list])
+    stresses = (18e3, 36e3, 54e3, 72e3, 91e3)
+    made = [soil({"soil.friction": 0.7, "lab.confining_pressure": s, "lab.seed": 101}) for s in stresses]
+    rows = [[repr(s), repr(m["peak_deviator_stress"]), repr(0.01 * m["peak_deviator_stress"])]
+            for s, m in zip(stresses, made)]
+    path = _write(tmp_path / "triaxial.csv", [["lab.confining_pressure", "peak_deviator_stress",
+                                               "peak_deviator_stress_sd"], ["Pa"] * 3] + rows)
+    calibrate(path, load_scene("scenes/lab_shear_ci.usda"), tmp_path / "out", effects="rolling_resistance",
+              free=("soil.friction",), replicates=2)
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["parameters"]["soil.friction"]["value"] == pytest.approx(0.7, rel=1e-3), report["notes"]
+    assert report["verdict"] == "nothing_to_add", (report["verdict"], report["notes"])
+    after = report["after"]["peak_deviator_stress"]
+    assert chi2_sf(after["chi2_per_dof"] * (len(stresses) - 1), len(stresses) - 1) >= 0.01, after
+    assert any("Gauss-Newton iteration: 3 step(s)" in n for n in report["notes"]), report["notes"]
+    # its 68 % interval against the analytic standard error of f from five points of 1 % (the replicates' 0.05 %
+    # offsets add nothing that counts): 1 / sd_f^2 = sum_i (d ln q / d f / 0.01)^2, d ln q / d f = N'(f) / (N - 1);
+    # within 15 %: the interval is linearised with the iteration's Jacobian, here the secant of the first step
+    # (0.5 -> 0.72; the later steps were shorter than half the finite-difference step), 10 % below the slope at 0.7
+    n_of = lambda f: (1 + math.sin(math.atan(f))) / (1 - math.sin(math.atan(f)))  # noqa: E731
+    dlnq = (n_of(0.7 + 1e-6) - n_of(0.7 - 1e-6)) / 2e-6 / (n_of(0.7) - 1)
+    sd_f = 0.01 / (math.sqrt(len(stresses)) * dlnq)
+    low, high = report["parameters"]["soil.friction"]["interval"]
+    assert low < 0.7 < high and 0.5 * (high - low) == pytest.approx(sd_f, rel=0.15), (low, high, sd_f)
+    # a cohesionless soil's c is round-off (1e-11 Pa): no relative error of it, and no note that c is missed
+    assert report["mohr_coulomb"]["after"]["cohesion_error [-]"] is None, report["mohr_coulomb"]  # NaN in JSON
+    assert not any("Mohr-Coulomb line" in n for n in report["notes"]), report["notes"]
+
+
+def test_free_parameters_covariance_is_the_least_squares_one_and_infinite_where_unconstrained():
+    """_Problem.free_covariance against the normal equations of a straight-line fit (4 points of sd 0.1, the
+    design [[1, 1], [2, 1], [3, 1], [4, 1]]: (XᵀX)⁻¹ = [[0.002, -0.005], [-0.005, 0.015]] exactly), and a free
+    parameter the data do not feel (a zero column) gets an infinite variance, not zero (the interval reported
+    None), while the other keeps its own, 0.01 / (1 + 4 + 9 + 16)."""
+    from types import SimpleNamespace
+
+    from warpdem.calibration.loop import _Problem
+
+    y = np.array([[1.0], [2.0], [3.0], [4.0]])
+    data = SimpleNamespace(values=y, sd=np.full_like(y, 0.1), fitted=list(range(4)))
+    jac = np.zeros((4, 1, 2))
+    jac[:, 0, 0] = [1, 2, 3, 4]
+    jac[:, 0, 1] = 1.0
+    cov = _Problem(data, 2, jac).free_covariance(y, np.zeros_like(y))
+    assert np.allclose(cov, [[0.002, -0.005], [-0.005, 0.015]], rtol=1e-9, atol=0)
+    jac[:, 0, 1] = 0.0
+    cov = _Problem(data, 2, jac).free_covariance(y, np.zeros_like(y))
+    assert cov[0, 0] == pytest.approx(0.01 / 30, rel=1e-9) and cov[1, 1] == math.inf

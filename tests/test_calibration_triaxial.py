@@ -1,8 +1,8 @@
 """Triaxial tests as measured data through the calibration loop (issue 15 with issue 14's triaxial test), at the
 CI scale: the CI soil (scenes/lab_shear_ci.usda, 400 spheres a prism of 31.7 x 31.7 x 63.4 mm) at seed 000's
-confining pressures 18, 54 and 91 kPa, each test to 2 % of axial strain at 0.02 m/s (the prism's quasi-static
+confining pressures 18, 54 and 91 kPa, each test to 1.5 % of axial strain at 0.02 m/s (the prism's quasi-static
 default; at seed 000's 0.05 m/s one of the data's tests at 18 kPa lost its confining pressure by 6 %, beyond the
-5 % a test may).
+5 % a test may; to 2 % the same verdicts and values within 0.04 at 10 % more time, 2026-12-25).
 
 Data: warpdem itself at inter-particle friction 0.8 (the scene's is 0.5), the mean of four samples the loop never
 uses (lattice seeds 101-104) at each confining pressure, no noise added: the samples' own spread is the noise, and
@@ -32,7 +32,7 @@ from warpdem.scene.usd import load_scene
 
 SCENE = "scenes/lab_shear_ci.usda"
 CONFINING = (18e3, 54e3, 91e3)  # [Pa], seed 000's
-PRISM = {"lab.axial_strain": 0.02}
+PRISM = {"lab.axial_strain": 0.015}
 TRUE_FRICTION = 0.8
 DATA_SEEDS = (101, 102, 103, 104)
 EFFECTS = "soil_friction,rolling_resistance"

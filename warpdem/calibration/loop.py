@@ -24,8 +24,9 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    prediction), and χ² = rᵀ Σ⁻¹ r (:class:`_Problem`); the library's levels run before the free parameters' steps,
    so that every model's χ² can have it (the outlier recheck and the residual's structure read single points: u).
 2. **Baseline.** The scene as given ("before"); with free base parameters (``free``), their linear
-   sensitivities (one finite-difference run set each) and a Gauss–Newton step, checked by a real run set
-   ("null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
+   sensitivities (one finite-difference run set each) and Gauss–Newton steps on real run sets, the Jacobian
+   updated by each step's secant (Broyden), until a further step promises little (``_free_null_model``: the
+   "null model"). If the null model's χ² is consistent with noise (p ≥ ``alpha``) the verdict is
    ``nothing_to_add``.
 3. **Attribution.** Every candidate of the effect library (:mod:`warpdem.calibration.effects`) is
    simulated with the effect on at two levels at least (effects are not linear). Its response between
@@ -360,6 +361,27 @@ class _Problem:
         chi2 = float(rest @ rest)
         return delta, chi2, chi2 + float(np.sum(2.0 * np.log(d[mask]))) + log_det
 
+    def free_covariance(self, predicted, var, mask=None) -> np.ndarray:
+        """The free parameters' linearised covariance at ``predicted`` (P, P) [parameter units²]: (J_wᵀ J_w)⁻¹ of the
+        whitened Jacobian, by its singular values; a direction the design does not constrain (a singular value below
+        1e-9 of the largest, or none) has infinite variance, not zero."""
+        mask = self.mask if mask is None else mask
+        d, c = self._scales(predicted, var)
+        jw = self._whiten(self.J / d[..., None], c / d, mask)[0][mask]
+        jw = np.where(np.isfinite(jw), jw, 0.0)
+        _, sv, vt = np.linalg.svd(jw, full_matrices=True)
+        sv = np.concatenate([sv, np.zeros(vt.shape[0] - len(sv))])
+        ok = sv > 1e-9 * (sv.max() if sv.size and sv.max() > 0 else 1.0)
+        share = vt**2  # (direction, parameter)
+        finite = np.where(ok, 1.0 / np.where(ok, sv, 1.0) ** 2, 0.0)
+        cov = np.einsum("ki,k,kj->ij", vt, finite, vt)
+        # a parameter with a share in an unconstrained direction has infinite variance (its covariances NaN)
+        loose = np.any((~ok)[:, None] & (share > 1e-12), axis=0)
+        cov[loose, :] = np.nan
+        cov[:, loose] = np.nan
+        cov[loose, loose] = np.inf
+        return cov
+
     def chi2(self, predicted, var, mask=None) -> tuple[float, float]:
         """χ² and deviance of a prediction as it is (no free step)."""
         mask = self.mask if mask is None else mask
@@ -418,6 +440,90 @@ class _Problem:
 
 
 # --------------------------------------------------------------------------------------------
+
+
+
+FREE_ITERATIONS = 4
+"""Whole Gauss–Newton steps the free parameters' iteration (the null model, step 2) runs at most, each a real run
+set (with a half step where the whole made the fit worse or was refused: :func:`_free_null_model`)."""
+
+FREE_MIN_GAIN = 1.0
+"""The iteration stops where the linearised model promises less χ² than this per free parameter from a further step
+(Δχ² = 1: one standard uncertainty of one parameter; the prediction's own noise projected on p free directions
+promises about p on average, so a smaller promise would chase the noise)."""
+
+
+def _free_null_model(problem: _Problem, simulate, mean_var, free: tuple, free_values: dict, steps: dict,
+                     chi2_before: float, y_base: np.ndarray, v_base: np.ndarray, notes: list) -> tuple:
+    """The null model with the free parameters refitted (step 2): (their step from the scene's values [parameter
+    units], its prediction and variance (C, Q)), always a point that ran. A Gauss–Newton iteration on real run sets:
+    each step is the linear least-squares step from the last point that ran, simulated; where it made the fit worse
+    (or the physics refused its runs) half the step is run, and where that is no better either the iteration stops
+    at the last point. After each step taken the Jacobian is updated by Broyden's rank-one secant, J += (Δy − J Δδ)
+    Δδᵀ / |Δδ|² over each (condition, quantity) (unchanged where a prediction is missing), so a curved response (a
+    triaxial peak through N(φ = atan f)) is followed where one linearised step ended 1.5 % short; a step shorter
+    than half the finite-difference step (:func:`_free_step`) leaves J as it is (its secant would carry more of the
+    runs' noise than the finite difference). It stops after :data:`FREE_ITERATIONS` whole steps or when the
+    linearised model promises less than :data:`FREE_MIN_GAIN` a free parameter from a further step (not at
+    "consistent with noise": the free parameters' values are reported, and a value a standard uncertainty short of
+    the optimum is within the noise too). ``problem.J`` is left as updated: the candidates' free steps (steps 3-4)
+    are linearised about the null model with it."""
+    h = np.array([abs(steps[p]) for p in free])
+
+    def moves(a, b) -> str:
+        return ", ".join(f"{p} {free_values[p] + x:.4g} -> {free_values[p] + y:.4g}" for p, x, y in zip(free, a, b))
+
+    point = (chi2_before, np.zeros(len(free)), y_base, v_base)  # the linearisation point: a real run set
+    history = [chi2_before]
+    events = []  # what made a step other than a whole step taken
+    stopped = ""
+    for iteration in range(1, FREE_ITERATIONS + 1):
+        chi2_at, delta_at, pred_at, var_at = point
+        step, chi2_linear, _ = problem.fit_free(pred_at, var_at)
+        if iteration > 1 and chi2_at - chi2_linear < FREE_MIN_GAIN * len(free):
+            stopped = f"a further step promised chi2 {chi2_at:.4g} -> {chi2_linear:.4g}"
+            break
+        taken = None
+        for fraction in (1.0, 0.5):
+            delta = delta_at + fraction * step
+            stage = "null-free-fit" + ("" if iteration == 1 else f"-{iteration}") + ("-half" if fraction < 1 else "")
+            what = f"step {iteration}{' (half)' if fraction < 1 else ''} ({moves(delta_at, delta)})"
+            try:
+                pred, var = mean_var(simulate({p: free_values[p] + float(d) for p, d in zip(free, delta)}, stage))
+            except RunFailed as exc:
+                notes.append(f"the free parameters' {what}: runs failed ({str(exc)[:300]})")
+                events.append(f"{what} could not be run")
+                continue
+            chi2 = problem.chi2(pred, var)[0]
+            if chi2 <= chi2_at:
+                taken = (chi2, delta, pred, var)
+                if fraction < 1.0:
+                    events.append(f"step {iteration} was halved")
+                break
+            events.append(f"{what} made the fit worse in real runs (chi2 {chi2_at:.4g} -> {chi2:.4g})")
+        if taken is None:
+            stopped = (f"neither step {iteration} nor its half improved on chi2 {chi2_at:.4g}"
+                       + ("" if iteration > 1 else ": the null model keeps the parameters as given, the response to "
+                          "them is not linear over that range"))
+            break
+        moved = taken[1] - delta_at
+        if np.linalg.norm(moved / h) >= 0.5:
+            linear = problem.J @ moved
+            dy = np.where(np.isfinite(taken[2]) & np.isfinite(pred_at), taken[2] - pred_at, linear)
+            problem.J = problem.J + np.multiply.outer(dy - linear, moved) / float(moved @ moved)
+        point = taken
+        history.append(taken[0])
+    else:
+        chi2_at, _, pred_at, var_at = point
+        chi2_linear = problem.fit_free(pred_at, var_at)[1]
+        if chi2_at - chi2_linear >= FREE_MIN_GAIN * len(free):
+            stopped = (f"the {FREE_ITERATIONS} steps were spent while a further one still promised chi2 "
+                       f"{chi2_at:.4g} -> {chi2_linear:.4g}: the value is not converged")
+    if len(history) > 2 or events:
+        notes.append(f"the free parameters' Gauss-Newton iteration: {len(history) - 1} step(s) taken, chi2 "
+                     + " -> ".join(f"{c:.4g}" for c in history) + f" ({moves(np.zeros(len(free)), point[1])})"
+                     + "".join(f"; {e}" for e in events) + (f"; stopped: {stopped}" if stopped else ""))
+    return point[1], point[2], point[3]
 
 
 def _free_step(scene: Scene, path: str, effects: list) -> float:
@@ -693,38 +799,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     null_delta = problem.fit_free(y_base, v_base)[0]
     null_pred, null_var = y_base, v_base
     if len(free):
-        # the linear step, checked by real runs; where the response is not linear (friction past its
-        # saturation, a looser packing) the step can make the fit worse: then half the step is run too,
-        # and the null model is the best simulated of no step, half and the whole
-        # (a step whose runs the physics refuses, e.g. a lab test whose servo lost its normal stress at that
-        # friction, counts as worse: the half step is tried, then none)
-        tried = [(chi2_before, np.zeros(len(free)), y_base, v_base)]
-        for fraction, stage in ((1.0, "null-free-fit"), (0.5, "null-free-fit-half")):
-            try:
-                pred, var = mean_var(simulate(free_settings(fraction * null_delta), stage))
-            except RunFailed as exc:
-                notes.append(f"the free parameters' {'half ' if fraction < 1 else ''}step ("
-                             + ", ".join(f"{p} {free_values[p]:.4g} -> {free_values[p] + fraction * d:.4g}"
-                                         for p, d in zip(free, null_delta)) + f"): runs failed ({str(exc)[:300]})")
-                tried.append((math.inf, fraction * null_delta, None, None))
-                continue
-            tried.append((problem.chi2(pred, var)[0], fraction * null_delta, pred, var))
-            if tried[-1][0] <= chi2_before:
-                break
-        best_try = min(tried, key=lambda t: t[0])
-        if best_try is not tried[1]:
-            worse = (f"made the fit worse in real runs (chi2 {chi2_before:.4g} -> {tried[1][0]:.4g})"
-                     if math.isfinite(tried[1][0]) else "could not be run (above)")
-            notes.append("the free parameters' linear step (" + ", ".join(
-                f"{p} {free_values[p]:.4g} -> {free_values[p] + d:.4g}" for p, d in zip(free, null_delta))
-                + f") {worse}; the null model keeps "
-                + ("the parameters as given" if not np.any(best_try[1]) else "half the step")
-                + f" (chi2 {best_try[0]:.4g}): the response to them is not linear over that range")
-        _, null_delta, null_pred, null_var = best_try
+        null_delta, null_pred, null_var = _free_null_model(problem, simulate, mean_var, free, free_values, steps,
+                                                           chi2_before, y_base, v_base, notes)
     chi2_null, dev_null = problem.chi2(null_pred, null_var)
     dof_null = N - len(free)
     bic_null = dev_null + len(free) * math.log(N)
-    loo_null = problem.loo(_Response(None, {0.0: (y_base, v_base)}, {}), None)
+    loo_null = problem.loo(_Response(None, {0.0: (null_pred, null_var)}, {}), None)  # the free step refitted from it
     say(f"baseline: chi2/dof {chi2_before / max(N, 1):.2f} before, {chi2_null / max(dof_null, 1):.2f} "
         f"with the free parameters refitted ({N} points)")
 
@@ -964,8 +1044,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitted = []
         for name in names:
             effect = next(e for e in candidates if e.name == name)
-            response = on_model(effect, model_pred, model_var) if fixed else responses[name]
-            delta0 = model_delta if fixed else np.zeros(len(free))
+            # on top of the model: its prediction and free step, the candidate's library pattern added (with free
+            # parameters the null model is a point of its own, and their Jacobian is linearised about it); the first
+            # candidates without free parameters: the library's levels as run
+            on_top = bool(fixed) or len(free) > 0
+            response = on_model(effect, model_pred, model_var) if on_top else responses[name]
+            delta0 = model_delta if on_top else np.zeros(len(free))
             fit = fit_real(effect, response, fixed, delta0, f"fit-{label}{name}")
             dof = N - k_params
             bic = fit.deviance + k_params * math.log(N)
@@ -1118,8 +1202,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fit = next(f for f in fits_report if f["effect"] == effect.name and f["value"] == value)
         parameters[effect.parameter] = {"effect": effect.name, "value": value, "unit": effect.unit,
                                         "interval": fit["interval"]}
-    for p, d in zip(free, model_delta):
-        parameters[p] = {"effect": "free", "value": free_values[p] + float(d), "unit": _unit(p), "interval": None,
+    # the free parameters' 68 % intervals: linearised about the final model (the Jacobian as the iteration left it),
+    # scaled up by chi2/dof where the fit leaves more than its dof, the added effects held at their values
+    free_sd = (np.sqrt(np.maximum(np.diag(problem.free_covariance(model_pred, model_var)), 0.0)
+                       * max(1.0, model_chi2 / max(N - model_k, 1))) if len(free) else np.zeros(0))
+    for p, d, sd in zip(free, model_delta, free_sd):
+        value = free_values[p] + float(d)
+        parameters[p] = {"effect": "free", "value": value, "unit": _unit(p),
+                         "interval": [value - float(sd), value + float(sd)] if math.isfinite(sd) else None,
                          "was": free_values[p]}
     final_settings = {**settings_of(scene, added), **free_settings(model_delta)}
     from ..sweep.plan import scene_for
@@ -1180,10 +1270,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         measured, strength = mc["measured"], mc["strength"]
         sd = noise.get(strength, {}).get("simulation_sd_of_mean")
         stresses = "confining pressures" if mc["test"] == "triaxial" else "normal stresses"
+        off_c = (f"{100 * after['cohesion_error [-]']:.0f} %" if math.isfinite(after["cohesion_error [-]"])
+                 else f"{after['cohesion_error [Pa]']:.3g} Pa")
         result.notes.append(
             f"Mohr-Coulomb line of the final model: c {after['cohesion [Pa]']:.4g} Pa, phi "
             f"{after['friction_angle [deg]']:.3g} deg, against the measured c {measured['cohesion [Pa]']:.4g} Pa, "
-            f"phi {measured['friction_angle [deg]']:.3g} deg (off by {100 * after['cohesion_error [-]']:.0f} % and "
+            f"phi {measured['friction_angle [deg]']:.3g} deg (off by {off_c} and "
             f"{after['friction_angle_error [deg]']:.2g} deg): the {strength} values it was fitted to do not pin c "
             f"and phi on this design" + (f" (simulation sd of a condition's mean {sd:.3g} Pa)" if sd else "")
             + f"; more {stresses}, more replicates or a larger sample would")
@@ -1340,11 +1432,17 @@ def _mohr_coulomb(data: MeasuredData, before: np.ndarray, after: np.ndarray, tes
             out[name] = {"cohesion [Pa]": math.nan, "friction_angle [deg]": math.nan, "error": str(exc)}
             continue
         out[name] = {"cohesion [Pa]": fit.cohesion, "friction_angle [deg]": fit.friction_angle}
+        if name == "measured":
+            out[name]["cohesion_se [Pa]"] = fit.cohesion_se
     c, phi = out["measured"]["cohesion [Pa]"], out["measured"]["friction_angle [deg]"]
+    # a relative error of c only where the measured c is one: above its standard error and a thousandth of the
+    # strengths (a cohesionless soil's fitted c is round-off, and "off by 70 %" of 1e-10 Pa says nothing)
+    se = out["measured"].get("cohesion_se [Pa]", math.nan)  # NaN from two stresses (no scatter to judge it by)
+    c_floor = max(se if math.isfinite(se) else 0.0, 1e-3 * float(np.mean(np.abs(data.values[rows, j]))))
     for name in ("before", "after"):
         e = out[name]
         e["cohesion_error [Pa]"] = e["cohesion [Pa]"] - c
-        e["cohesion_error [-]"] = (e["cohesion [Pa]"] - c) / abs(c) if c else math.nan
+        e["cohesion_error [-]"] = (e["cohesion [Pa]"] - c) / abs(c) if abs(c) > c_floor else math.nan
         e["friction_angle_error [deg]"] = e["friction_angle [deg]"] - phi
         e["friction_angle_error [-]"] = (e["friction_angle [deg]"] - phi) / abs(phi) if phi else math.nan
     return out
