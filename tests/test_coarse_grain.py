@@ -11,7 +11,8 @@ warpdem/scene/coarse.py).
   the ratio f² = 2.25 within 1e-3 of the largest (float32 round-off of the overlap), for Hertz with SJKR cohesion (a
   pull-off) and for the linear spring.
 * The bulk (c and φ of the shear box at two sphere sizes) needs boxes tens of diameters wide: a GPU
-  measurement (docs/lab.md, "Coarse graining"), not a test.
+  measurement, not a test (docs/lab.md, "In the bulk": the same box in diameters keeps c within 7 % and φ within
+  2.5° for spheres 1.5 × larger, 4 seeds; the same box in millimetres loses 3.8° of φ).
 """
 
 import math
