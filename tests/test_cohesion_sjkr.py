@@ -23,6 +23,7 @@ written out here in numpy, and a LIGGGHTS run recorded by tools/run_sjkr_pulloff
   held back by mu |F_Hertz - k A| (sjkr, sjkr2) or mu F_Hertz (sjkr_reduce_off, sjkr2_reduce_off).
 """
 
+import dataclasses
 import math
 import sys
 import warnings
@@ -411,6 +412,31 @@ def test_beside_a_linear_spring_sjkr_only_softens_the_contact_and_is_said_to():
     b.add_particles(np.array([[0.01, -0.007, R - DELTA0]]), np.array([R]), "soil")
     with pytest.raises(ValueError, match=r"'soil'-'soil'.*sink into each other.*contact.normal = hertz"):
         Simulation(b.finalize(DEVICE), dt=DT, contact=ContactLaw(normal="linear", cohesion="sjkr"))
+
+
+def test_a_material_nothing_is_made_of_is_no_surface_the_spring_check_refuses():
+    """The spring check's refusal of a sphere on a surface (k 2 pi R >= K_n: 4e6 J/m^3 x 2 pi x R = 1.26e5 N/m
+    against the pair's 1e5, two springs of 2e5 in series) applies to the materials of walls and tools only. A second
+    material declared with the same k and made nothing of (no sphere, wall or tool) does not refuse the run (it did:
+    every material of no sphere counted as a tool's); the spheres' own pair (k pi R = 6.3e4 N/m, under K_n) is
+    warned of as before. A wall of it is refused, naming the pair."""
+    law = ContactLaw(normal="linear", cohesion="sjkr")
+
+    def model(wall: bool):
+        b = ModelBuilder(gravity=(0.0, 0.0, 0.0))
+        b.add_material(linear_soil(4.0e6, 2.0e5))
+        b.add_material(dataclasses.replace(linear_soil(4.0e6, 2.0e5), name="steel"))
+        if wall:
+            b.add_wall((0.0, 0.0, 0.0), (0.0, 0.0, 1.0), "steel")
+        b.add_particles(np.array([[0.0, 0.0, 0.02], [0.0, 0.0, 0.02 + 2.5 * R]]), np.array([R, R]), "soil")
+        return b.finalize(DEVICE)
+
+    with pytest.warns(RuntimeWarning, match="'soil'-'soil'.*hold no tension"):
+        Simulation(model(wall=False), dt=DT, contact=law)
+    with pytest.raises(ValueError, match=r"'soil'-'steel'.*a sphere on a wall or tool.*sink into each other"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            Simulation(model(wall=True), dt=DT, contact=law)
 
 
 # ---------------------------------------------------------------------------------------------

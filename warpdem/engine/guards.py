@@ -170,7 +170,7 @@ def _cohesion_pairs(model: Model):
     return count, k_coh, r_max, r_min, set(int(w.material) for w in model.walls)
 
 
-def check_cohesion_spring(model: Model, contact) -> list[str]:
+def check_cohesion_spring(model: Model, contact, surfaces=None) -> list[str]:
     """What an SJKR cohesion does beside a *linear* normal spring, where it cannot do what it is for.
 
     With the linear spring K_n [N/m] and the attraction k A(delta), A ~ s delta (s = 2 pi R* for sjkr
@@ -179,6 +179,10 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
     tension (no pull-off force, no cohesion of a bulk), above it there is no equilibrium overlap and
     the spheres sink into each other. Hertz (or the hysteretic spring, whose force is zero at its
     plastic overlap) is what SJKR is meant to sit beside (LIGGGHTS, EDEM).
+
+    ``surfaces``: the materials of the simulation's tools (indices); a material of no sphere counts as a surface
+    only if a wall or one of them is of it (a material declared and not used meets nothing). None: not known,
+    every material of no sphere counts as a surface.
 
     Returns:
         A warning for each material pair where the cohesion only softens the spring (empty when the
@@ -193,6 +197,7 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
     if contact.normal != "linear" or not cohesion:
         return []
     count, k_coh, r_max, _, walls = _cohesion_pairs(model)
+    met = None if surfaces is None else walls | {int(m) for m in surfaces}  # the materials a sphere can touch
     k_n = model.pair_table.arrays()["normal_stiffness"]
     sphere_factor, surface_factor = (2.0, 2.0) if cohesion == ["sjkr"] else (4.0, 2.0)
     warnings_out = []
@@ -206,7 +211,8 @@ def check_cohesion_spring(model: Model, contact) -> list[str]:
                 r_star = r_max[a] * r_max[b] / (r_max[a] + r_max[b])
                 slopes.append((k * sphere_factor * math.pi * r_star, "two spheres"))
             for sphere, surface in ((a, b), (b, a)):
-                if r_max[sphere] > 0.0 and (r_max[surface] == 0.0 or surface in walls):
+                if r_max[sphere] > 0.0 and ((r_max[surface] == 0.0 and (met is None or surface in met))
+                                            or surface in walls):
                     slopes.append((k * surface_factor * math.pi * r_max[sphere], "a sphere on a wall or tool"))
             if not slopes:
                 continue

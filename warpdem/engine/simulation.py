@@ -121,8 +121,6 @@ class Simulation(SimulationReaders):
         self.allow_large_dt = bool(allow_large_dt)
         self.critical_time, self.critical_time_basis = check_time_step(
             model, self.dt, self.contact.normal, dt_fraction_limit, allow_large_dt, self.contact)
-        for message in check_cohesion_spring(model, self.contact):
-            warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.skin = default_skin(model) if skin is None else float(skin)
         if not (self.skin > 0):
             raise ValueError(f"skin = {skin} m must be > 0")
@@ -159,6 +157,8 @@ class Simulation(SimulationReaders):
             interaction.bind(self)
         tools = [t for i in self.interactions for t in (getattr(i, "tools", None) or [i])]
         surfaces = {int(t.material_index) for t in tools if getattr(t, "material_index", None) is not None}
+        for message in check_cohesion_spring(model, self.contact, surfaces):
+            warnings.warn(message, RuntimeWarning, stacklevel=2)
         for message in check_cohesion_overlap(model, self.contact, self.overlap_limit, surfaces):
             warnings.warn(message, RuntimeWarning, stacklevel=2)
         self.reorder_every = self._reorder_interval(reorder_every)
