@@ -59,7 +59,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    (:data:`PARALLEL_COSINE`: the data reject neither, and the two explain the same shape), are
    ``indistinguishable``: named, with the
    measurement that would separate them (the simulated quantity, not measured here, whose predictions
-   differ most; and the library's lab test).
+   differ most; and the library's lab test). Where one effect was added, the one at smaller values with each
+   other candidate on top (interpolated, no runs) is fitted too: a pair whose BIC is not strongly worse, with
+   the added effect's value outside its own interval, is reported (``combinations``): the data cannot tell
+   one effect from two, and the one's value holds only if it acts alone.
 6. **Cost.** Baseline, replicates and sensitivity levels depend only on the scene, the design and the
    library: they are cached (:class:`~warpdem.calibration.runs.RunCache`) and reused across data sets.
 """
@@ -110,6 +113,12 @@ blade data made with a rate effect, rolling resistance fitted to chi2 9.0 and th
 dof, patterns at cosine 0.95: 2026-12-22)."""
 
 
+COMBINATION_GRID = 11
+"""Values of the added effect, from the scene's own to its fitted value, at which every other candidate is fitted on
+top of it (interpolated, no runs) to find two effects that explain the data as well as the one (:func:`calibrate`,
+``combinations``)."""
+
+
 SMOOTH_SCATTER = 4.0
 """The most scatter of a fit's runs about a quadratic in its parameter (χ²/dof, each point in the variance of its
 replicate mean) for the quadratic to stand for the response between them (:meth:`_Response.smooth`); more, and the
@@ -152,6 +161,7 @@ class Calibration:
     mohr_coulomb: dict = dataclasses.field(default_factory=dict)  # lab data: the first test's summary (shear first)
     consistent_ranges: list = dataclasses.field(default_factory=list)
     mohr_coulomb_tests: list = dataclasses.field(default_factory=list)  # every lab test's summary in the data
+    combinations: list = dataclasses.field(default_factory=list)  # two effects that fit as well as the one added
 
     def as_dict(self) -> dict:
         out = {k: v for k, v in dataclasses.asdict(self).items() if k not in ("calibrated_scene", "tables", "folder")}
@@ -1111,6 +1121,41 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitted.sort(key=lambda f: f["bic"])
         return fitted
 
+    def fitting_as_well(entry: dict) -> list:
+        """Two effects that explain the data as well as the one added (``entry``, a fitted candidate): the added
+        effect at :data:`COMBINATION_GRID` values from the scene's own to its fitted one (its fit's response), each
+        other candidate's library pattern on top of it, fitted with the free parameters (interpolated, no runs). A
+        pair is reported where its BIC is not strongly worse than the one effect's (ΔBIC < ``bic_margin``,
+        both interpolated), the added effect's value in it lies outside its own interval, and the other's is not
+        its scene value: the data then cannot tell one effect from two, and the one's value is conditional."""
+        effect = next(e for e in candidates if e.name == entry["effect"])
+        response = entry["_response"]
+        lo, hi = entry["interval"]
+        theta1, chi2_1, dev1, _ = problem.best(response, response.bounds)
+        found = []
+        for other in candidates:
+            if other.name == effect.name or other.name not in responses:
+                continue
+            best = None
+            for theta_a in np.linspace(effect.off, entry["value"], COMBINATION_GRID)[:-1]:
+                pred_a, var_a = response.at(float(theta_a))
+                on_top = on_model(other, pred_a, var_a)
+                theta_b, chi2_b, dev_b, _ = problem.best(on_top, on_top.bounds)
+                if best is None or dev_b < best[2]:
+                    best = (float(theta_a), theta_b, dev_b, chi2_b)
+            theta_a, theta_b, dev2, chi2_2 = best
+            delta_bic = dev2 - dev1 + math.log(N)
+            moved = not (lo <= theta_a <= hi)
+            acting = abs(theta_b - other.off) > optimum_tolerance(other, theta_b)
+            if delta_bic < bic_margin and moved and acting:
+                found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
+                              "values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
+                              "single_value": entry["value"], "single_interval": [lo, hi], "single_chi2": chi2_1,
+                              "delta_bic": delta_bic, "stage": "interpolated",
+                              "separates_by": other.separates_by or "a test the two act on differently"})
+        found.sort(key=lambda c: c["delta_bic"])
+        return found
+
     added: list = []  # (effect, value)
     fits_report = []
     model = (null_pred, null_var, bic_null, loo_null, null_delta)
@@ -1156,6 +1201,19 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         verdict = "nothing_to_add"
     else:
         verdict = "unexplained"
+    combinations = []
+    if len(added) == 1:
+        combinations = fitting_as_well(next(f for f in fits_report if f["effect"] == added[0][0].name
+                                            and f["value"] == added[0][1]))
+        for c in combinations:
+            (a, b), (ua, ub) = c["effects"], c["units"]
+            notes.append(
+                f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} "
+                f"{c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} (interpolated: "
+                f"chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g}, ΔBIC {c['delta_bic']:+.1f}, not strongly "
+                f"worse): the data cannot tell the one effect from the two, and {a}'s value holds only if it acts "
+                f"alone (its interval {c['single_interval'][0]:.4g} .. {c['single_interval'][1]:.4g} leaves the "
+                f"combination's value out); to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)
@@ -1257,7 +1315,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         indistinguishable=indistinguishable, before=before, after=after, heldout=heldout, cross_validated=cross,
         noise=noise, residual_structure=structure[:6], runs=len(runs.runs_used), runs_made=runs.runs_made,
         wall_s=time.perf_counter() - start, dem_wall_s=runs.wall_time(), notes=notes, design=design, folder=out,
-        calibrated_scene=calibrated, consistent_ranges=consistent_ranges,
+        calibrated_scene=calibrated, consistent_ranges=consistent_ranges, combinations=combinations,
         tables={"measured": data.values, "u": u_shown, "u_before": u_base_shown, "before": y_base, "after": model_pred,
                 "null": null_pred, "rows": rows})
     result.mohr_coulomb_tests = [m for m in (_mohr_coulomb(data, y_base, model_pred, test) for test in

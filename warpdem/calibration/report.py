@@ -93,6 +93,9 @@ def _markdown(r: dict, pngs: list) -> str:
     lines.append(f"**Verdict: `{r['verdict']}`** — {verdict[r['verdict']]}.")
     if r["effects_added"]:
         lines.append(f"Effects added: {', '.join(r['effects_added'])}.")
+    for c in r.get("combinations") or []:
+        lines.append(f"**{c['effects'][0]} alone or with {c['effects'][1]}**: the data fit both (see \"Two effects "
+                     f"that fit as well\"); {c['effects'][0]}'s value holds only if it acts alone.")
     for i in r["indistinguishable"]:
         lines.append(f"**The data cannot tell {i['effects'][0]} from {i['effects'][1]}** on this design (see "
                      "\"Indistinguishable\"): the choice between them is not supported; the measurement named there "
@@ -160,6 +163,19 @@ def _markdown(r: dict, pngs: list) -> str:
                          + (f"; both fit within the noise, their patterns at cosine {i['pattern_cosine']:.2f}"
                             if i.get("both_fit_the_noise") else "") + ". To separate them: "
                          + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
+    if r.get("combinations"):
+        lines += ["", "## Two effects that fit as well", "",
+                  "The added effect at a smaller value with another candidate on top (interpolated from the library's "
+                  "runs, the free parameters refitted) fits the data as well: the data cannot tell the one from the "
+                  "two, and the added effect's value holds only if it acts alone.", "",
+                  "| added effect (alone) | in the pair | other effect | χ² alone → pair | ΔBIC of the pair "
+                  "| to tell |",
+                  "|---|---|---|---|---|---|"]
+        for c in r["combinations"]:
+            a, b = c["effects"]
+            lines.append(f"| {a} {_fmt(c['single_value'], 4)} | {_fmt(c['values'][a], 4)} | {b} "
+                         f"{_fmt(c['values'][b], 4)} | {_fmt(c['single_chi2'])} → {_fmt(c['chi2'])} | "
+                         f"{_fmt(c['delta_bic'])} | {c['separates_by']} |")
     ranges = r.get("consistent_ranges") or []
     if ranges:
         lines += ["", "## What the data leave open", "",
