@@ -59,10 +59,11 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    (:data:`PARALLEL_COSINE`: the data reject neither, and the two explain the same shape), are
    ``indistinguishable``: named, with the
    measurement that would separate them (the simulated quantity, not measured here, whose predictions
-   differ most; and the library's lab test). Where one effect was added, the one at smaller values with each
-   other candidate on top (interpolated, no runs) is fitted too: a pair whose BIC is not strongly worse, with
-   the added effect's value outside its own interval, is reported (``combinations``): the data cannot tell
-   one effect from two, and the one's value holds only if it acts alone.
+   differ most; and the library's lab test). Where one effect was added within the noise, it is refitted
+   nearer the scene's own value with each other candidate on top (interpolated, no runs): a pair whose BIC is not
+   strongly worse, the added effect's value outside its own interval, is reported (``combinations``, the value
+   nearest the scene's own that still fits): the data cannot tell one effect from two, and the one's value
+   holds only if it acts alone.
 6. **Cost.** Baseline, replicates and sensitivity levels depend only on the scene, the design and the
    library: they are cached (:class:`~warpdem.calibration.runs.RunCache`) and reused across data sets.
 """
@@ -1122,37 +1123,46 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         return fitted
 
     def fitting_as_well(entry: dict) -> list:
-        """Two effects that explain the data as well as the one added (``entry``, a fitted candidate): the added
-        effect at :data:`COMBINATION_GRID` values from the scene's own to its fitted one (its fit's response), each
-        other candidate's library pattern on top of it, fitted with the free parameters (interpolated, no runs). A
-        pair is reported where its BIC is not strongly worse than the one effect's (ΔBIC < ``bic_margin``,
-        both interpolated), the added effect's value in it lies outside its own interval, and the other's is not
-        its scene value: the data then cannot tell one effect from two, and the one's value is conditional."""
+        """Two effects that explain the data as well as the one added (``entry``, a fitted candidate, its model
+        within the noise): the added effect A at :data:`COMBINATION_GRID` values between the scene's own and its
+        fitted one (both excluded; its fit's response), each other candidate B's library pattern on top of it,
+        fitted with the free parameters (interpolated, no runs). For each B, of A's values outside A's own interval
+        where the pair's BIC is not strongly worse than A alone's (ΔBIC < ``bic_margin``, both interpolated) and B
+        acts (not at its scene value), the one nearest the scene's own is reported: how far the data let A fall if
+        B acts too. A pair whose switches cannot hold in one scene (rate and capillary: each zeroes the other's
+        part) is not tried."""
         effect = next(e for e in candidates if e.name == entry["effect"])
         response = entry["_response"]
         lo, hi = entry["interval"]
-        theta1, chi2_1, dev1, _ = problem.best(response, response.bounds)
+        _, chi2_1, dev1, _ = problem.best(response, response.bounds)
+        switch_a = dict(effect.switch)
+        values = np.linspace(effect.off, entry["value"], COMBINATION_GRID + 2)[1:-1]
+        values = [float(v) for v in values if not (lo <= v <= hi)]
         found = []
         for other in candidates:
             if other.name == effect.name or other.name not in responses:
                 continue
-            best = None
-            for theta_a in np.linspace(effect.off, entry["value"], COMBINATION_GRID)[:-1]:
-                pred_a, var_a = response.at(float(theta_a))
+            switch_b = dict(other.switch)
+            if (effect.parameter in switch_b or other.parameter in switch_a
+                    or any(switch_b[k] != v for k, v in switch_a.items() if k in switch_b)):
+                continue
+            passing = []
+            for theta_a in values:
+                pred_a, var_a = response.at(theta_a)
                 on_top = on_model(other, pred_a, var_a)
-                theta_b, chi2_b, dev_b, _ = problem.best(on_top, on_top.bounds)
-                if best is None or dev_b < best[2]:
-                    best = (float(theta_a), theta_b, dev_b, chi2_b)
-            theta_a, theta_b, dev2, chi2_2 = best
-            delta_bic = dev2 - dev1 + math.log(N)
-            moved = not (lo <= theta_a <= hi)
-            acting = abs(theta_b - other.off) > optimum_tolerance(other, theta_b)
-            if delta_bic < bic_margin and moved and acting:
-                found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
-                              "values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
-                              "single_value": entry["value"], "single_interval": [lo, hi], "single_chi2": chi2_1,
-                              "delta_bic": delta_bic, "stage": "interpolated",
-                              "separates_by": other.separates_by or "a test the two act on differently"})
+                theta_b, chi2_2, dev2, _ = problem.best(on_top, on_top.bounds)
+                delta_bic = dev2 - dev1 + math.log(N)
+                if delta_bic < bic_margin and abs(theta_b - other.off) > optimum_tolerance(other, theta_b):
+                    passing.append((abs(theta_a - effect.off), theta_a, theta_b, chi2_2, delta_bic))
+            if not passing:
+                continue
+            _, theta_a, theta_b, chi2_2, delta_bic = min(passing)
+            found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
+                          "values": {effect.name: theta_a, other.name: theta_b}, "chi2_interpolated": chi2_2,
+                          "single_value": entry["value"], "single_interval": [lo, hi],
+                          "single_chi2_interpolated": chi2_1, "delta_bic": delta_bic, "stage": "interpolated",
+                          "separates_by": "; ".join(x for x in (effect.separates_by, other.separates_by) if x)
+                          or "a test the two act on differently"})
         found.sort(key=lambda c: c["delta_bic"])
         return found
 
@@ -1202,18 +1212,18 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     else:
         verdict = "unexplained"
     combinations = []
-    if len(added) == 1:
+    if len(added) == 1 and final_consistent:
         combinations = fitting_as_well(next(f for f in fits_report if f["effect"] == added[0][0].name
                                             and f["value"] == added[0][1]))
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
             notes.append(
-                f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} "
-                f"{c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} (interpolated: "
-                f"chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g}, ΔBIC {c['delta_bic']:+.1f}, not strongly "
-                f"worse): the data cannot tell the one effect from the two, and {a}'s value holds only if it acts "
-                f"alone (its interval {c['single_interval'][0]:.4g} .. {c['single_interval'][1]:.4g} leaves the "
-                f"combination's value out); to tell: {c['separates_by']}")
+                f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} as far "
+                f"as {c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
+                f"(interpolated: chi2 {c['chi2_interpolated']:.4g} against {c['single_chi2_interpolated']:.4g} "
+                f"alone, ΔBIC {c['delta_bic']:+.1f}, not strongly worse): the data cannot tell the one effect from "
+                f"the two, and {a}'s value holds only if it acts alone (its interval {c['single_interval'][0]:.4g} "
+                f".. {c['single_interval'][1]:.4g} leaves that value out); to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)
