@@ -114,6 +114,12 @@ blade data made with a rate effect, rolling resistance fitted to chi2 9.0 and th
 dof, patterns at cosine 0.95: 2026-12-22)."""
 
 
+COMBINATION_SHIFT = 0.1
+"""A pair (``combinations``) is reported only where it moves the added effect by at least this share of its change
+from the scene's own value, and by at least its interval's whole width (about two standard uncertainties): less is
+the ordinary correlation of two parameters, not another explanation (on the CI blade's engine-made single-effect
+data the pairs moved rolling resistance and cohesion by 8 %, 2026-12-25)."""
+
 COMBINATION_GRID = 11
 """Values of the added effect, from the scene's own to its fitted value, at which every other candidate is fitted on
 top of it (interpolated, no runs) to find two effects that explain the data as well as the one (:func:`calibrate`,
@@ -1129,8 +1135,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitted with the free parameters (interpolated, no runs). For each B, of A's values outside A's own interval
         where the pair's BIC is not strongly worse than A alone's (ΔBIC < ``bic_margin``, both interpolated) and B
         acts (not at its scene value), the one nearest the scene's own is reported: how far the data let A fall if
-        B acts too. A pair whose switches cannot hold in one scene (rate and capillary: each zeroes the other's
-        part) is not tried."""
+        B acts too, where that is material (:data:`COMBINATION_SHIFT`). A pair whose switches cannot hold in one
+        scene (rate and capillary: each zeroes the other's part) is not tried."""
         effect = next(e for e in candidates if e.name == entry["effect"])
         response = entry["_response"]
         lo, hi = entry["interval"]
@@ -1157,6 +1163,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if not passing:
                 continue
             _, theta_a, theta_b, chi2_2, delta_bic = min(passing)
+            shift = abs(theta_a - entry["value"])
+            if shift < max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo):
+                continue  # the two parameters' ordinary correlation, not another explanation
             found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
                           "values": {effect.name: theta_a, other.name: theta_b}, "chi2_interpolated": chi2_2,
                           "single_value": entry["value"], "single_interval": [lo, hi],
