@@ -676,8 +676,8 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     rolling friction does, over every condition, and leaves the vertical force alone (the issue: "draught and
     vertical force separate effects that draught alone cannot"). Data made with rolling friction 0.173 that measure
     the draught alone: either effect fits them to the noise, so the loop must add one, report the two
-    indistinguishable and name the vertical force as what separates them, and report that the one added at a
-    smaller value with the other on top fits as well. The references: the twin's construction (its draught pattern
+    indistinguishable and name the vertical force as what separates them; a pair of the two found by interpolation
+    is checked with real runs before it is reported. The references: the twin's construction (its draught pattern
     is the rolling one, cosine 1) and the vertical force it leaves unchanged."""
     result = _analytic_loop(tmp_path, monkeypatch, 0.173, twin=True, quantities=("draught",))
     assert result.verdict == "effect_added", (result.verdict, result.ranking[:3])
@@ -687,14 +687,13 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     assert pair is not None, result.indistinguishable
     assert pair["pattern_cosine"] > 0.99, pair
     assert (pair["separating_measurement"] or "").startswith("measure vertical"), pair
-    # and, by the draught alone, the chosen one at a smaller value with the other on top fits as well (exactly, by
-    # construction: any mu_r^2 + (mu - 0.5)^2 of the same sum): reported as two effects that fit as well
-    combo = next((c for c in result.combinations if set(c["effects"]) == {"rolling_resistance", "soil_friction"}),
-                 None)
-    assert combo is not None, (result.combinations, result.notes)
-    chosen = result.chosen_effect
-    assert combo["effects"][0] == chosen and combo["values"][chosen] < combo["single_value"], combo
-    assert any("cannot tell the one effect from the two" in n for n in result.notes), result.notes
+    # by the draught alone the chosen one nearer its scene value with the other on top fits as well, by
+    # construction (any mu_r^2 + (mu - 0.5)^2 of the same sum), and the interpolation finds such a pair; but the
+    # other's library levels (0.5, 0.75, ...) interpolate its quadratic response piecewise-linearly, so the pair's
+    # real runs miss the data (known to 0.2 %): checked with real runs, it is not reported, and the note says so
+    checked = [n for n in result.notes if "interpolated, it fits as well as" in n and "its real runs do not" in n]
+    assert checked, result.notes
+    assert not any("soil_friction" in c["effects"] for c in result.combinations), result.combinations
     # with the vertical force measured too, the same data name rolling friction, and the two are told apart
     both = _analytic_loop(tmp_path / "both", monkeypatch, 0.173, twin=True)
     assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]

@@ -1222,15 +1222,38 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         verdict = "unexplained"
     combinations = []
     if len(added) == 1 and final_consistent:
-        combinations = fitting_as_well(next(f for f in fits_report if f["effect"] == added[0][0].name
-                                            and f["value"] == added[0][1]))
+        single = next(f for f in fits_report if f["effect"] == added[0][0].name and f["value"] == added[0][1])
+        for c in fitting_as_well(single):
+            # the interpolation adds the two patterns as if the effects were independent: a pair is kept only if a
+            # real run set at it fits as well too (the free parameters at the one effect's fit)
+            (a, b), values = c["effects"], c["values"]
+            pair = [(next(e for e in candidates if e.name == n), values[n]) for n in (a, b)]
+            try:
+                pred, var = mean_var(simulate({**settings_of(scene, pair), **free_settings(single["_fit"].delta)},
+                                              f"combination-{a}-{b}"))
+            except RunFailed as exc:
+                notes.append(f"{a} {values[a]:.4g} with {b} {values[b]:.4g} (interpolated to fit as well as {a} "
+                             f"alone): runs failed ({str(exc)[:300]}); not reported")
+                continue
+            chi2_real, dev_real = problem.chi2(pred, var)
+            c["chi2"], c["single_chi2"] = chi2_real, single["chi2"]
+            c["delta_bic_real"] = dev_real - single["_fit"].deviance + math.log(N)
+            if c["delta_bic_real"] < bic_margin:
+                c["stage"] = "fitted"
+                combinations.append(c)
+            else:
+                notes.append(f"{a} {values[a]:.4g} with {b} {values[b]:.4g}: interpolated, it fits as well as {a} "
+                             f"{single['value']:.4g} alone (ΔBIC {c['delta_bic']:+.1f}), but its real runs do not "
+                             f"(chi2 {chi2_real:.4g} against {single['chi2']:.4g}, ΔBIC {c['delta_bic_real']:+.1f}): "
+                             "the two effects do not add as their library patterns do; whether another pair of them "
+                             "fits as well is not known from these runs")
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
             notes.append(
                 f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} as far "
                 f"as {c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
-                f"(interpolated: chi2 {c['chi2_interpolated']:.4g} against {c['single_chi2_interpolated']:.4g} "
-                f"alone, ΔBIC {c['delta_bic']:+.1f}, not strongly worse): the data cannot tell the one effect from "
+                f"(real runs at that pair: chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g} alone, ΔBIC "
+                f"{c['delta_bic_real']:+.1f}, not strongly worse): the data cannot tell the one effect from "
                 f"the two, and {a}'s value holds only if it acts alone (its interval {c['single_interval'][0]:.4g} "
                 f".. {c['single_interval'][1]:.4g} leaves that value out); to tell: {c['separates_by']}")
     consistent_ranges = []

@@ -165,20 +165,20 @@ def _markdown(r: dict, pngs: list) -> str:
                          + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
     if r.get("combinations"):
         lines += ["", "## Two effects that fit as well", "",
-                  "The added effect nearer the scene's own value with another candidate on top (interpolated from "
-                  "the library's runs, the free parameters refitted) fits the data as well: the data cannot tell the "
+                  "The added effect nearer the scene's own value with another candidate on top (found by "
+                  "interpolating the library's runs, then run) fits the data as well: the data cannot tell the "
                   "one from the two, and the added effect's value holds only if it acts alone. \"In the pair\": "
                   "the value nearest the scene's own that still fits (ΔBIC of the pair against the one below the "
                   "BIC margin).", "",
-                  "| added effect (alone) | in the pair | other effect | interpolated χ² alone → pair "
+                  "| added effect (alone) | in the pair | other effect | χ² alone → pair (real runs) "
                   "| ΔBIC of the pair | to tell |",
                   "|---|---|---|---|---|---|"]
         for c in r["combinations"]:
             a, b = c["effects"]
             ua, ub = ("" if u == "-" else f" {u}" for u in c["units"])
             lines.append(f"| {a} {_fmt(c['single_value'], 4)}{ua} | {_fmt(c['values'][a], 4)}{ua} | {b} "
-                         f"{_fmt(c['values'][b], 4)}{ub} | {_fmt(c['single_chi2_interpolated'])} → "
-                         f"{_fmt(c['chi2_interpolated'])} | {_fmt(c['delta_bic'])} | {c['separates_by']} |")
+                         f"{_fmt(c['values'][b], 4)}{ub} | {_fmt(c['single_chi2'])} → "
+                         f"{_fmt(c['chi2'])} | {_fmt(c['delta_bic_real'])} | {c['separates_by']} |")
     ranges = r.get("consistent_ranges") or []
     if ranges:
         lines += ["", "## What the data leave open", "",
