@@ -1253,7 +1253,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} as far "
                 f"as {c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
                 f"(real runs at that pair: chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g} alone, ΔBIC "
-                f"{c['delta_bic_real']:+.1f}, not strongly worse): the data cannot tell the one effect from "
+                f"{c['delta_bic_real']:+.1f}: "
+                + ("better by strong evidence, not added because the one effect already fits within the noise"
+                   if c["delta_bic_real"] <= -bic_margin else "not strongly worse")
+                + f"): the data cannot tell the one effect from "
                 f"the two, and {a}'s value holds only if it acts alone (its interval {c['single_interval'][0]:.4g} "
                 f".. {c['single_interval'][1]:.4g} leaves that value out); to tell: {c['separates_by']}")
     consistent_ranges = []
