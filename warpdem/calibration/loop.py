@@ -60,10 +60,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    ``indistinguishable``: named, with the
    measurement that would separate them (the simulated quantity, not measured here, whose predictions
    differ most; and the library's lab test). Where one effect was added within the noise, it is refitted
-   nearer the scene's own value with each other candidate on top (interpolated, no runs): a pair whose BIC is not
-   strongly worse, the added effect's value outside its own interval, is reported (``combinations``, the value
-   nearest the scene's own that still fits): the data cannot tell one effect from two, and the one's value
-   holds only if it acts alone.
+   nearer the scene's own value with each other candidate on top (interpolated): a pair whose BIC is not strongly
+   worse, the added effect's value materially outside its own interval, is run, and reported (``combinations``)
+   only if its real runs fit as well: the data cannot tell one effect from two, and the one's value holds only
+   if it acts alone.
 6. **Cost.** Baseline, replicates and sensitivity levels depend only on the scene, the design and the
    library: they are cached (:class:`~warpdem.calibration.runs.RunCache`) and reused across data sets.
 """
@@ -470,8 +470,8 @@ FREE_MIN_GAIN = 1.0
 promises about p on average, so a smaller promise would chase the noise)."""
 
 
-def _free_null_model(problem: _Problem, simulate, mean_var, free: tuple, free_values: dict, steps: dict,
-                     chi2_before: float, y_base: np.ndarray, v_base: np.ndarray, notes: list) -> tuple:
+def _free_null_model(problem: _Problem, simulate, mean_var, free: tuple, free_values: dict, free_settings,
+                     steps: dict, chi2_before: float, y_base: np.ndarray, v_base: np.ndarray, notes: list) -> tuple:
     """The null model with the free parameters refitted (step 2): (their step from the scene's values [parameter
     units], its prediction and variance (C, Q)), always a point that ran. A Gauss–Newton iteration on real run sets:
     each step is the linear least-squares step from the last point that ran, simulated; where it made the fit worse
@@ -506,7 +506,7 @@ def _free_null_model(problem: _Problem, simulate, mean_var, free: tuple, free_va
             stage = "null-free-fit" + ("" if iteration == 1 else f"-{iteration}") + ("-half" if fraction < 1 else "")
             what = f"step {iteration}{' (half)' if fraction < 1 else ''} ({moves(delta_at, delta)})"
             try:
-                pred, var = mean_var(simulate({p: free_values[p] + float(d) for p, d in zip(free, delta)}, stage))
+                pred, var = mean_var(simulate(free_settings(delta), stage))
             except RunFailed as exc:
                 notes.append(f"the free parameters' {what}: runs failed ({str(exc)[:300]})")
                 events.append(f"{what} could not be run")
@@ -816,8 +816,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     null_delta = problem.fit_free(y_base, v_base)[0]
     null_pred, null_var = y_base, v_base
     if len(free):
-        null_delta, null_pred, null_var = _free_null_model(problem, simulate, mean_var, free, free_values, steps,
-                                                           chi2_before, y_base, v_base, notes)
+        null_delta, null_pred, null_var = _free_null_model(problem, simulate, mean_var, free, free_values,
+                                                           free_settings, steps, chi2_before, y_base, v_base, notes)
     chi2_null, dev_null = problem.chi2(null_pred, null_var)
     dof_null = N - len(free)
     bic_null = dev_null + len(free) * math.log(N)
