@@ -50,7 +50,11 @@ def _data(cache, effects=None, settings=None, seed=0):
 def _loop(data, cache, out, fit_top=1, **options):
     # the leading candidate is fitted with real runs, and every other whose interpolated ΔBIC is within the BIC
     # margin of it (the default fits three; 2026-12-24 every verdict below but the pair's had its answer first in
-    # the interpolated ranking, its values the same to four digits as with two fitted)
+    # the interpolated ranking, its values the same to four digits as with two fitted). No pairs of effects are
+    # sought (combination_levels 0): they come after the verdict and values asserted here, and their search costs
+    # up to 18 run sets a pair; it is tested on an analytic stand-in (tests/test_calibration_parts.py) and measured
+    # on these data sets and LIGGGHTS' in tools/BENCHMARKS.md
+    options.setdefault("combination_levels", 0)
     return calibrate(data, blade_scene(), out, replicates=3, workers=WORKERS, cache=cache, fit_top=fit_top, **options)
 
 
@@ -145,10 +149,13 @@ def test_command_line_report(cache, tmp_path):
     data = write_measured(tmp_path / "data.csv", _data(cache, {"rolling_resistance": 0.18}, seed=0))
     out = tmp_path / "cal"
     code = main(["calibrate", "--measured", str(data), "--scene", str(scene_path), "-o", str(out),
-                 "--replicates", "3", "--fit-top", "1", "--workers", str(WORKERS), "--cache", str(cache)])
+                 "--replicates", "3", "--fit-top", "1", "--workers", str(WORKERS), "--cache", str(cache),
+                 "--combination-levels", "0"])
     assert code == 0
     report = json.loads((out / "report.json").read_text())
     assert report["verdict"] == "effect_added" and report["chosen_effect"] == "rolling_resistance"
+    # no pair sought (the option reached the loop: on these data the default runs the pair the interpolation finds)
+    assert report["combinations"] == [] and not any(" with " in n and "as well as" in n for n in report["notes"])
     assert math.isfinite(report["wall_s"]) and report["runs"] > 0
     assert main(["calibrate", "--measured", str(data), "--scene", str(scene_path), "-o", str(out)]) == 2  # exists
     from warpdem.scene.usd_read import load_scene

@@ -676,9 +676,10 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     rolling friction does, over every condition, and leaves the vertical force alone (the issue: "draught and
     vertical force separate effects that draught alone cannot"). Data made with rolling friction 0.173 that measure
     the draught alone: either effect fits them to the noise, so the loop must add one, report the two
-    indistinguishable and name the vertical force as what separates them; a pair of the two found by interpolation
-    is checked with real runs before it is reported. The references: the twin's construction (its draught pattern
-    is the rolling one, cosine 1) and the vertical force it leaves unchanged."""
+    indistinguishable and name the vertical force as what separates them, and report that the two together fit as
+    well, with real runs on the line of pairs that do. The references: the twin's construction (its draught pattern
+    is the rolling one, cosine 1; the pairs of the same mu_r^2 + (mu - 0.5)^2) and the vertical force it leaves
+    unchanged."""
     result = _analytic_loop(tmp_path, monkeypatch, 0.173, twin=True, quantities=("draught",))
     assert result.verdict == "effect_added", (result.verdict, result.ranking[:3])
     assert result.chosen_effect in ("rolling_resistance", "soil_friction"), result.ranking[:3]
@@ -688,12 +689,26 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     assert pair["pattern_cosine"] > 0.99, pair
     assert (pair["separating_measurement"] or "").startswith("measure vertical"), pair
     # by the draught alone the chosen one nearer its scene value with the other on top fits as well, by
-    # construction (any mu_r^2 + (mu - 0.5)^2 of the same sum), and the interpolation finds such a pair; but the
-    # other's library levels (0.5, 0.75, ...) interpolate its quadratic response piecewise-linearly, so the pair's
-    # real runs miss the data (known to 0.2 %): checked with real runs, it is not reported, and the note says so
-    checked = [n for n in result.notes if "interpolated, it fits as well as" in n and "its real runs do not" in n]
-    assert checked, result.notes
-    assert not any("soil_friction" in c["effects"] for c in result.combinations), result.combinations
+    # construction: any mu_r^2 + (mu - 0.5)^2 = 0.173^2. The interpolation finds such a pair, but the other's library
+    # levels (0.5, 0.75, ...) interpolate its quadratic response piecewise-linearly, so the pair's own run set misses
+    # the data (known to 0.2 %); fitted with real runs at that value, and run again at the one effect's value halved
+    # (the other's value there from its library change on the one alone), the pairs must land on the line.
+    # Tolerance 7e-4 in s = mu_r^2 + (mu - 0.5)^2: 3.5 standard errors from 8 draughts at 0.2 % (d ln F / d s =
+    # 4 / (1 + 4 * 0.173^2) = 3.57)
+    first = next(c for c in result.combinations if set(c["effects"]) == {"rolling_resistance", "soil_friction"})
+    one = first["effects"][0]
+    off = {"rolling_resistance": 0.0, "soil_friction": 0.5}[one]  # the scene's value of the one effect
+    assert first["tried"][0]["how"] == "interpolated" and not first["tried"][0]["fits"], first["tried"]
+    fitting = [row for row in first["tried"] if row["fits"]]
+    assert first["tried"][1]["how"] == "fitted" and len(fitting) >= 2, first["tried"]
+    for row in fitting:
+        mu_r, mu = row["values"]["rolling_resistance"], row["values"]["soil_friction"]
+        assert mu_r ** 2 + (mu - 0.5) ** 2 == pytest.approx(0.173 ** 2, abs=7e-4), row
+        # a material shift of the one effect (loop.COMBINATION_SHIFT of its change from the scene's value at least)
+        assert abs(row["values"][one] - first["single_value"]) >= 0.1 * abs(first["single_value"] - off), row
+    assert abs(first["values"][one] - off) == min(abs(row["values"][one] - off) for row in fitting), first
+    assert len({(row["values"][one], row["values"][first["effects"][1]]) for row in first["tried"]}) == len(
+        first["tried"]), first["tried"]  # no pair judged twice
     # with the vertical force measured too, the same data name rolling friction, and the two are told apart
     both = _analytic_loop(tmp_path / "both", monkeypatch, 0.173, twin=True)
     assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]
@@ -911,6 +926,32 @@ def test_the_command_line_passes_the_common_offset_option_on(tmp_path, monkeypat
     code = main(["calibrate", "--measured", str(tmp_path / "data.csv"), "--scene", str(tmp_path / "s.usda"), "-o",
                  str(tmp_path / "out"), *flag])
     assert code != 0 and seen["common_offset"] is bool(flag), seen
+
+
+@pytest.mark.parametrize("levels", [None, "0", "2", "-1"])
+def test_the_command_line_passes_the_combination_levels_on(tmp_path, monkeypatch, capsys, levels):
+    """`warpdem calibrate --combination-levels N` reaches calibrate(combination_levels=N); without it calibrate's own
+    default (loop.COMBINATION_LEVELS) holds; a negative N is refused, naming the option, before calibrate is called.
+    calibrate itself is replaced: only the wiring."""
+    from warpdem.calibration import loop
+    from warpdem.cli import main
+
+    seen = {}
+
+    def fake(*args, **kwargs):
+        seen.update(kwargs, called=True)
+        raise loop.CalibrationError("stop here")
+
+    monkeypatch.setattr(loop, "calibrate", fake)
+    code = main(["calibrate", "--measured", str(tmp_path / "data.csv"), "--scene", str(tmp_path / "s.usda"), "-o",
+                 str(tmp_path / "out"), *([] if levels is None else ["--combination-levels", levels])])
+    assert code != 0
+    if levels == "-1":
+        assert "called" not in seen and "--combination-levels -1" in capsys.readouterr().err
+    elif levels is None:
+        assert seen["called"] and "combination_levels" not in seen, seen
+    else:
+        assert seen["combination_levels"] == int(levels), seen
 
 
 def test_triaxial_measured_data_and_their_errors(tmp_path):

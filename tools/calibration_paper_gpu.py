@@ -2,6 +2,7 @@
 
     python tools/calibration_paper_gpu.py --cache /tmp/paper_cache -o /tmp/paper_out \\
         --effect rolling_resistance=0.18 [--effect tool_friction=0.75 ...] [--device cuda:0]
+        --effect rolling_resistance=0.15+cohesion=8e5      (two effects in one data set)
 
 The scene and design are :mod:`warpdem.bench.blade_paper` (about 30,000 spheres, 2 depths x 2 rakes x 2 speeds,
 draught and vertical force). Each ``--effect NAME=VALUE`` is one engine-made data set (that effect switched on,
@@ -61,10 +62,18 @@ def main(argv=None) -> int:
         if text in done:  # made by an earlier call with this output folder (a device call's limit cut the list)
             print(f"== {text}: in {summary_path} already (a fresh -o makes it again)", flush=True)
             continue
-        name, _, value = text.partition("=")
-        effects = {} if name == "none" else {name: float(value)}
-        if name != "none" and name not in paths:
-            parser.error(f"--effect {text}: the library of this scene has {', '.join(paths)}")
+        effects = {}
+        for part in text.split("+"):  # several effects at once: NAME=VALUE+NAME=VALUE
+            name, _, value = part.partition("=")
+            if name == "none":
+                continue
+            if name not in paths:
+                parser.error(f"--effect {text}: the library of this scene has {', '.join(paths)}")
+            try:
+                effects[name] = float(value)
+            except ValueError:
+                parser.error(f"--effect {text}: '{value}' is not a number (NAME=VALUE)")
+        name = "+".join(effects) or "none"
         start = time.perf_counter()
         data = engine_made_data(scene, full_design(PAPER_DESIGN), args.cache, effects=effects,
                                 relative_noise=args.noise, realisations=2, seed=0, device=args.device,
@@ -76,12 +85,15 @@ def main(argv=None) -> int:
         report = json.loads((out / name / "report.json").read_text())
         row = {"data": text, "verdict": result.verdict, "chosen_effect": result.chosen_effect,
                "parameters": {p: v["value"] for p, v in result.parameters.items()},
-               "generated": {paths[name]: float(value)} if effects else {},
+               "generated": {paths[n]: v for n, v in effects.items()},
                "chi2_null": result.design.get("chi2_null"), "dof_null": result.design.get("dof_null"),
                "chi2_final": result.design.get("chi2_final"), "dof_final": result.design.get("dof_final"),
                "indistinguishable": [i["effects"] for i in result.indistinguishable],
                "ranking": [{k: r.get(k) for k in ("effect", "value", "delta_bic", "stage", "pinned")}
                            for r in result.ranking[:5]],
+               "effects_added": result.effects_added,
+               "combinations": [{k: c.get(k) for k in ("effects", "values", "chi2", "single_chi2", "delta_bic_real",
+                                                       "tried")} for c in result.combinations],
                "runs": report["runs"], "loop_wall_s": report["wall_s"], "data_wall_s": round(data_s, 1),
                "device": args.device, "card": wp.get_device(args.device).name}
         summary.append(row)

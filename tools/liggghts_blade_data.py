@@ -200,6 +200,9 @@ def calibrate_data(out: Path, cache: Path, workers: int, recheck: bool, declared
                       "chi2_final": result.design["chi2_final"], "dof_final": result.design["dof_final"],
                       "indistinguishable": [i["effects"] for i in result.indistinguishable],
                       "ranking": [(r["effect"], round(r["delta_bic"], 1)) for r in result.ranking[:4]],
+                      "combinations": [{k: c.get(k) for k in ("effects", "values", "chi2", "single_chi2",
+                                                               "delta_bic_real", "stopped")}
+                                       for c in result.combinations],
                       "runs": result.runs, "runs_made": result.runs_made,
                       "wall_s": round(time.perf_counter() - start, 1)}))
 

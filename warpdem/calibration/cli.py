@@ -29,6 +29,10 @@ def add_parser(sub) -> None:
     p.add_argument("--fit-top", type=int, default=3, metavar="N",
                    help="candidates fitted with real runs: the N leading ones by their interpolated ΔBIC, and every "
                         "other within the BIC margin of the best (default 3; fewer cost fewer runs)")
+    p.add_argument("--combination-levels", type=int, default=None, metavar="N",
+                   help="values of the added effect at which each pair of effects found to fit as well as the one "
+                        "is run (default 3: the pair's, then half way nearer the scene's value while a pair fits; "
+                        "0: no pairs sought)")
     p.add_argument("--common-offset", action="store_true",
                    help="take the replicate beds' offset common to every condition into chi2, the BIC and the "
                         "intervals (off by default: measured worse on the CI blade's data; docs/calibration.md)")
@@ -71,13 +75,19 @@ def _calibrate(args) -> int:
     from .loop import CalibrationError
     from .runs import RunBroken, RunFailed, WorkerDied
 
+    levels = {}
+    if args.combination_levels is not None:
+        if args.combination_levels < 0:
+            raise SceneError([f"--combination-levels {args.combination_levels}: give 0 (no pairs sought) or more"],
+                             source="warpdem calibrate")
+        levels["combination_levels"] = args.combination_levels
     try:
         result = calibrate(args.measured, args.scene, args.output, effects=args.effects, free=free,
                            settings=settings, window=window,
                            replicates=args.replicates, fit_top=args.fit_top, device=args.device, workers=args.workers,
                            scheduler=args.scheduler, cache=args.cache, overwrite=args.overwrite,
                            recheck_outliers=args.recheck_outliers, common_offset=args.common_offset,
-                           progress=progress)
+                           progress=progress, **levels)
     except (CalibrationError, EffectError) as exc:
         raise SceneError([str(exc)], source="warpdem calibrate") from None
     except (RunFailed, RunBroken, WorkerDied) as exc:

@@ -61,9 +61,10 @@ The procedure (deterministic; docs/calibration.md gives the reasoning and the fo
    measurement that would separate them (the simulated quantity, not measured here, whose predictions
    differ most; and the library's lab test). Where one effect was added within the noise, it is refitted
    nearer the scene's own value with each other candidate on top (interpolated): a pair whose BIC is not strongly
-   worse, the added effect's value materially outside its own interval, is run, and reported (``combinations``)
-   only if its real runs fit as well: the data cannot tell one effect from two, and the one's value holds only
-   if it acts alone.
+   worse, the added effect's value materially outside its own interval, is then searched with real runs (the
+   other effect fitted on top of the added one held there, and half way nearer its scene value while a pair
+   fits: the two effects' patterns need not add) and reported (``combinations``) where a pair's real runs fit as
+   well: the data cannot tell one effect from two, and the one's value holds only if it acts alone.
 6. **Cost.** Baseline, replicates and sensitivity levels depend only on the scene, the design and the
    library: they are cached (:class:`~warpdem.calibration.runs.RunCache`) and reused across data sets.
 """
@@ -124,6 +125,13 @@ COMBINATION_GRID = 11
 """Values of the added effect, from the scene's own to its fitted value, at which every other candidate is fitted on
 top of it (interpolated, no runs) to find two effects that explain the data as well as the one (:func:`calibrate`,
 ``combinations``)."""
+
+
+COMBINATION_LEVELS = 3
+"""Values of the added effect at which :func:`calibrate` runs each pair it finds (``combinations``; its
+``combination_levels``): the interpolated pair's, then half way nearer the scene's value while a pair still fits,
+the other effect run at its interpolated value there and, where that misses (the effects interact: their patterns
+do not add), fitted with real runs."""
 
 
 SMOOTH_SCATTER = 4.0
@@ -610,7 +618,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
               scheduler: str | None = None, client=None, cache=None, alpha: float = 0.01, bic_margin: float = 6.0,
               loo_ratio: float = 0.9, separation: float = 3.0, max_evaluations: int = 3, fit_top: int = 3,
               second_effect: bool = True, overwrite: bool = False, plots: bool = True, recheck_outliers: bool = True,
-              common_offset: bool = False, progress=None) -> Calibration:
+              common_offset: bool = False, combination_levels: int = COMBINATION_LEVELS,
+              progress=None) -> Calibration:
     """Calibrate ``scene`` against ``measured`` data and write the report into ``out``.
 
     Args:
@@ -650,6 +659,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             each quantity's covariance, :class:`_Problem`); off by default: on the CI blade's eight data sets it made
             the recoveries worse (one effect named wrongly; tools/BENCHMARKS.md 2026-12-24 evening). Reported either
             way (``noise``).
+        combination_levels: Values of the added effect at which each pair that fits as well as the one is run
+            (:data:`COMBINATION_LEVELS`; 1: the interpolated pair's value alone; 0: no pairs sought).
         progress: Called with a line of text per stage (default: nothing).
     """
     from ..scene.usd_read import load_scene
@@ -1167,12 +1178,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if shift < max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo):
                 continue  # the two parameters' ordinary correlation, not another explanation
             found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
-                          "values": {effect.name: theta_a, other.name: theta_b}, "chi2_interpolated": chi2_2,
-                          "single_value": entry["value"], "single_interval": [lo, hi],
-                          "single_chi2_interpolated": chi2_1, "delta_bic": delta_bic, "stage": "interpolated",
+                          "interpolated_pair": {"values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
+                                                "single_chi2": chi2_1, "delta_bic": delta_bic},
+                          "single_value": entry["value"], "single_interval": [lo, hi], "stage": "interpolated",
                           "separates_by": "; ".join(x for x in (effect.separates_by, other.separates_by) if x)
                           or "a test the two act on differently"})
-        found.sort(key=lambda c: c["delta_bic"])
+        found.sort(key=lambda c: c["interpolated_pair"]["delta_bic"])
         return found
 
     added: list = []  # (effect, value)
@@ -1220,45 +1231,127 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         verdict = "nothing_to_add"
     else:
         verdict = "unexplained"
+    def pair_in_runs(single: dict, c: dict) -> dict | None:
+        """A pair the interpolation found (``c``, from :func:`fitting_as_well`) judged by real runs (the free
+        parameters at the added effect A's fit). At A's value in the interpolated pair, the pair is run at the other
+        effect B's interpolated value; where that misses (the interpolation adds the two patterns as if the effects
+        were independent), A alone is run there too and B fitted with real runs (:func:`fit_real`) on a response
+        straight between the two run sets and, beyond them, B's library change from either. While a pair fits, A
+        half way nearer its scene value and the same again (A alone run first, B's value its library change on
+        it), ``combination_levels`` values of A at most. A pair fits where its real χ² is within the BIC margin of
+        A alone's (ΔBIC < ``bic_margin``), B acts and A lies a material shift from its fit; the fitting pair with A
+        nearest its scene value is returned (``c`` updated: ``values``, ``chi2``, ``delta_bic_real``, every pair
+        run in ``tried``, why the search stopped in ``stopped``), else None and a note."""
+        (a, b) = c["effects"]
+        effect_a, effect_b = (next(e for e in candidates if e.name == n) for n in (a, b))
+        fit1, theta1 = single["_fit"], single["value"]
+        lo1, hi1 = single["interval"]
+        material = max(COMBINATION_SHIFT * abs(theta1 - effect_a.off), hi1 - lo1)
+        stage = f"combination-{a}-{b}"
+        library_b, off_b = responses[b], float(effect_b.off)
+        no_step = np.zeros(len(free))
+        tried = []
+
+        def judged(theta_a: float, theta_b: float, chi2: float, dev: float, how: str, delta) -> dict:
+            acts = abs(theta_b - off_b) > optimum_tolerance(effect_b, theta_b)
+            row = {"values": {a: float(theta_a), b: float(theta_b)}, "chi2": float(chi2),
+                   "delta_bic_real": float(dev - fit1.deviance + math.log(N)), "how": how,
+                   "free_values": free_settings(delta)}
+            row["fits"] = bool(row["delta_bic_real"] < bic_margin and acts and abs(theta_a - theta1) >= material)
+            tried.append(row)
+            return row
+
+        def run_set(pairs: list) -> tuple:
+            settings = {**settings_of(scene, pairs), **free_settings(fit1.delta)}
+            return (*mean_var(simulate(settings, stage)), settings)
+
+        theta_a, theta_b = c["interpolated_pair"]["values"][a], c["interpolated_pair"]["values"][b]
+        stopped = "levels"  # the levels ran out with a pair still fitting
+        for level in range(combination_levels):
+            alone = None
+            try:
+                if level:
+                    theta_a = effect_a.off + 0.5 * (theta_a - effect_a.off)
+                    alone = run_set([(effect_a, theta_a)])
+                    on_top = on_model(effect_b, alone[0], alone[1])
+                    guess = problem.best(on_top, on_top.bounds)[0]
+                    if abs(guess - off_b) > optimum_tolerance(effect_b, guess):  # else B's last value
+                        theta_b = guess
+                pred, var, settings = run_set([(effect_a, theta_a), (effect_b, theta_b)])
+                if judged(theta_a, theta_b, *problem.chi2(pred, var), "halved" if level else "interpolated",
+                          fit1.delta)["fits"]:
+                    continue
+                if alone is None:
+                    alone = run_set([(effect_a, theta_a)])
+            except RunFailed as exc:
+                notes.append(f"{a} {theta_a:.4g} with {b} {theta_b:.4g}: runs failed ({str(exc)[:300]})")
+                stopped = "runs failed"
+                break
+            # B's response at this value of A: straight between A alone and the pair, past either B's library change
+            # from its own value there (the optimum is searched again between runs of this very pair, never on a
+            # pattern the run set just contradicted)
+            alone_mean, alone_var, alone_settings = alone
+            side = math.copysign(1.0, theta_b - off_b)
+            points = {}
+            for v, (m, w) in library_b.points.items():
+                if side * (v - theta_b) > 0:  # past the pair's value
+                    ref_mean, ref_var = library_b.at(theta_b)
+                    points[v] = (pred + (m - ref_mean), np.maximum(var + (w - ref_var), 0.0))
+                elif side * (v - off_b) < 0:  # on the far side of B's own value
+                    ref_mean, ref_var = library_b.points[off_b]
+                    points[v] = (alone_mean + (m - ref_mean), np.maximum(alone_var + (w - ref_var), 0.0))
+            points[off_b], points[theta_b] = (alone_mean, alone_var), (pred, var)
+            response = _Response(effect_b, points, {off_b: (alone_mean, alone_var, no_step, alone_settings),
+                                                    theta_b: (pred, var, no_step, settings)},
+                                 levels_real=False, bounds=library_b.bounds, replicates=replicates)
+            fit = fit_real(effect_b, response, [(effect_a, theta_a)], fit1.delta, stage)
+            if fit.value in (off_b, theta_b):  # the fit stayed on a run set judged already (or on A alone)
+                stopped = "miss"
+                break
+            if not judged(theta_a, fit.value, fit.chi2, fit.deviance, "fitted", fit.delta)["fits"]:
+                stopped = "miss"
+                break
+        fitting = [row for row in tried if row["fits"]]
+        interpolated = c["interpolated_pair"]
+        if not fitting:
+            worse = any(row["delta_bic_real"] >= bic_margin for row in tried)
+            notes.append(f"{a} {interpolated['values'][a]:.4g} with {b} {interpolated['values'][b]:.4g}: interpolated, "
+                         f"it fits as well as {a} {single['value']:.4g} alone (ΔBIC {interpolated['delta_bic']:+.1f}), "
+                         "but no pair of the two run fits as well (" + ("; ".join(
+                             f"{row['values'][a]:.4g} with {row['values'][b]:.4g}, {row['how']}: chi2 "
+                             f"{row['chi2']:.4g}, ΔBIC {row['delta_bic_real']:+.1f}" for row in tried) or "none ran")
+                         + f"; {a} alone chi2 {single['chi2']:.4g})"
+                         + (": the two effects do not add as their library patterns do" if worse else ""))
+            return None
+        kept = min(fitting, key=lambda row: abs(row["values"][a] - effect_a.off))
+        c.update(values=kept["values"], chi2=kept["chi2"], single_chi2=single["chi2"],
+                 delta_bic_real=kept["delta_bic_real"], stage="fitted", found_by=kept["how"],
+                 free_values=kept["free_values"], tried=tried, stopped=stopped,
+                 levels=combination_levels)
+        return c
+
     combinations = []
-    if len(added) == 1 and final_consistent:
+    if len(added) == 1 and final_consistent and combination_levels > 0:
         single = next(f for f in fits_report if f["effect"] == added[0][0].name and f["value"] == added[0][1])
         for c in fitting_as_well(single):
-            # the interpolation adds the two patterns as if the effects were independent: a pair is kept only if a
-            # real run set at it fits as well too (the free parameters at the one effect's fit)
-            (a, b), values = c["effects"], c["values"]
-            pair = [(next(e for e in candidates if e.name == n), values[n]) for n in (a, b)]
-            try:
-                pred, var = mean_var(simulate({**settings_of(scene, pair), **free_settings(single["_fit"].delta)},
-                                              f"combination-{a}-{b}"))
-            except RunFailed as exc:
-                notes.append(f"{a} {values[a]:.4g} with {b} {values[b]:.4g} (interpolated to fit as well as {a} "
-                             f"alone): runs failed ({str(exc)[:300]}); not reported")
-                continue
-            chi2_real, dev_real = problem.chi2(pred, var)
-            c["chi2"], c["single_chi2"] = chi2_real, single["chi2"]
-            c["delta_bic_real"] = dev_real - single["_fit"].deviance + math.log(N)
-            if c["delta_bic_real"] < bic_margin:
-                c["stage"] = "fitted"
-                combinations.append(c)
-            else:
-                notes.append(f"{a} {values[a]:.4g} with {b} {values[b]:.4g}: interpolated, it fits as well as {a} "
-                             f"{single['value']:.4g} alone (ΔBIC {c['delta_bic']:+.1f}), but its real runs do not "
-                             f"(chi2 {chi2_real:.4g} against {single['chi2']:.4g}, ΔBIC {c['delta_bic_real']:+.1f}): "
-                             "the two effects do not add as their library patterns do; whether another pair of them "
-                             "fits as well is not known from these runs")
+            found = pair_in_runs(single, c)
+            if found is not None:
+                combinations.append(found)
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
             notes.append(
-                f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} as far "
-                f"as {c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
+                f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} "
+                + ("as far as " if c["stopped"] != "levels" else "")
+                + f"{c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
                 f"(real runs at that pair: chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g} alone, ΔBIC "
                 f"{c['delta_bic_real']:+.1f}: "
                 + ("better by strong evidence, not added because the one effect already fits within the noise"
                    if c["delta_bic_real"] <= -bic_margin else "not strongly worse")
                 + f"): the data cannot tell the one effect from "
                 f"the two, and {a}'s value holds only if it acts alone (its interval {c['single_interval'][0]:.4g} "
-                f".. {c['single_interval'][1]:.4g} leaves that value out); to tell: {c['separates_by']}")
+                f".. {c['single_interval'][1]:.4g} leaves that value out)"
+                + (f"; a pair still fitted at the search's last of {c['levels']} values of {a}, so {a} may fall further"
+                   if c["stopped"] == "levels" else "") + f"; to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)

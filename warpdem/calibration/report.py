@@ -165,20 +165,30 @@ def _markdown(r: dict, pngs: list) -> str:
                          + "; ".join(x for x in [i.get("separating_measurement")] + i["separating_test"] if x) + ".")
     if r.get("combinations"):
         lines += ["", "## Two effects that fit as well", "",
-                  "The added effect nearer the scene's own value with another candidate on top (found by "
-                  "interpolating the library's runs, then run) fits the data as well: the data cannot tell the "
-                  "one from the two, and the added effect's value holds only if it acts alone. \"In the pair\": "
-                  "the value nearest the scene's own that still fits (ΔBIC of the pair against the one below the "
-                  "BIC margin).", "",
+                  "The added effect nearer the scene's own value with another candidate on top fits the data as "
+                  "well (found by interpolating the library's runs; then run, and where its run set missed, the "
+                  "other effect fitted with real runs, at the added effect's value and again half way nearer the "
+                  "scene's): the data cannot tell the one from the two, and the added effect's value holds only if "
+                  "it acts alone. \"In the pair\": the value nearest the scene's own whose pair still fits (ΔBIC of "
+                  "the pair against the one below the BIC margin, real runs; marked \"or nearer\" where a pair still "
+                  "fitted at the search's last value); every pair run is listed below the table.", "",
                   "| added effect (alone) | in the pair | other effect | χ² alone → pair (real runs) "
                   "| ΔBIC of the pair | to tell |",
                   "|---|---|---|---|---|---|"]
         for c in r["combinations"]:
             a, b = c["effects"]
             ua, ub = ("" if u == "-" else f" {u}" for u in c["units"])
-            lines.append(f"| {a} {_fmt(c['single_value'], 4)}{ua} | {_fmt(c['values'][a], 4)}{ua} | {b} "
+            further = " (or nearer)" if c.get("stopped") == "levels" else ""
+            lines.append(f"| {a} {_fmt(c['single_value'], 4)}{ua} | {_fmt(c['values'][a], 4)}{ua}{further} | {b} "
                          f"{_fmt(c['values'][b], 4)}{ub} | {_fmt(c['single_chi2'])} → "
                          f"{_fmt(c['chi2'])} | {_fmt(c['delta_bic_real'])} | {c['separates_by']} |")
+        for c in r["combinations"]:
+            a, b = c["effects"]
+            lines.append("")
+            lines.append(f"Pairs of {a} and {b} run: " + "; ".join(
+                f"{_fmt(t['values'][a], 4)} with {_fmt(t['values'][b], 4)} ({t['how']}) χ² {_fmt(t['chi2'])}, "
+                f"ΔBIC {_fmt(t['delta_bic_real'])}{'' if t['fits'] else ', does not fit as well'}"
+                for t in c.get("tried") or []) + ".")
     ranges = r.get("consistent_ranges") or []
     if ranges:
         lines += ["", "## What the data leave open", "",
