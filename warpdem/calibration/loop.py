@@ -1146,8 +1146,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitted with the free parameters (interpolated, no runs). For each B, of A's values outside A's own interval
         where the pair's BIC is not strongly worse than A alone's (ΔBIC < ``bic_margin``, both interpolated) and B
         acts (not at its scene value), the one nearest the scene's own is reported: how far the data let A fall if
-        B acts too, where that is material (:data:`COMBINATION_SHIFT`). A pair whose switches cannot hold in one
-        scene (rate and capillary: each zeroes the other's part) is not tried."""
+        B acts too, where that is material (:data:`COMBINATION_SHIFT`). A B that passes nowhere but explains the
+        data strongly by itself (its own real fit's ΔBIC against the null model at most -``bic_margin``) is
+        reported too, at the material value of A where the pair's interpolated ΔBIC is least (``screen``
+        "closest"): where two effects interact their patterns do not add, and only runs can tell (LIGGGHTS-made
+        data with cdt rolling friction and SJKR cohesion: no pair passed the interpolation). A pair whose switches
+        cannot hold in one scene (rate and capillary: each zeroes the other's part) is not tried."""
         effect = next(e for e in candidates if e.name == entry["effect"])
         response = entry["_response"]
         lo, hi = entry["interval"]
@@ -1163,24 +1167,33 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if (effect.parameter in switch_b or other.parameter in switch_a
                     or any(switch_b[k] != v for k, v in switch_a.items() if k in switch_b)):
                 continue
-            passing = []
+            material = max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo)
+            passing, closest = [], []
             for theta_a in values:
                 pred_a, var_a = response.at(theta_a)
                 on_top = on_model(other, pred_a, var_a)
                 theta_b, chi2_2, dev2, _ = problem.best(on_top, on_top.bounds)
                 delta_bic = dev2 - dev1 + math.log(N)
-                if delta_bic < bic_margin and abs(theta_b - other.off) > optimum_tolerance(other, theta_b):
+                if abs(theta_b - other.off) <= optimum_tolerance(other, theta_b):
+                    continue  # B does not act there
+                if delta_bic < bic_margin:
                     passing.append((abs(theta_a - effect.off), theta_a, theta_b, chi2_2, delta_bic))
-            if not passing:
-                continue
-            _, theta_a, theta_b, chi2_2, delta_bic = min(passing)
-            shift = abs(theta_a - entry["value"])
-            if shift < max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo):
-                continue  # the two parameters' ordinary correlation, not another explanation
+                if abs(theta_a - entry["value"]) >= material:
+                    closest.append((delta_bic, theta_a, theta_b, chi2_2, delta_bic))
+            strong = any(f["effect"] == other.name and f["delta_bic"] <= -bic_margin for f in fits_report)
+            screen = "passed"
+            if passing and abs(min(passing)[1] - entry["value"]) >= material:
+                _, theta_a, theta_b, chi2_2, delta_bic = min(passing)
+            elif strong and closest:  # explains the data by itself: only runs can tell whether the pair does
+                _, theta_a, theta_b, chi2_2, delta_bic = min(closest)
+                screen = "closest"
+            else:
+                continue  # no other explanation, or the two parameters' ordinary correlation
             found.append({"effects": [effect.name, other.name], "units": [effect.unit, other.unit],
                           "interpolated_pair": {"values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
                                                 "single_chi2": chi2_1, "delta_bic": delta_bic},
                           "single_value": entry["value"], "single_interval": [lo, hi], "stage": "interpolated",
+                          "screen": screen,
                           "separates_by": "; ".join(x for x in (effect.separates_by, other.separates_by) if x)
                           or "a test the two act on differently"})
         found.sort(key=lambda c: c["interpolated_pair"]["delta_bic"])
@@ -1314,9 +1327,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitting = [row for row in tried if row["fits"]]
         interpolated = c["interpolated_pair"]
         if not fitting:
-            worse = any(row["delta_bic_real"] >= bic_margin for row in tried)
+            worse = c["screen"] == "passed" and any(row["delta_bic_real"] >= bic_margin for row in tried)
+            screened = ("it fits as well as" if c["screen"] == "passed" else
+                        f"its ΔBIC is the least of {a}'s values a material shift from its fit, {b} explaining the data "
+                        "by itself, against")
             notes.append(f"{a} {interpolated['values'][a]:.4g} with {b} {interpolated['values'][b]:.4g}: interpolated, "
-                         f"it fits as well as {a} {single['value']:.4g} alone (ΔBIC {interpolated['delta_bic']:+.1f}), "
+                         f"{screened} {a} {single['value']:.4g} alone (ΔBIC {interpolated['delta_bic']:+.1f}), "
                          "but no pair of the two run fits as well (" + ("; ".join(
                              f"{row['values'][a]:.4g} with {row['values'][b]:.4g}, {row['how']}: chi2 "
                              f"{row['chi2']:.4g}, ΔBIC {row['delta_bic_real']:+.1f}" for row in tried) or "none ran")
