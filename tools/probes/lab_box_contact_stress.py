@@ -4,13 +4,11 @@ attraction at the peak (as tools/probes/lab_prism_contact_stress.py), per test.
     PYTHONPATH=. python tools/probes/lab_box_contact_stress.py 2e6 20e3,40e3,60e3,80e3 20
 
 The default ShearBox, lattice seed 1, the CPU; writes /tmp/box_stress_k{K}{TAG}.json."""
-import json, math, sys, time
+import json, math, os, sys, time
 import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
-from lab_prism_contact_stress import contact_stress  # noqa: E402
-from warpdem.scene.usd_read import load_scene
-from warpdem.sweep.plan import scene_for
-from warpdem.lab.shear_box import ShearBox, build_worlds, _result
+from lab_prism_contact_stress import contact_stress, probe_scene  # noqa: E402
+from warpdem.lab.shear_box import ShearBox, build_worlds, prepare_samples, _result
 from warpdem.lab.sample import preparation_scene
 
 
@@ -18,35 +16,16 @@ def main():
     k = float(sys.argv[1])
     stresses = [float(v) for v in sys.argv[2].split(",")]
     chunks = int(sys.argv[3]) if len(sys.argv) > 3 else 20
-    scene = load_scene("scenes/lab_shear_ci.usda")
-    settings = {"contact.normal": "hertz"}
-    if k > 0:
-        settings.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": k})
-    import os
-    for item in filter(None, os.environ.get("EXTRA", "").split(",")):
-        path, _, value = item.partition("=")
-        try:
-            settings[path] = float(value)
-        except ValueError:
-            settings[path] = value
-    scene = scene_for(scene, settings)
+    scene = probe_scene(k)
     box = ShearBox()
     tests = [(s, 1) for s in stresses]
     t0 = time.time()
     assert box.prep_friction is not None
     prep = preparation_scene(scene, box)
-    first, worlds1 = build_worlds(prep, tests, box, device="cpu")
+    first, worlds1, samples = prepare_samples(prep, tests, box, "cpu")
     plan = worlds1[0][3]
     every = plan["record_every"]
-    settle = int(math.ceil(plan["settle_steps"] / every)) * every
-    first.step(settle)
-    x, v, w = first.positions(), first.velocities(), first.angular_velocities()
-    samples = []
-    for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
-        sl = slice(a, a + n)
-        samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
-                            top=p["top"], lid=p["lid"] + float(lid1.offset()[2]),
-                            lid_integral=lid1._drive(first, "integral").numpy().copy(), settle_steps=settle))
+    settle = int(samples[0]["settle_steps"])
     sim, worlds = build_worlds(scene, tests, box, device="cpu", samples=samples)
     for (_, _, lid2, _), smp in zip(worlds, samples):
         lid2._drive(sim, "integral").assign(smp["lid_integral"])

@@ -10,7 +10,7 @@ is an effective-stress one: Delta q = (N - 1) p_coh with p_coh the attraction's 
 scenes/lab_shear_ci.usda with Hertz (E 1e8 Pa, nu 0.3: the scene's soil), the default TriaxialPrism, lattice seed 1,
 on the CPU; prints one JSON line a test and writes /tmp/prism_stress_k{K}{TAG}.json (tools/BENCHMARKS.md
 2026-12-25, docs/lab.md "Stress by stress"). Normal forces only (tangential ones left out)."""
-import json, sys, time
+import json, os, sys, time
 import numpy as np
 
 from warpdem.scene.usd_read import load_scene
@@ -51,15 +51,13 @@ def contact_stress(pos, rad, k, volume):
     return rep / volume, coh / volume, contacts, float(rel.mean())
 
 
-def main():
-    k = float(sys.argv[1])
-    pressures = [float(v) for v in sys.argv[2].split(",")]
-    chunks = int(sys.argv[3]) if len(sys.argv) > 3 else 20
+def probe_scene(k: float):
+    """scenes/lab_shear_ci.usda with Hertz, SJKR (``sjkr_reduce_off``) of k [J/m^3] where k > 0, and the settings of
+    the EXTRA environment variable (PATH=VALUE,...)."""
     scene = load_scene("scenes/lab_shear_ci.usda")
     settings = {"contact.normal": "hertz"}
     if k > 0:
         settings.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": k})
-    import os
     for item in filter(None, os.environ.get("EXTRA", "").split(",")):
         path, _, value = item.partition("=")
         try:
@@ -67,6 +65,14 @@ def main():
         except ValueError:
             settings[path] = value
     scene = scene_for(scene, settings)
+    return scene
+
+
+def main():
+    k = float(sys.argv[1])
+    pressures = [float(v) for v in sys.argv[2].split(",")]
+    chunks = int(sys.argv[3]) if len(sys.argv) > 3 else 20
+    scene = probe_scene(k)
     prism = TriaxialPrism()
     tests = [(p, 1) for p in pressures]
     prep_scene = scene if prism.prep_friction is None else preparation_scene(scene, prism)

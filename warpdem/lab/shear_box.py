@@ -523,6 +523,25 @@ def build_worlds(scene, tests: list, box: ShearBox = ShearBox(), *, device=None,
     return sim, worlds
 
 
+def prepare_samples(prep_scene, tests: list, box: ShearBox, device=None) -> tuple:
+    """The preparation phase of :func:`shear_tests` (a box whose ``prep_friction`` is set): the tests ((normal
+    stress [Pa], seed), ...) of ``prep_scene`` settled under their lids as batched worlds, to whole history blocks.
+    Returns (the simulation, its worlds, per test the prepared sample that :func:`build_worlds` loads)."""
+    first, worlds1 = build_worlds(prep_scene, tests, box, device=device)
+    plan = worlds1[0][3]
+    every = plan["record_every"]
+    settle = int(math.ceil(plan["settle_steps"] / every)) * every
+    first.step(settle)
+    x, v, w = first.positions(), first.velocities(), first.angular_velocities()
+    samples = []
+    for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
+        sl = slice(a, a + n)
+        samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
+                            top=p["top"], lid=p["lid"] + float(lid1.offset()[2]),
+                            lid_integral=lid1._drive(first, "integral").numpy().copy(), settle_steps=settle))
+    return first, worlds1, samples
+
+
 def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=None, device=None,
                 samples_cache: "SampleCache | None" = None) -> list[ShearResult]:
     """:func:`shear_test` at each normal stress [Pa] (with each lattice seed of ``seeds``, default the box's), all
@@ -556,18 +575,7 @@ def shear_tests(scene, normal_stresses, box: ShearBox = ShearBox(), *, seeds=Non
         samples = [None if samples_cache is None else samples_cache.get(k) for k in keys]
         prepared = None
         if any(smp is None for smp in samples):
-            first, worlds1 = build_worlds(prep, tests, box, device=device)
-            plan = worlds1[0][3]
-            every = plan["record_every"]
-            settle = int(math.ceil(plan["settle_steps"] / every)) * every
-            first.step(settle)
-            x, v, w = first.positions(), first.velocities(), first.angular_velocities()
-            samples = []
-            for (a, n), (_, _, lid1, p) in zip(first.model.world_ranges, worlds1):
-                sl = slice(a, a + n)
-                samples.append(dict(positions=x[sl], velocities=v[sl], angular_velocities=w[sl], radii=p["radii"],
-                                    top=p["top"], lid=p["lid"] + float(lid1.offset()[2]),
-                                    lid_integral=lid1._drive(first, "integral").numpy().copy(), settle_steps=settle))
+            first, worlds1, samples = prepare_samples(prep, tests, box, device)
             prepared = (first, worlds1)
             if samples_cache is not None:
                 for k, smp in zip(keys, samples):
