@@ -3,7 +3,8 @@ attraction at the peak (as tools/probes/lab_prism_contact_stress.py), per test.
 
     PYTHONPATH=. python tools/probes/lab_box_contact_stress.py 2e6 20e3,40e3,60e3,80e3 20
 
-The default ShearBox, lattice seed 1, the CPU; writes /tmp/box_stress_k{K}{TAG}.json."""
+The default ShearBox (BOX=platen_friction=1.0,...: its fields), lattice seed 1, the CPU; writes
+/tmp/box_stress_k{K}{TAG}.json."""
 import json, math, os, sys, time
 import numpy as np
 sys.path.insert(0, str(__import__("pathlib").Path(__file__).parent))
@@ -17,7 +18,8 @@ def main():
     stresses = [float(v) for v in sys.argv[2].split(",")]
     chunks = int(sys.argv[3]) if len(sys.argv) > 3 else 20
     scene = probe_scene(k)
-    box = ShearBox()
+    fields = (item.split("=") for item in filter(None, os.environ.get("BOX", "").split(",")))
+    box = ShearBox(**{name: float(value) for name, value in fields})
     tests = [(s, 1) for s in stresses]
     t0 = time.time()
     assert box.prep_friction is not None
