@@ -714,6 +714,10 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]
     assert not any(set(i["effects"]) == {"rolling_resistance", "soil_friction"} for i in both.indistinguishable)
     assert not any("soil_friction" in c["effects"] for c in both.combinations), both.combinations
+    # soil friction explains the draught by itself, so the pair is run though no interpolated pair fits the vertical
+    # force: its run set misses too (the twin leaves the vertical force alone), and the note says what was run
+    ran = [n for n in both.notes if "soil_friction explaining the data by itself" in n and "no pair of the two run" in n]
+    assert ran, both.notes
 
 
 @pytest.mark.parametrize("common_offset", [False, True])
