@@ -18,7 +18,9 @@ mu_r soil-soil, 0 against steel): an effect the scene does not declare, in anoth
 ``--rolling-model cdt`` takes LIGGGHTS' constant directional torque model instead (``--warpdem`` runs warpdem's
 ``constant_torque_liggghts``, that formulation): the loop's rolling resistance is epsd2, so such data ask it to name
 the effect across formulations.
-``--tool-mu`` sets the soil-steel friction (the blade's and the walls', one material in both codes; the scene's 0.5
+``--soil-mu`` sets the soil-soil friction of the blade's run (the bed settled by warpdem at the scene's 0.5, as the
+loop's own runs of a soil-friction level keep their beds). ``--tool-mu`` sets the soil-steel friction (the
+blade's and the walls', one material in both codes; the scene's 0.5
 else). ``--ced`` > 0 adds LIGGGHTS' ``cohesion sjkr`` between soil particles (cohesionEnergyDensity [J/m^3] soil-soil, 0
 against steel), with LIGGGHTS'
 default ``tangential_reduce off`` (friction capped by the normal model's force alone): warpdem's ``sjkr_reduce_off``,
@@ -83,11 +85,12 @@ def write_data_file(path: Path, positions, radii, velocities, angular_velocities
     path.write_text("\n".join(lines) + "\n")
 
 
-def material_tables(soil_k: list, mur: float, mut: float) -> str:
+def material_tables(soil_k: list, mur: float, mut: float, mus: float = 0.5) -> str:
     """The ``fix property/global`` lines in.blade includes: atom types 1..L the soil's (one a layer of a soil profile
     whose soil-soil cohesion energy density is ``soil_k[l]`` [J/m^3]; one type without a profile), type L + 1 steel
     (bin walls and blade). The values are the CI blade scene's (soil E 5e7 Pa, steel 2e11, nu 0.3; restitution 0.3
-    soil-soil and soil-steel, 0.5 steel-steel; friction 0.5 soil-soil and steel-steel, ``mut`` soil-steel), rolling
+    soil-soil and soil-steel, 0.5 steel-steel; friction ``mus`` soil-soil (the scene's 0.5), 0.5 steel-steel, ``mut``
+    soil-steel), rolling
     friction ``mur`` soil-soil, and a contact of layers l and m k = (k_l + k_m) / 2, as warpdem.scene.profile
     mixes them; 0 against steel."""
     n = len(soil_k) + 1
@@ -105,7 +108,7 @@ def material_tables(soil_k: list, mur: float, mut: float) -> str:
         f"fix m3 all property/global coefficientRestitution peratomtypepair {n} "
         + table(soil_soil(lambda i, j: 0.3, 0.5, 0.3)),
         f"fix m4 all property/global coefficientFriction peratomtypepair {n} "
-        + table(soil_soil(lambda i, j: 0.5, 0.5, mut)),
+        + table(soil_soil(lambda i, j: mus, 0.5, mut)),
         f"fix m5 all property/global coefficientRollingFriction peratomtypepair {n} "
         + table(soil_soil(lambda i, j: mur, 0.0, 0.0)),
         f"fix m6 all property/global cohesionEnergyDensity peratomtypepair {n} "
@@ -149,6 +152,8 @@ def main(argv=None) -> int:
     p.add_argument("--tool-mu", type=float, default=None,
                    help="soil-steel friction (the blade's and the bin walls', one material in LIGGGHTS as in the "
                         "scene; default the scene's)")
+    p.add_argument("--soil-mu", type=float, default=0.5,
+                   help="soil-soil friction of the blade's run (the scene's 0.5; the bed is settled at the scene's)")
     p.add_argument("--ced", type=float, default=0.0,
                    help="soil-soil cohesion energy density of LIGGGHTS' cohesion sjkr [J/m^3] (0: none)")
     p.add_argument("--gradient", type=float, default=0.0,
@@ -232,7 +237,7 @@ def make_data(args, out: Path) -> None:
         fh.write(f"# The CI blade design (warpdem.bench.blade_ci) run by LIGGGHTS 3.8.0 on warpdem's beds of seeds "
                  f"{','.join(map(str, seeds))}, their mean; soil-soil {args.rolling_model} rolling friction "
                  f"{args.mur:g}, "
-                 f"soil-steel friction {tool_mu:g}, "
+                 f"soil-steel friction {tool_mu:g}, soil-soil friction {args.soil_mu:g}, "
                  f"soil-soil sjkr cohesion energy density {args.ced:g} J/m^3"
                  + (f" rising {args.gradient:g} J/m^3 per m with depth"
                     + ("" if args.depth_max is None else f" to {args.depth_max:g} m") if args.gradient > 0 else "")
@@ -253,7 +258,7 @@ def make_data(args, out: Path) -> None:
         w.writerows(rows)
     print(json.dumps({"out": str(out), "runs": len(rows), "mur": args.mur, "rolling": args.rolling_model,
                       "ced": args.ced, "gradient": args.gradient, "depth_max": args.depth_max,
-                      "tool_mu": tool_mu, "seeds": seeds,
+                      "tool_mu": tool_mu, "soil_mu": args.soil_mu, "seeds": seeds,
                       "relative_sd_of_one_bed": {q: float(sd[q][0] / means[q][0] * math.sqrt(len(seeds)))
                                                  for q in sd},
                       "liggghts_wall_s": round(sum(r["liggghts_wall_s"] for r in rows), 1)}))
@@ -270,6 +275,8 @@ def same_physics(scene, args) -> dict:
         out.update({"contact.rolling": ROLLING_MODELS[args.rolling_model], "soil.rolling_friction": args.mur})
     if args.tool_mu is not None:
         out[f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.friction"] = args.tool_mu
+    if args.soil_mu != 0.5:
+        out["soil.friction"] = args.soil_mu
     if args.ced > 0.0 or args.gradient > 0.0:
         out.update({"contact.cohesion": "sjkr_reduce_off", "soil.cohesion_energy_density": args.ced,
                     f"pairs.{scene.soil.name}_{scene.tools[0].material.name}.cohesion_energy_density": 0.0})
@@ -329,7 +336,7 @@ def run_bed(args, out: Path, base, design: dict, seed: int) -> list:
         types, soil_k = soil_types(base, args, carved)
         write_data_file(run / "bed.data", sim.positions(), radii, sim.velocities(), sim.angular_velocities(),
                         scene.soil.density, box, types, len(soil_k) + 1)
-        (run / "materials.in").write_text(material_tables(soil_k, args.mur, tool_friction(base, args)))
+        (run / "materials.in").write_text(material_tables(soil_k, args.mur, tool_friction(base, args), args.soil_mu))
         write_stl(run / "blade.stl", vertices, tool.triangles)
         # the run as warpdem makes it: whole output intervals (a duration of 0.085 s runs to 0.09 s), and the
         # sweep's window the second half of that travel (warpdem.sweep.measures.default_window)

@@ -127,6 +127,11 @@ top of it (interpolated, no runs) to find two effects that explain the data as w
 ``combinations``)."""
 
 
+COMBINATION_PAIRS = 2
+"""Pairs :func:`calibrate` searches with real runs at most (``combinations``), those of the least interpolated ΔBIC
+first: on LIGGGHTS-made soil-friction data four other candidates explained the data by themselves, and their four
+searches (25 run sets) took 327 s of the loop's 471 s (2026-12-25); the rest are named in a note."""
+
 COMBINATION_LEVELS = 3
 """Values of the added effect at which :func:`calibrate` runs each pair it finds (``combinations``; its
 ``combination_levels``): the interpolated pair's, then half way nearer the scene's value while a pair still fits,
@@ -1349,10 +1354,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     combinations = []
     if len(added) == 1 and final_consistent and combination_levels > 0:
         single = next(f for f in fits_report if f["effect"] == added[0][0].name and f["value"] == added[0][1])
-        for c in fitting_as_well(single):
+        screened = fitting_as_well(single)
+        for c in screened[:COMBINATION_PAIRS]:
             found = pair_in_runs(single, c)
             if found is not None:
                 combinations.append(found)
+        if len(screened) > COMBINATION_PAIRS:
+            notes.append(f"{len(screened) - COMBINATION_PAIRS} more pair(s) of {single['effect']} with another "
+                         "candidate could explain the data too and were not run (COMBINATION_PAIRS "
+                         f"{COMBINATION_PAIRS}, the least interpolated ΔBIC first): "
+                         + ", ".join(c["effects"][1] for c in screened[COMBINATION_PAIRS:]))
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
             notes.append(
