@@ -691,8 +691,8 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     # by the draught alone the chosen one nearer its scene value with the other on top fits as well, by
     # construction: any mu_r^2 + (mu - 0.5)^2 = 0.173^2. The interpolation finds such a pair, but the other's library
     # levels (0.5, 0.75, ...) interpolate its quadratic response piecewise-linearly, so the pair's own run set misses
-    # the data (known to 0.2 %); fitted with real runs at that value, and run again at the one effect's value halved
-    # (the other's value there from its library change on the one alone), the pairs must land on the line.
+    # the data (known to 0.2 %); fitted with real runs at that value (and run again at the one effect's value halved
+    # while that keeps 10 % of its change), the pairs must land on the line.
     # Tolerance 7e-4 in s = mu_r^2 + (mu - 0.5)^2: 3.5 standard errors from 8 draughts at 0.2 % (d ln F / d s =
     # 4 / (1 + 4 * 0.173^2) = 3.57)
     first = next(c for c in result.combinations if set(c["effects"]) == {"rolling_resistance", "soil_friction"})
@@ -700,12 +700,17 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     off = {"rolling_resistance": 0.0, "soil_friction": 0.5}[one]  # the scene's value of the one effect
     assert first["tried"][0]["how"] == "interpolated" and not first["tried"][0]["fits"], first["tried"]
     fitting = [row for row in first["tried"] if row["fits"]]
-    assert first["tried"][1]["how"] == "fitted" and len(fitting) >= 2, first["tried"]
+    assert first["tried"][1]["how"] == "fitted" and fitting, first["tried"]
+    # every pair on the line fits, so the search goes on to its floor: the one effect at 10 % of its change (below,
+    # the pair is the other effect alone, already reported indistinguishable)
+    assert first["stopped"] == "floor", first
     for row in fitting:
         mu_r, mu = row["values"]["rolling_resistance"], row["values"]["soil_friction"]
         assert mu_r ** 2 + (mu - 0.5) ** 2 == pytest.approx(0.173 ** 2, abs=7e-4), row
-        # a material shift of the one effect (loop.COMBINATION_SHIFT of its change from the scene's value at least)
-        assert abs(row["values"][one] - first["single_value"]) >= 0.1 * abs(first["single_value"] - off), row
+        # a material shift of the one effect, which still acts (loop.COMBINATION_SHIFT of its change at least)
+        change = abs(first["single_value"] - off)
+        assert abs(row["values"][one] - first["single_value"]) >= 0.1 * change, row
+        assert abs(row["values"][one] - off) >= 0.1 * change, row
     assert abs(first["values"][one] - off) == min(abs(row["values"][one] - off) for row in fitting), first
     assert len({(row["values"][one], row["values"][first["effects"][1]]) for row in first["tried"]}) == len(
         first["tried"]), first["tried"]  # no pair judged twice
@@ -714,9 +719,10 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     assert both.verdict == "effect_added" and both.chosen_effect == "rolling_resistance", both.ranking[:3]
     assert not any(set(i["effects"]) == {"rolling_resistance", "soil_friction"} for i in both.indistinguishable)
     assert not any("soil_friction" in c["effects"] for c in both.combinations), both.combinations
-    # soil friction explains the draught by itself, so the pair is run though no interpolated pair fits the vertical
-    # force: its run set misses too (the twin leaves the vertical force alone), and the note says what was run
-    ran = [n for n in both.notes if "soil_friction explaining the data by itself" in n and "no pair of the two run" in n]
+    # soil friction improves strongly on the null model by itself (the draught), so the pair is run though no
+    # interpolated pair fits the vertical force: its run set misses too (the twin leaves the vertical force alone),
+    # and the note gives the run rows
+    ran = [n for n in both.notes if "soil_friction by itself improving strongly" in n and "interpolated: chi2" in n]
     assert ran, both.notes
 
 

@@ -1,15 +1,15 @@
 """Probe (issue 14): the contact stress of the triaxial prism split into its parts, through the axial
 loading: the Hertz repulsion and the SJKR attraction (sjkr_reduce_off, k [J/m^3]), sigma = (1/V) sum F d n n over
 sphere-sphere contacts (compression positive), V the prism's current volume. Tests whether the cohesive sample's gain
-is an effective-stress one: Delta q = (N - 1) p_coh with p_coh the attraction's mean stress at peak.
+is an effective-stress one: Delta q = (N - 1) |p_coh| with p_coh the attraction's mean stress at peak.
 
     PYTHONPATH=. python tools/probes/lab_prism_contact_stress.py K PRESSURES [CHUNKS]
     PYTHONPATH=. python tools/probes/lab_prism_contact_stress.py 2e6 18e3,54e3,91e3 25
     EXTRA=contact.rolling=epsd2,soil.rolling_friction=0.3 TAG=_r03 PYTHONPATH=. python ...   # more settings
 
 scenes/lab_shear_ci.usda with Hertz (E 1e8 Pa, nu 0.3: the scene's soil), the default TriaxialPrism, lattice seed 1,
-on the CPU; prints one JSON line a test and writes /tmp/prism_stress_k{K}{TAG}.json (tools/BENCHMARKS.md
-2026-12-25, docs/lab.md "Stress by stress"). Normal forces only (tangential ones left out)."""
+on the CPU (E_STAR the scene soil's, fixed here: EXTRA must not change E or nu); prints one JSON line a test and
+writes /tmp/prism_stress_k{K}{TAG}.json (tools/BENCHMARKS.md 2026-12-25, docs/lab.md "Stress by stress"). Normal forces only (tangential ones left out)."""
 import json, os, sys, time
 import numpy as np
 
@@ -49,6 +49,36 @@ def contact_stress(pos, rad, k, volume):
         rel.append(dl / np.minimum(r1, r2))
     rel = np.concatenate(rel) if rel else np.zeros(1)
     return rep / volume, coh / volume, contacts, float(rel.mean())
+
+
+def sliding_share(sim, start: int, count: int, mu: float, nu: float = NU) -> tuple:
+    """(share of the world's sphere-sphere contacts whose stored tangential spring force is at the Coulomb cap, 98 %
+    of mu times the Hertz repulsion or more; contacts) from the neighbour lists' history (Mindlin S_t = 8 G* sqrt(R*
+    delta), G* = E / (4 (2 - nu)(1 + nu)) for one material; the cap's damping part left out)."""
+    lane = next(ln for f, ln in sim.part_set.history if f.name == "tangential_displacement")
+    g_star = E / (4.0 * (2.0 - nu) * (1.0 + nu))
+    st = sim.state
+    idx, cnt = st.neighbor_index.numpy(), st.neighbor_count.numpy()
+    hist = st.contact_history.numpy()
+    pos = st.particle_position.numpy().astype(np.float64)
+    rad = sim.model.particle_radius.numpy().astype(np.float64)
+    slots = np.arange(idx.shape[0])[:, None]
+    owners = np.arange(start, start + count)
+    valid = slots < cnt[None, owners]
+    s_idx, o_idx = np.nonzero(valid)
+    i = owners[o_idx]
+    j = idx[s_idx, i]
+    keep = (j > i) & (j < start + count)
+    s_idx, i, j = s_idx[keep], i[keep], j[keep]
+    d = np.linalg.norm(pos[j] - pos[i], axis=1)
+    delta = rad[i] + rad[j] - d
+    touching = delta > 0
+    s_idx, i, j, delta = s_idx[touching], i[touching], j[touching], delta[touching]
+    rstar = rad[i] * rad[j] / (rad[i] + rad[j])
+    f_rep = 4.0 / 3.0 * E_STAR * np.sqrt(rstar) * delta ** 1.5
+    xi = hist[s_idx, i, lane:lane + 3].astype(np.float64)
+    f_spring = 8.0 * g_star * np.sqrt(rstar * delta) * np.linalg.norm(xi, axis=1)
+    return float(np.mean(f_spring >= 0.98 * mu * f_rep)) if len(delta) else 0.0, int(len(delta))
 
 
 def probe_scene(k: float):
@@ -103,7 +133,8 @@ def main():
             pos, rad = pos_all[start:start + count], rad_all[start:start + count]
             lo, hi = pos.min(axis=0) - rad.max(), pos.max(axis=0) + rad.max()
             stats.append((pos, rad, lo, hi))
-        snaps.append((sim.state.step_count, [contact_stress(p, r, k, 1.0) for p, r, _, _ in stats]))
+        snaps.append((sim.state.step_count, [contact_stress(p, r, k, 1.0) for p, r, _, _ in stats],
+                      [sliding_share(sim, a, n, scene.soil.friction) for a, n in sim.model.world_ranges]))
     for kk, w2 in enumerate(worlds):
         blocks[kk].append(_phase_rows(sim, w2, settled, True))
     results = [_result(s3, rows, n, sim.state.step_count, 0.0, w["faces"], sim.dt, False)
@@ -114,18 +145,22 @@ def main():
         ipk = r.peak_index
         t_peak = times[ipk]
         # the snapshot nearest the peak: snapshot step -> time
-        snap_t = [(settled + s) * sim.dt for s, _ in snaps]
+        snap_t = [(settled + s) * sim.dt for s, _, _ in snaps]
         j = int(np.argmin([abs(t - t_peak) for t in snap_t]))
         volume = float(r.width_x[ipk] * r.width_y[ipk] * r.height[ipk])
         rep, coh, contacts, rel = snaps[j][1][kk]
         rep, coh = rep / volume, coh / volume
-        row = {"sigma3": r.confining_pressure, "peak_q": float(r.peak_deviator_stress), "eps_peak": float(r.axial_strain[ipk]),
-               "snap_eps": None, "contacts": contacts, "coordination": 2 * contacts / r.particles, "mean_overlap_over_r": rel,
+        row = {"sigma3": r.confining_pressure, "peak_q": float(r.peak_deviator_stress),
+               "eps_peak": float(r.axial_strain[ipk]), "snap_time_from_peak": float(snap_t[j] - t_peak),
+               "contacts": contacts, "coordination": 2 * contacts / r.particles, "mean_overlap_over_r": rel,
                "rep_diag": np.diag(rep).tolist(), "coh_diag": np.diag(coh).tolist(),
                "p_rep": float(np.trace(rep) / 3), "p_coh": float(np.trace(coh) / 3),
                "sigma1_meas": float(r.axial_stress[ipk]), "sigma3_meas": float(r.lateral_stress[ipk].mean()),
-               "history": [{"step": s, "p_coh": float(np.trace(st[kk][1]) / 3 / volume), "zz_rep": float(st[kk][0][2, 2] / volume),
-                            "zz_coh": float(st[kk][1][2, 2] / volume)} for s, st in snaps]}
+               "sliding_share": snaps[j][2][kk][0],
+               "history": [{"step": s, "p_coh": float(np.trace(st[kk][1]) / 3 / volume),  # the peak's volume
+                            "zz_rep": float(st[kk][0][2, 2] / volume), "zz_coh": float(st[kk][1][2, 2] / volume),
+                            "sliding_share": sl[kk][0]}
+                           for s, st, sl in snaps]}
         out.append(row)
         print(json.dumps({k_: v for k_, v in row.items() if k_ != "history"}), flush=True)
     print("wall", round(time.time() - t0, 1))

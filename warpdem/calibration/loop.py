@@ -134,7 +134,8 @@ searches (25 run sets) took 327 s of the loop's 471 s (2026-12-25); the rest are
 
 COMBINATION_LEVELS = 3
 """Values of the added effect at which :func:`calibrate` runs each pair it finds (``combinations``; its
-``combination_levels``): the interpolated pair's, then half way nearer the scene's value while a pair still fits,
+``combination_levels``): the interpolated pair's, then half way nearer the scene's value while a pair still fits
+(down to :data:`COMBINATION_SHIFT` of its change: below, the pair is the other effect alone),
 the other effect run at its interpolated value there and, where that misses (the effects interact: their patterns
 do not add), fitted with real runs."""
 
@@ -1151,19 +1152,23 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fitted with the free parameters (interpolated, no runs). For each B, of A's values outside A's own interval
         where the pair's BIC is not strongly worse than A alone's (ΔBIC < ``bic_margin``, both interpolated) and B
         acts (not at its scene value), the one nearest the scene's own is reported: how far the data let A fall if
-        B acts too, where that is material (:data:`COMBINATION_SHIFT`). A B that passes nowhere but explains the
-        data strongly by itself (its own real fit's ΔBIC against the null model at most -``bic_margin``) is
-        reported too, at the material value of A where the pair's interpolated ΔBIC is least (``screen``
-        "closest"): where two effects interact their patterns do not add, and only runs can tell (LIGGGHTS-made
-        data with cdt rolling friction and SJKR cohesion: no pair passed the interpolation). A pair whose switches
-        cannot hold in one scene (rate and capillary: each zeroes the other's part) is not tried."""
+        B acts too, where that is material (:data:`COMBINATION_SHIFT`). A B that passes at no material shift but
+        improves on the null model strongly by itself (its own first real fit's ΔBIC against it at most
+        -``bic_margin``) is reported too, at the material value of A (A acting) where the pair's interpolated ΔBIC
+        is least (``screen`` "closest"): where two effects interact their patterns do not add, and only runs can
+        tell (LIGGGHTS-made data with cdt rolling friction and SJKR cohesion: no pair passed the interpolation, and
+        runs found a line of pairs). Passed pairs come first, the larger shift of A first; then the closest, the
+        least interpolated ΔBIC first. A pair whose switches cannot hold in one scene (rate and capillary: each
+        zeroes the other's part) is not tried."""
         effect = next(e for e in candidates if e.name == entry["effect"])
         response = entry["_response"]
         lo, hi = entry["interval"]
+        material = max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo)
+        floor = COMBINATION_SHIFT * abs(entry["value"] - effect.off)  # A below this is B alone (indistinguishable)
         _, chi2_1, dev1, _ = problem.best(response, response.bounds)
         switch_a = dict(effect.switch)
         values = np.linspace(effect.off, entry["value"], COMBINATION_GRID + 2)[1:-1]
-        values = [float(v) for v in values if not (lo <= v <= hi)]
+        values = [float(v) for v in values if not (lo <= v <= hi) and abs(v - effect.off) >= floor]
         found = []
         for other in candidates:
             if other.name == effect.name or other.name not in responses:
@@ -1172,7 +1177,6 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if (effect.parameter in switch_b or other.parameter in switch_a
                     or any(switch_b[k] != v for k, v in switch_a.items() if k in switch_b)):
                 continue
-            material = max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo)
             passing, closest = [], []
             for theta_a in values:
                 pred_a, var_a = response.at(theta_a)
@@ -1185,7 +1189,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                     passing.append((abs(theta_a - effect.off), theta_a, theta_b, chi2_2, delta_bic))
                 if abs(theta_a - entry["value"]) >= material:
                     closest.append((delta_bic, theta_a, theta_b, chi2_2, delta_bic))
-            strong = any(f["effect"] == other.name and f["delta_bic"] <= -bic_margin for f in fits_report)
+            strong = any(f["effect"] == other.name and f["delta_bic"] <= -bic_margin for f in first_fits)
             screen = "passed"
             if passing and abs(min(passing)[1] - entry["value"]) >= material:
                 _, theta_a, theta_b, chi2_2, delta_bic = min(passing)
@@ -1198,14 +1202,16 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                           "interpolated_pair": {"values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
                                                 "single_chi2": chi2_1, "delta_bic": delta_bic},
                           "single_value": entry["value"], "single_interval": [lo, hi], "stage": "interpolated",
-                          "screen": screen,
+                          "screen": screen, "_order": ((0, -abs(theta_a - entry["value"])) if screen == "passed"
+                                                       else (1, delta_bic)),
                           "separates_by": "; ".join(x for x in (effect.separates_by, other.separates_by) if x)
                           or "a test the two act on differently"})
-        found.sort(key=lambda c: c["interpolated_pair"]["delta_bic"])
+        found.sort(key=lambda c: c.pop("_order"))
         return found
 
     added: list = []  # (effect, value)
     fits_report = []
+    first_fits = []  # the first effect's fits, each against the null model
     model = (null_pred, null_var, bic_null, loo_null, null_delta)
     model_chi2, model_k = chi2_null, len(free)
     indistinguishable = []
@@ -1225,6 +1231,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                    if k < fit_top or r["delta_bic"] <= negative[0]["delta_bic"] + bic_margin or r.get("pinned")]
         fitted = evaluate(leading, model, [], len(free) + 1, "")
         fits_report.extend(fitted)
+        first_fits.extend(fitted)  # against the null model (fitting_as_well reads their ΔBIC)
         best = _select(fitted, bic_margin)
         if best is not None:
             model, model_chi2, model_k = adopt(best, len(free) + 1)
@@ -1265,13 +1272,15 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         fit1, theta1 = single["_fit"], single["value"]
         lo1, hi1 = single["interval"]
         material = max(COMBINATION_SHIFT * abs(theta1 - effect_a.off), hi1 - lo1)
+        floor = COMBINATION_SHIFT * abs(theta1 - effect_a.off)  # A acts: at least this share of its change
         stage = f"combination-{a}-{b}"
         library_b, off_b = responses[b], float(effect_b.off)
         no_step = np.zeros(len(free))
         tried = []
 
         def judged(theta_a: float, theta_b: float, chi2: float, dev: float, how: str, delta) -> dict:
-            acts = abs(theta_b - off_b) > optimum_tolerance(effect_b, theta_b)
+            acts = (abs(theta_b - off_b) > optimum_tolerance(effect_b, theta_b)
+                    and abs(theta_a - effect_a.off) >= floor * (1.0 - 1e-9))
             row = {"values": {a: float(theta_a), b: float(theta_b)}, "chi2": float(chi2),
                    "delta_bic_real": float(dev - fit1.deviance + math.log(N)), "how": how,
                    "free_values": free_settings(delta)}
@@ -1290,6 +1299,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             try:
                 if level:
                     theta_a = effect_a.off + 0.5 * (theta_a - effect_a.off)
+                    if abs(theta_a - effect_a.off) < floor:  # A would hardly act: the pair is B alone
+                        stopped = "floor"
+                        break
                     alone = run_set([(effect_a, theta_a)])
                     on_top = on_model(effect_b, alone[0], alone[1])
                     guess = problem.best(on_top, on_top.bounds)[0]
@@ -1334,11 +1346,11 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         if not fitting:
             worse = c["screen"] == "passed" and any(row["delta_bic_real"] >= bic_margin for row in tried)
             screened = ("it fits as well as" if c["screen"] == "passed" else
-                        f"its ΔBIC is the least of {a}'s values a material shift from its fit, {b} explaining the data "
-                        "by itself, against")
+                        f"its ΔBIC is the least of {a}'s values a material shift from its fit ({b} by itself improving "
+                        "strongly on the model without effects), against")
             notes.append(f"{a} {interpolated['values'][a]:.4g} with {b} {interpolated['values'][b]:.4g}: interpolated, "
                          f"{screened} {a} {single['value']:.4g} alone (ΔBIC {interpolated['delta_bic']:+.1f}), "
-                         "but no pair of the two run fits as well (" + ("; ".join(
+                         f"but no pair of the two run fits as well as {a} alone (" + ("; ".join(
                              f"{row['values'][a]:.4g} with {row['values'][b]:.4g}, {row['how']}: chi2 "
                              f"{row['chi2']:.4g}, ΔBIC {row['delta_bic_real']:+.1f}" for row in tried) or "none ran")
                          + f"; {a} alone chi2 {single['chi2']:.4g})"
@@ -1361,14 +1373,15 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 combinations.append(found)
         if len(screened) > COMBINATION_PAIRS:
             notes.append(f"{len(screened) - COMBINATION_PAIRS} more pair(s) of {single['effect']} with another "
-                         "candidate could explain the data too and were not run (COMBINATION_PAIRS "
+                         "candidate that the interpolation finds or that improves strongly by itself were not run "
+                         "(COMBINATION_PAIRS "
                          f"{COMBINATION_PAIRS}, the least interpolated ΔBIC first): "
                          + ", ".join(c["effects"][1] for c in screened[COMBINATION_PAIRS:]))
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
             notes.append(
                 f"{a} {c['single_value']:.4g}{'' if ua == '-' else ' ' + ua} fits the data, but so does {a} "
-                + ("as far as " if c["stopped"] != "levels" else "")
+                + ("as far as " if c["stopped"] not in ("levels", "floor") else "")
                 + f"{c['values'][a]:.4g} with {b} {c['values'][b]:.4g}{'' if ub == '-' else ' ' + ub} "
                 f"(real runs at that pair: chi2 {c['chi2']:.4g} against {c['single_chi2']:.4g} alone, ΔBIC "
                 f"{c['delta_bic_real']:+.1f}: "
@@ -1378,7 +1391,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 f"the two, and {a}'s value holds only if it acts alone (its interval {c['single_interval'][0]:.4g} "
                 f".. {c['single_interval'][1]:.4g} leaves that value out)"
                 + (f"; a pair still fitted at the search's last of {c['levels']} values of {a}, so {a} may fall further"
-                   if c["stopped"] == "levels" else "") + f"; to tell: {c['separates_by']}")
+                   if c["stopped"] == "levels" else "")
+                + (f"; a pair still fitted where {a} keeps {COMBINATION_SHIFT:.0%} of its change, the search's floor "
+                   "(below it the pair is the other effect alone)" if c["stopped"] == "floor" else "") + f"; to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)

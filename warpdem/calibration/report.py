@@ -178,7 +178,7 @@ def _markdown(r: dict, pngs: list) -> str:
         for c in r["combinations"]:
             a, b = c["effects"]
             ua, ub = ("" if u == "-" else f" {u}" for u in c["units"])
-            further = " (or nearer)" if c.get("stopped") == "levels" else ""
+            further = " (or nearer)" if c.get("stopped") in ("levels", "floor") else ""
             lines.append(f"| {a} {_fmt(c['single_value'], 4)}{ua} | {_fmt(c['values'][a], 4)}{ua}{further} | {b} "
                          f"{_fmt(c['values'][b], 4)}{ub} | {_fmt(c['single_chi2'])} → "
                          f"{_fmt(c['chi2'])} | {_fmt(c['delta_bic_real'])} | {c['separates_by']} |")
