@@ -9,7 +9,8 @@ is an effective-stress one: Delta q = (N - 1) |p_coh| with p_coh the attraction'
 
 scenes/lab_shear_ci.usda with Hertz (E 1e8 Pa, nu 0.3: the scene's soil), the default TriaxialPrism, lattice seed 1,
 on the CPU (E_STAR the scene soil's, fixed here: EXTRA must not change E or nu); prints one JSON line a test and
-writes /tmp/prism_stress_k{K}{TAG}.json (tools/BENCHMARKS.md 2026-12-25, docs/lab.md "Stress by stress"). Normal forces only (tangential ones left out)."""
+writes /tmp/prism_stress_k{K}{TAG}.json (tools/BENCHMARKS.md 2026-12-25, docs/lab.md "Stress by stress"). Normal
+forces only (tangential ones left out)."""
 import json, os, sys, time
 import numpy as np
 

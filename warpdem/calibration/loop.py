@@ -1393,7 +1393,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                 + (f"; a pair still fitted at the search's last of {c['levels']} values of {a}, so {a} may fall further"
                    if c["stopped"] == "levels" else "")
                 + (f"; a pair still fitted where {a} keeps {COMBINATION_SHIFT:.0%} of its change, the search's floor "
-                   "(below it the pair is the other effect alone)" if c["stopped"] == "floor" else "") + f"; to tell: {c['separates_by']}")
+                   "(below it the pair is the other effect alone)" if c["stopped"] == "floor" else "")
+                + f"; to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
         consistent_ranges = _consistent_ranges([(e, on_model(e, null_pred, null_var)) for e in candidates], problem)
