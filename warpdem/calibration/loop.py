@@ -1346,8 +1346,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         if not fitting:
             worse = c["screen"] == "passed" and any(row["delta_bic_real"] >= bic_margin for row in tried)
             screened = ("it fits as well as" if c["screen"] == "passed" else
-                        f"its ΔBIC is the least of {a}'s values a material shift from its fit ({b} by itself improving "
-                        "strongly on the model without effects), against")
+                        f"its ΔBIC is the least of {a}'s values a material shift from its fit ({b} by itself "
+                        "improving strongly on the model without effects), against")
             notes.append(f"{a} {interpolated['values'][a]:.4g} with {b} {interpolated['values'][b]:.4g}: interpolated, "
                          f"{screened} {a} {single['value']:.4g} alone (ΔBIC {interpolated['delta_bic']:+.1f}), "
                          f"but no pair of the two run fits as well as {a} alone (" + ("; ".join(
