@@ -128,8 +128,8 @@ top of it (interpolated, no runs) to find two effects that explain the data as w
 
 
 COMBINATION_PAIRS = 2
-"""Pairs :func:`calibrate` searches with real runs at most (``combinations``), those of the least interpolated ΔBIC
-first: on LIGGGHTS-made soil-friction data four other candidates explained the data by themselves, and their four
+"""Pairs :func:`calibrate` searches with real runs at most (``combinations``), in :func:`calibrate`'s
+``fitting_as_well`` order (those the interpolation passes, the larger shift first; then the closest): on LIGGGHTS-made soil-friction data four other candidates explained the data by themselves, and their four
 searches (25 run sets) took 327 s of the loop's 471 s (2026-12-25); the rest are named in a note."""
 
 COMBINATION_LEVELS = 3
@@ -555,6 +555,16 @@ def _free_null_model(problem: _Problem, simulate, mean_var, free: tuple, free_va
                      + " -> ".join(f"{c:.4g}" for c in history) + f" ({moves(np.zeros(len(free)), point[1])})"
                      + "".join(f"; {e}" for e in events) + (f"; stopped: {stopped}" if stopped else ""))
     return point[1], point[2], point[3]
+
+
+def _pair_shifts(effect: Effect, entry: dict) -> tuple[float, float]:
+    """For a pair with the added effect ``entry`` (a fitted candidate): (the least shift of its value from its fit
+    that is another explanation, not two parameters' ordinary correlation: :data:`COMBINATION_SHIFT` of its change
+    from the scene's value and its interval's width; the least share of that change it keeps to act at all, below
+    which the pair is the other effect alone) [unit of its parameter]."""
+    change = abs(entry["value"] - effect.off)
+    lo, hi = entry["interval"]
+    return max(COMBINATION_SHIFT * change, hi - lo), COMBINATION_SHIFT * change
 
 
 def _free_step(scene: Scene, path: str, effects: list) -> float:
@@ -1163,8 +1173,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         effect = next(e for e in candidates if e.name == entry["effect"])
         response = entry["_response"]
         lo, hi = entry["interval"]
-        material = max(COMBINATION_SHIFT * abs(entry["value"] - effect.off), hi - lo)
-        floor = COMBINATION_SHIFT * abs(entry["value"] - effect.off)  # A below this is B alone (indistinguishable)
+        material, floor = _pair_shifts(effect, entry)
         _, chi2_1, dev1, _ = problem.best(response, response.bounds)
         switch_a = dict(effect.switch)
         values = np.linspace(effect.off, entry["value"], COMBINATION_GRID + 2)[1:-1]
@@ -1202,11 +1211,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                           "interpolated_pair": {"values": {effect.name: theta_a, other.name: theta_b}, "chi2": chi2_2,
                                                 "single_chi2": chi2_1, "delta_bic": delta_bic},
                           "single_value": entry["value"], "single_interval": [lo, hi], "stage": "interpolated",
-                          "screen": screen, "_order": ((0, -abs(theta_a - entry["value"])) if screen == "passed"
-                                                       else (1, delta_bic)),
+                          "screen": screen,
                           "separates_by": "; ".join(x for x in (effect.separates_by, other.separates_by) if x)
                           or "a test the two act on differently"})
-        found.sort(key=lambda c: c.pop("_order"))
+        # passed pairs first, the larger shift of A first; then the closest, the least interpolated ΔBIC first
+        found.sort(key=lambda c: (0, -abs(c["interpolated_pair"]["values"][effect.name] - entry["value"]))
+                   if c["screen"] == "passed" else (1, c["interpolated_pair"]["delta_bic"]))
         return found
 
     added: list = []  # (effect, value)
@@ -1270,9 +1280,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         (a, b) = c["effects"]
         effect_a, effect_b = (next(e for e in candidates if e.name == n) for n in (a, b))
         fit1, theta1 = single["_fit"], single["value"]
-        lo1, hi1 = single["interval"]
-        material = max(COMBINATION_SHIFT * abs(theta1 - effect_a.off), hi1 - lo1)
-        floor = COMBINATION_SHIFT * abs(theta1 - effect_a.off)  # A acts: at least this share of its change
+        material, floor = _pair_shifts(effect_a, single)
         stage = f"combination-{a}-{b}"
         library_b, off_b = responses[b], float(effect_b.off)
         no_step = np.zeros(len(free))
@@ -1322,14 +1330,13 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             # pattern the run set just contradicted)
             alone_mean, alone_var, alone_settings = alone
             side = math.copysign(1.0, theta_b - off_b)
+            at_pair, at_off = library_b.at(theta_b), library_b.points[off_b]  # B's library there and at its own
             points = {}
             for v, (m, w) in library_b.points.items():
                 if side * (v - theta_b) > 0:  # past the pair's value
-                    ref_mean, ref_var = library_b.at(theta_b)
-                    points[v] = (pred + (m - ref_mean), np.maximum(var + (w - ref_var), 0.0))
+                    points[v] = (pred + (m - at_pair[0]), np.maximum(var + (w - at_pair[1]), 0.0))
                 elif side * (v - off_b) < 0:  # on the far side of B's own value
-                    ref_mean, ref_var = library_b.points[off_b]
-                    points[v] = (alone_mean + (m - ref_mean), np.maximum(alone_var + (w - ref_var), 0.0))
+                    points[v] = (alone_mean + (m - at_off[0]), np.maximum(alone_var + (w - at_off[1]), 0.0))
             points[off_b], points[theta_b] = (alone_mean, alone_var), (pred, var)
             response = _Response(effect_b, points, {off_b: (alone_mean, alone_var, no_step, alone_settings),
                                                     theta_b: (pred, var, no_step, settings)},
@@ -1375,7 +1382,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             notes.append(f"{len(screened) - COMBINATION_PAIRS} more pair(s) of {single['effect']} with another "
                          "candidate that the interpolation finds or that improves strongly by itself were not run "
                          "(COMBINATION_PAIRS "
-                         f"{COMBINATION_PAIRS}, the least interpolated ΔBIC first): "
+                         f"{COMBINATION_PAIRS}; passed pairs first, then the least interpolated ΔBIC): "
                          + ", ".join(c["effects"][1] for c in screened[COMBINATION_PAIRS:]))
         for c in combinations:
             (a, b), (ua, ub) = c["effects"], c["units"]
