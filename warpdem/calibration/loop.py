@@ -129,7 +129,8 @@ top of it (interpolated, no runs) to find two effects that explain the data as w
 
 COMBINATION_PAIRS = 2
 """Pairs :func:`calibrate` searches with real runs at most (``combinations``), in :func:`calibrate`'s
-``fitting_as_well`` order (those the interpolation passes, the larger shift first; then the closest): on LIGGGHTS-made soil-friction data four other candidates explained the data by themselves, and their four
+``fitting_as_well`` order (those the interpolation passes, the larger shift first; then the closest): on
+LIGGGHTS-made soil-friction data four other candidates explained the data by themselves, and their four
 searches (25 run sets) took 327 s of the loop's 471 s (2026-12-25); the rest are named in a note."""
 
 COMBINATION_LEVELS = 3
