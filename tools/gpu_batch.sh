@@ -8,11 +8,12 @@
 # Stages: profile (per-kernel times of T, T_narrow, S 1M; ncu bytes of T and S), tools (case T /
 # T_narrow timing with pairs once/twice and reorder off/on, shuffled start; full-length force
 # runs), sizes (case S 100k-16M), sweep (the paper-sized sweep run), tests (physics tests on cuda:0),
-# check (tests/test_worlds.py and test_pair_paths.py on cuda:0, the determinism checks), batchprof (per-kernel
-# times of the 16-world batch on both contact paths and of case T; the batch against the single run over
-# neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the contact kernels of T and
-# the batch), ab (the working tree against .base/, a copy of the baseline commit, alternated), reduction (the
-# tool force sum alone for each first-stage fan-in).
+# check (tests/test_worlds.py, test_pair_paths.py and test_launches.py on cuda:0, the determinism checks),
+# batchprof (per-kernel times of the 16-world batch on both contact paths and of case T; the batch against
+# the single run over neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the
+# contact kernels of T and the batch), ab (the working tree against .base/, a copy of the baseline commit,
+# alternated: case T, the 16-world batch, case S 1M), reduction (the tool force sum alone for each
+# first-stage fan-in).
 # Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
 set -u
 OUT="${OUT:-/tmp/gpu_out}"
@@ -81,7 +82,7 @@ for stage in "$@"; do
         ;;
     check)
         WARPDEM_TEST_DEVICE=cuda:0 $py -m pytest -q -p no:cacheprovider -o addopts="" tests/test_worlds.py \
-            tests/test_pair_paths.py > "$OUT/check_tests.txt" 2>&1
+            tests/test_pair_paths.py tests/test_launches.py > "$OUT/check_tests.txt" 2>&1
         tail -3 "$OUT/check_tests.txt"
         $py tools/bench_gpu.py --only-determinism > "$OUT/determinism.jsonl" 2> "$OUT/determinism.err"
         cat "$OUT/determinism.jsonl"
@@ -138,6 +139,9 @@ for stage in "$@"; do
                     --contact-path particle --warm 200 --steps 300 > "$OUT/ab_b16_${tag}_$round.json" \
                     2> "$OUT/ab_b16_${tag}_$round.md")
                 echo "-- $tag batch16 round $round"; grep "^| contact\|^| segmented\|^| strided\|^| tree\|graph" "$OUT/ab_b16_${tag}_$round.md"
+                (cd "$tree" && PYTHONPATH=$PWD:$PYTHONPATH $py tools/gpu_kernel_times.py --case S --n 1000000 --warm 200 \
+                    --steps 500 > "$OUT/ab_S_${tag}_$round.json" 2> "$OUT/ab_S_${tag}_$round.md")
+                echo "-- $tag S 1M round $round"; grep "^| contact\|^| integrate\|graph" "$OUT/ab_S_${tag}_$round.md"
             done
         done
         for tree in .base .; do

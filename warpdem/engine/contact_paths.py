@@ -19,6 +19,7 @@ import warp as wp
 from ..kernels.forces import PairLoad, gather_forces
 from ..kernels.neighbors import build_neighbor_mirror
 from ..kernels.reorder import copy_from_lower_owner
+from .launches import particles_per_thread, thread_count
 from .state import State, contact_slots
 
 __all__ = ["CONTACT_PATHS", "DENSE_NEIGHBORS", "SLOT_THREADS_BELOW", "choose_contact_path", "contact_path"]
@@ -76,8 +77,9 @@ class ParticlePath:
     def launch(self, sim, state: State) -> None:
         """The sphere-sphere and wall forces of one step into state.particle_force / particle_torque."""
         k, m, s = sim.contact_kernels, sim.model, state
-        wp.launch(k.contact_forces, dim=m.particle_count, device=self.device, inputs=[
-            *_model_arguments(sim), *_motion(s), s.neighbor_count, s.neighbor_index, s.wall_near, s.counters,
+        per = particles_per_thread(self.device)
+        wp.launch(k.contact_forces, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
+            *_model_arguments(sim), per, *_motion(s), s.neighbor_count, s.neighbor_index, s.wall_near, s.counters,
             s.contact_history, s.wall_history], outputs=[s.particle_force, s.particle_torque, s.status])
 
 
@@ -108,8 +110,9 @@ class OncePath(ParticlePath):
         if serial:
             s.particle_force.zero_()
             s.particle_torque.zero_()
-        wp.launch(k.pair_forces, dim=m.particle_count, device=self.device, inputs=[
-            *_model_arguments(sim), serial, *_motion(s), s.neighbor_count, s.neighbor_index, self.lower,
+        per = particles_per_thread(self.device)
+        wp.launch(k.pair_forces, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
+            *_model_arguments(sim), serial, per, *_motion(s), s.neighbor_count, s.neighbor_index, self.lower,
             s.wall_near, s.counters, s.contact_history, s.wall_history],
             outputs=[self.load, s.particle_force, s.particle_torque, s.status])
         if not serial:

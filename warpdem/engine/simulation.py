@@ -36,6 +36,7 @@ from .contact_paths import CONTACT_PATHS, DENSE_NEIGHBORS, SLOT_THREADS_BELOW, c
 from .contact_paths import contact_path as make_contact_path
 from .guards import (ContactOverflow, SimulationError, check_cohesion_overlap, check_cohesion_spring, check_time_step,
                      read_status, world_of_particle)
+from .launches import particles_per_thread, thread_count
 from .model import Model
 from .neighbor_lists import NeighborLists
 from .readers import SimulationReaders
@@ -219,9 +220,10 @@ class Simulation(SimulationReaders):
         self.path.launch(self, s)
         for interaction in self.interactions:
             interaction.apply(self)
-        wp.launch(integrate_particles, dim=m.particle_count, device=self.device, inputs=[
+        per = particles_per_thread(self.device)
+        wp.launch(integrate_particles, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
             m.particle_mass, m.particle_inertia, m.particle_dynamic, self.gravity,
-            self.contact.local_damping, self.dt, 0.5 * self.skin, self.rebuild_every,
+            self.contact.local_damping, self.dt, 0.5 * self.skin, self.rebuild_every, per,
             s.particle_force, s.particle_torque, s.position_at_rebuild, s.counters,
             s.particle_position, s.particle_position_error, s.particle_velocity, s.particle_angular_velocity,
         ], outputs=[s.rebuild_flag, s.status])

@@ -38,6 +38,7 @@ from ..kernels.tool_contacts import (
 )
 from ..contact.materials import Material
 from .mesh_io import MeshError, triangle_areas, validate_mesh
+from ..engine.launches import particles_per_thread, thread_count
 from ..engine.reduction import PairSum
 
 __all__ = ["Tool", "ToolMotion", "ToolError", "rotation_matrix", "place_mesh", "particles_overlapping"]
@@ -260,10 +261,12 @@ class Tool:
             s.counters, self._built_step, sim.dt, self.speed_bound, self.margin], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        wp.launch(sim.contact_kernels.tool_contact_forces, dim=self.particle_span, device=sim.device, inputs=[
+        per = particles_per_thread(sim.device)
+        wp.launch(sim.contact_kernels.tool_contact_forces, dim=thread_count(self.particle_span, per),
+                  device=sim.device, inputs=[
             sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, *self.drive_arrays(sim), self.material_index,
             self.first, m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
-            sim.dt, sim.overlap_limit,
+            sim.dt, sim.overlap_limit, per,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]],
             x[self._keys["triangle_load"]], s.particle_force, s.particle_torque,

@@ -30,6 +30,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ..engine.launches import particles_per_thread, thread_count
 from ..engine.reduction import SegmentedPairSum
 from ..kernels.tool_contacts import (
     ToolGroupParams,
@@ -134,9 +135,11 @@ class ToolGroup:
             self._params, s.counters, self._built_step, sim.dt], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        wp.launch(sim.contact_kernels.tool_group_contact_forces, dim=m.particle_count, device=sim.device, inputs=[
+        per = particles_per_thread(sim.device)
+        wp.launch(sim.contact_kernels.tool_group_contact_forces, dim=thread_count(m.particle_count, per),
+                  device=sim.device, inputs=[
             sim.contact_settings, sim.pair_table, self._params, *self.drive_arrays(sim), m.particle_world,
-            m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material, sim.dt, sim.overlap_limit,
+            m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material, sim.dt, sim.overlap_limit, per,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]], x[self._keys["triangle_load"]],
             s.particle_force, s.particle_torque,

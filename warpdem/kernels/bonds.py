@@ -397,6 +397,46 @@ def bond_slot(
     return force, torque
 
 
+@wp.func
+def particle_bond_forces(
+    table: BondTable,
+    particle_radius: wp.array(dtype=float),
+    particle_material: wp.array(dtype=wp.int32),
+    dt: float,
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    bond_count: wp.array(dtype=wp.int32),
+    bond_partner: wp.array2d(dtype=wp.int32),
+    bond_normal_strength: wp.array2d(dtype=float),
+    bond_shear_strength: wp.array2d(dtype=float),
+    bond_state: wp.array2d(dtype=wp.int32),
+    bond_failure_step: wp.array2d(dtype=wp.int32),
+    bond_failure_position: wp.array2d(dtype=wp.vec3),
+    bond_normal_force: wp.array2d(dtype=float),
+    bond_shear_force: wp.array2d(dtype=wp.vec3),
+    bond_twist_moment: wp.array2d(dtype=float),
+    bond_bend_moment: wp.array2d(dtype=wp.vec3),
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    bond_status: wp.array(dtype=wp.int32),
+    i: int,
+):
+    """Advance every intact bond of particle i and add its force and torque to i's (a broken bond acts no more)."""
+    force = wp.vec3(0.0)
+    torque = wp.vec3(0.0)
+    for s in range(bond_count[i]):
+        f, t = bond_slot(table, particle_radius, particle_material, dt, particle_position, particle_velocity,
+                         particle_angular_velocity, counters, bond_partner, bond_normal_strength,
+                         bond_shear_strength, bond_state, bond_failure_step, bond_failure_position,
+                         bond_normal_force, bond_shear_force, bond_twist_moment, bond_bend_moment, bond_status, s, i)
+        force += f
+        torque += t
+    particle_force[i] = particle_force[i] + force
+    particle_torque[i] = particle_torque[i] + torque
+
+
 @wp.kernel
 def bond_forces(
     # Model:
@@ -404,6 +444,7 @@ def bond_forces(
     particle_radius: wp.array(dtype=float),
     particle_material: wp.array(dtype=wp.int32),
     dt: float,
+    particles_per_thread: int,
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
     particle_velocity: wp.array(dtype=wp.vec3),
@@ -425,19 +466,15 @@ def bond_forces(
     particle_torque: wp.array(dtype=wp.vec3),
     bond_status: wp.array(dtype=wp.int32),
 ):
-    """Advance every intact bond of particle i and add its force and torque to i's (a broken bond acts no more)."""
-    i = wp.tid()
-    force = wp.vec3(0.0)
-    torque = wp.vec3(0.0)
-    for s in range(bond_count[i]):
-        f, t = bond_slot(table, particle_radius, particle_material, dt, particle_position, particle_velocity,
-                         particle_angular_velocity, counters, bond_partner, bond_normal_strength,
-                         bond_shear_strength, bond_state, bond_failure_step, bond_failure_position,
-                         bond_normal_force, bond_shear_force, bond_twist_moment, bond_bend_moment, bond_status, s, i)
-        force += f
-        torque += t
-    particle_force[i] = particle_force[i] + force
-    particle_torque[i] = particle_torque[i] + torque
+    """:func:`particle_bond_forces` of every particle; thread t takes the particles t k .. t k + k - 1,
+    k = ``particles_per_thread`` (warpdem.engine.launches)."""
+    first = wp.tid() * particles_per_thread
+    for i in range(first, wp.min(first + particles_per_thread, particle_position.shape[0])):
+        particle_bond_forces(table, particle_radius, particle_material, dt, particle_position, particle_velocity,
+                             particle_angular_velocity, counters, bond_count, bond_partner, bond_normal_strength,
+                             bond_shear_strength, bond_state, bond_failure_step, bond_failure_position,
+                             bond_normal_force, bond_shear_force, bond_twist_moment, bond_bend_moment,
+                             particle_force, particle_torque, bond_status, i)
 
 
 @wp.kernel

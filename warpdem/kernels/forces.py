@@ -259,6 +259,8 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         m = particle_mass[i]
         near = wall_near[i]
         for w in range(wall_count):
+            if (near >> w) == 0:
+                break  # no wall from w on is within reach (most particles: none at all)
             if (near >> w) & 1 == 0:
                 continue
             n = wall_normal[w]
@@ -295,9 +297,8 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
     # (tools/BENCHMARKS.md): H200, specialised kernels, case S 1M 6.32e9 -> 7.20e9 p-steps/s against a
     # cap of 80, case T 0.995 -> 1.008 ns/p-step (even); H100, before the specialisation, the cap of 80
     # against none: S +20 %, T +10 %. With EPSD rolling the cap is unmeasured.
-    @wp.kernel(name="contact_forces", module=module, cuda_max_registers=64)
-    def contact_forces(
-        # Model:
+    @wp.func(module=module)
+    def particle_contact_forces(
         settings: SettingsVec,
         table: PairTable,
         particle_radius: wp.array(dtype=float),
@@ -310,27 +311,23 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         wall_material: wp.array(dtype=wp.int32),
         dt: float,
         overlap_limit: float,
-        # State in:
+        step: int,
         particle_position: wp.array(dtype=wp.vec3),
         particle_velocity: wp.array(dtype=wp.vec3),
         particle_angular_velocity: wp.array(dtype=wp.vec3),
         neighbor_count: wp.array(dtype=wp.int32),
         neighbor_index: wp.array2d(dtype=wp.int32),
         wall_near: wp.array(dtype=wp.int32),
-        counters: wp.array(dtype=wp.int32),
-        # State in/out:
         contact_history: wp.array2d(dtype=HistoryVec),
         wall_history: wp.array2d(dtype=HistoryVec),
-        # State out:
         particle_force: wp.array(dtype=wp.vec3),
         particle_torque: wp.array(dtype=wp.vec3),
         status: wp.array(dtype=wp.int32),
+        i: int,
     ):
-        """Each pair evaluated by both owners (see the module docstring)."""
-        i = wp.tid()
+        """Particle i's contacts: each pair of its list (evaluated by both owners) and its walls."""
         force = wp.vec3(0.0)
         torque = wp.vec3(0.0)
-        step = counters[0]
         for s in range(neighbor_count[i]):
             j = neighbor_index[s, i]
             f, ta, tb, touch = sphere_pair(settings, table, particle_radius, particle_mass, particle_inertia,
@@ -351,8 +348,13 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         particle_force[i] = force
         particle_torque[i] = torque
 
-    @wp.kernel(name="pair_forces", module=module)
-    def pair_forces(
+    # at most 64 registers a thread (the compiler takes 71 for Hertz-Mindlin without rolling resistance,
+    # 86 with EPSD): 4 blocks of 256 threads per multiprocessor instead of 3 (or 2). Measured
+    # (tools/BENCHMARKS.md): H200, specialised kernels, case S 1M 6.32e9 -> 7.20e9 p-steps/s against a
+    # cap of 80, case T 0.995 -> 1.008 ns/p-step (even); H100, before the specialisation, the cap of 80
+    # against none: S +20 %, T +10 %. With EPSD rolling the cap is unmeasured.
+    @wp.kernel(name="contact_forces", module=module, cuda_max_registers=64)
+    def contact_forces(
         # Model:
         settings: SettingsVec,
         table: PairTable,
@@ -366,8 +368,50 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         wall_material: wp.array(dtype=wp.int32),
         dt: float,
         overlap_limit: float,
-        serial_scatter: int,
+        particles_per_thread: int,
         # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        neighbor_index: wp.array2d(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        contact_history: wp.array2d(dtype=HistoryVec),
+        wall_history: wp.array2d(dtype=HistoryVec),
+        # State out:
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """Each pair evaluated by both owners (see the module docstring); thread t takes the particles
+        t k .. t k + k - 1, k = ``particles_per_thread`` (warpdem.engine.launches)."""
+        step = counters[0]
+        first = wp.tid() * particles_per_thread
+        for i in range(first, wp.min(first + particles_per_thread, particle_position.shape[0])):
+            particle_contact_forces(settings, table, particle_radius, particle_mass, particle_inertia,
+                                    particle_material, wall_count, wall_point, wall_normal, wall_material, dt,
+                                    overlap_limit, step, particle_position, particle_velocity,
+                                    particle_angular_velocity, neighbor_count, neighbor_index, wall_near,
+                                    contact_history, wall_history, particle_force, particle_torque, status, i)
+
+    @wp.func(module=module)
+    def particle_pair_forces(
+        settings: SettingsVec,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        serial_scatter: int,
+        step: int,
         particle_position: wp.array(dtype=wp.vec3),
         particle_velocity: wp.array(dtype=wp.vec3),
         particle_angular_velocity: wp.array(dtype=wp.vec3),
@@ -375,29 +419,20 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
         neighbor_index: wp.array2d(dtype=wp.int32),
         neighbor_lower: wp.array(dtype=wp.int32),
         wall_near: wp.array(dtype=wp.int32),
-        counters: wp.array(dtype=wp.int32),
-        # State in/out:
         contact_history: wp.array2d(dtype=HistoryVec),
         wall_history: wp.array2d(dtype=HistoryVec),
-        # Out:
         pair_load: wp.array2d(dtype=PairLoad),
         particle_force: wp.array(dtype=wp.vec3),
         particle_torque: wp.array(dtype=wp.vec3),
         status: wp.array(dtype=wp.int32),
+        i: int,
     ):
-        """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
-        partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
-        [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
-        its walls. With ``serial_scatter`` (1: the CPU only, whose threads run in index order; force
-        and torque zeroed before the launch) it adds them to j instead of storing them, and i's sum
-        starts from what its lower partners added: no gather follows."""
-        i = wp.tid()
+        """Particle i's part of :func:`pair_forces`."""
         force = wp.vec3(0.0)
         torque = wp.vec3(0.0)
         if serial_scatter != 0:
             force = particle_force[i]
             torque = particle_torque[i]
-        step = counters[0]
         for s in range(neighbor_lower[i], neighbor_count[i]):
             j = neighbor_index[s, i]
             f, ta, tb, touch = sphere_pair(settings, table, particle_radius, particle_mass, particle_inertia,
@@ -422,6 +457,57 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
                                       force, torque)
         particle_force[i] = force
         particle_torque[i] = torque
+
+    @wp.kernel(name="pair_forces", module=module)
+    def pair_forces(
+        # Model:
+        settings: SettingsVec,
+        table: PairTable,
+        particle_radius: wp.array(dtype=float),
+        particle_mass: wp.array(dtype=float),
+        particle_inertia: wp.array(dtype=float),
+        particle_material: wp.array(dtype=wp.int32),
+        wall_count: int,
+        wall_point: wp.array(dtype=wp.vec3),
+        wall_normal: wp.array(dtype=wp.vec3),
+        wall_material: wp.array(dtype=wp.int32),
+        dt: float,
+        overlap_limit: float,
+        serial_scatter: int,
+        particles_per_thread: int,
+        # State in:
+        particle_position: wp.array(dtype=wp.vec3),
+        particle_velocity: wp.array(dtype=wp.vec3),
+        particle_angular_velocity: wp.array(dtype=wp.vec3),
+        neighbor_count: wp.array(dtype=wp.int32),
+        neighbor_index: wp.array2d(dtype=wp.int32),
+        neighbor_lower: wp.array(dtype=wp.int32),
+        wall_near: wp.array(dtype=wp.int32),
+        counters: wp.array(dtype=wp.int32),
+        # State in/out:
+        contact_history: wp.array2d(dtype=HistoryVec),
+        wall_history: wp.array2d(dtype=HistoryVec),
+        # Out:
+        pair_load: wp.array2d(dtype=PairLoad),
+        particle_force: wp.array(dtype=wp.vec3),
+        particle_torque: wp.array(dtype=wp.vec3),
+        status: wp.array(dtype=wp.int32),
+    ):
+        """First pass of the pairs-once path: particle i evaluates the pairs with its higher-index
+        partners j (the slots from neighbor_lower[i] on), stores the force on i and the torque on j
+        [N, N m] in the pair's slot (zero when apart), and writes the sum of its part of them and
+        its walls. With ``serial_scatter`` (1: the CPU only, whose threads run in index order; force
+        and torque zeroed before the launch) it adds them to j instead of storing them, and i's sum
+        starts from what its lower partners added: no gather follows. Thread t takes the particles
+        t k .. t k + k - 1 in index order, k = ``particles_per_thread`` (warpdem.engine.launches)."""
+        step = counters[0]
+        first = wp.tid() * particles_per_thread
+        for i in range(first, wp.min(first + particles_per_thread, particle_position.shape[0])):
+            particle_pair_forces(settings, table, particle_radius, particle_mass, particle_inertia, particle_material,
+                                 wall_count, wall_point, wall_normal, wall_material, dt, overlap_limit, serial_scatter,
+                                 step, particle_position, particle_velocity, particle_angular_velocity, neighbor_count,
+                                 neighbor_index, neighbor_lower, wall_near, contact_history, wall_history, pair_load,
+                                 particle_force, particle_torque, status, i)
 
     @wp.kernel(name="slot_forces", module=module)
     def slot_forces(

@@ -34,11 +34,11 @@ def all_finite(x: wp.vec3, v: wp.vec3, w: wp.vec3):
     12 ns a particle, half the integration; the sum and one call cost under 1 ns (tools/BENCHMARKS.md, "CPU
     integration"). A sum that overflows needs components near 1e38, far past any guard."""
     s = (x[0] + x[1] + x[2]) + (v[0] + v[1] + v[2]) + (w[0] + w[1] + w[2])
-    return wp.isfinite(s)
+    return s - s == 0.0  # false for NaN and for an infinity (inf - inf is NaN); no call into the C library
 
 
-@wp.kernel
-def integrate_particles(
+@wp.func
+def integrate_particle(
     # Model:
     particle_mass: wp.array(dtype=float),
     particle_inertia: wp.array(dtype=float),
@@ -61,8 +61,9 @@ def integrate_particles(
     # State out:
     rebuild_flag: wp.array(dtype=wp.int32),
     status: wp.array(dtype=wp.int32),
+    i: int,
 ):
-    i = wp.tid()
+    """Particle i's step (see the module docstring)."""
     v = particle_velocity[i]
     w = particle_angular_velocity[i]
     if particle_dynamic[i] != 0:
@@ -91,6 +92,41 @@ def integrate_particles(
     if rebuild_every > 0 and i == 0:
         if (counters[0] + 1) % rebuild_every == 0:
             rebuild_flag[0] = 1
+
+
+@wp.kernel
+def integrate_particles(
+    # Model:
+    particle_mass: wp.array(dtype=float),
+    particle_inertia: wp.array(dtype=float),
+    particle_dynamic: wp.array(dtype=wp.int32),
+    gravity: wp.vec3,
+    alpha: float,
+    dt: float,
+    half_skin: float,
+    rebuild_every: int,
+    particles_per_thread: int,
+    # State in:
+    particle_force: wp.array(dtype=wp.vec3),
+    particle_torque: wp.array(dtype=wp.vec3),
+    position_at_rebuild: wp.array(dtype=wp.vec3),
+    counters: wp.array(dtype=wp.int32),
+    # State in/out:
+    particle_position: wp.array(dtype=wp.vec3),
+    particle_position_error: wp.array(dtype=wp.vec3),
+    particle_velocity: wp.array(dtype=wp.vec3),
+    particle_angular_velocity: wp.array(dtype=wp.vec3),
+    # State out:
+    rebuild_flag: wp.array(dtype=wp.int32),
+    status: wp.array(dtype=wp.int32),
+):
+    """Thread t advances the particles t k .. t k + k - 1, k = ``particles_per_thread`` (warpdem.engine.launches)."""
+    first = wp.tid() * particles_per_thread
+    for i in range(first, wp.min(first + particles_per_thread, particle_position.shape[0])):
+        integrate_particle(particle_mass, particle_inertia, particle_dynamic, gravity, alpha, dt, half_skin,
+                           rebuild_every, particle_force, particle_torque, position_at_rebuild, counters,
+                           particle_position, particle_position_error, particle_velocity, particle_angular_velocity,
+                           rebuild_flag, status, i)
 
 
 @wp.kernel

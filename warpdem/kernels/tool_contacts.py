@@ -271,6 +271,7 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         particle_material: wp.array(dtype=wp.int32),
         dt: float,
         overlap_limit: float,
+        particles_per_thread: int,
         # State in:
         particle_position: wp.array(dtype=wp.vec3),
         particle_velocity: wp.array(dtype=wp.vec3),
@@ -296,15 +297,16 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         last contact normal in the tool frame [-] (zero when apart); triangle_load: impulse on
         each triangle in the tool frame, in units of LOAD_QUANTUM [N s]; force_on_tool [N] and
         torque_on_tool [N m] (about the moving reference point): this particle's reaction.
+        Thread t takes k = t n .. t n + n - 1, n = ``particles_per_thread`` (warpdem.engine.launches).
         """
-        k = wp.tid()
-        if near[k] == 0:
-            return  # zeroed by tool_candidates when it found the particle not near
-        tool_contact(settings, table, mesh, motion, drive_offset[0], drive_velocity[0], tool_material, first + k, k, 0,
-                     particle_radius, particle_mass, particle_inertia, particle_material, dt, overlap_limit,
-                     particle_position, particle_velocity, particle_angular_velocity, counters[0],
-                     tool_history, tool_normal, triangle_load, particle_force, particle_torque,
-                     force_on_tool, torque_on_tool, status)
+        start = wp.tid() * particles_per_thread
+        for k in range(start, wp.min(start + particles_per_thread, near.shape[0])):
+            if near[k] != 0:  # (zeroed by tool_candidates when it found the particle not near)
+                tool_contact(settings, table, mesh, motion, drive_offset[0], drive_velocity[0], tool_material,
+                             first + k, k, 0, particle_radius, particle_mass, particle_inertia, particle_material,
+                             dt, overlap_limit, particle_position, particle_velocity, particle_angular_velocity,
+                             counters[0], tool_history, tool_normal, triangle_load, particle_force,
+                             particle_torque, force_on_tool, torque_on_tool, status)
 
     @wp.kernel(name="tool_group_contact_forces", module=module)
     def tool_group_contact_forces(
@@ -321,6 +323,7 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         particle_material: wp.array(dtype=wp.int32),
         dt: float,
         overlap_limit: float,
+        particles_per_thread: int,
         # State in:
         particle_position: wp.array(dtype=wp.vec3),
         particle_velocity: wp.array(dtype=wp.vec3),
@@ -340,19 +343,18 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
     ):
         """:func:`tool_contact_forces` for every tool of a group at once: thread i is particle i, its tool the
         one of its world (``group.world_tool``, -1: none); the group's arrays are indexed by particle, the
-        drive offset [m] and velocity [m/s] by tool (zero for a prescribed motion)."""
-        i = wp.tid()
-        tool = group.world_tool[particle_world[i]]
-        if tool < 0:
-            return
-        if near[i] == 0:
-            return
-        tool_contact(settings, table, group.mesh[tool], group.motion[tool], drive_offset[tool], drive_velocity[tool],
-                     group.material[tool], i, i, group.face_offset[tool],
-                     particle_radius, particle_mass, particle_inertia, particle_material, dt, overlap_limit,
-                     particle_position, particle_velocity, particle_angular_velocity, counters[0],
-                     tool_history, tool_normal, triangle_load, particle_force, particle_torque,
-                     force_on_tool, torque_on_tool, status)
+        drive offset [m] and velocity [m/s] by tool (zero for a prescribed motion). Thread t takes the particles
+        t n .. t n + n - 1, n = ``particles_per_thread`` (warpdem.engine.launches)."""
+        start = wp.tid() * particles_per_thread
+        for i in range(start, wp.min(start + particles_per_thread, near.shape[0])):
+            tool = group.world_tool[particle_world[i]]
+            if tool >= 0 and near[i] != 0:
+                tool_contact(settings, table, group.mesh[tool], group.motion[tool], drive_offset[tool],
+                             drive_velocity[tool], group.material[tool], i, i, group.face_offset[tool],
+                             particle_radius, particle_mass, particle_inertia, particle_material, dt, overlap_limit,
+                             particle_position, particle_velocity, particle_angular_velocity, counters[0],
+                             tool_history, tool_normal, triangle_load, particle_force, particle_torque,
+                             force_on_tool, torque_on_tool, status)
 
     return tool_contact_forces, tool_group_contact_forces
 
