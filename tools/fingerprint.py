@@ -32,7 +32,7 @@ def digest(*arrays) -> str:
 
 
 def block(device, contact, path, *, tool=False, bonds=False, linear=False, cohesion=0.0):
-    counts, spacing = (6, 6, 6), 0.0085
+    counts, spacing = (8, 6, 6), 0.0085  # 288 spheres: past the CPU's run of 256 a thread (engine.launches)
     positions, radii = lattice_bed(counts, 0.0105, 0.004, 0.005, seed=7)
     positions = positions * (spacing / 0.0105)
     b = ModelBuilder(gravity=(0.0, 0.0, -9.81))

@@ -29,12 +29,17 @@ def main(argv=None) -> int:
     p.add_argument("--device", default="cuda:0")
     p.add_argument("--far", type=int, default=20000, help="steps run before the second set of timings")
     p.add_argument("--quick", action="store_true", help="the quick paper scene (a smoke test on the CPU)")
+    p.add_argument("--bvh", default=None, help="the tool mesh's BVH constructor (default: the Tool's)")
+    p.add_argument("--only-far", action="store_true", help="time only after --far steps")
     args = p.parse_args(argv)
     wp.config.quiet = True
     wp.init()
     from warpdem.bench.sweep_paper import paper_scene
     from warpdem.scene.build import build_simulation, make_bed
 
+    if args.bvh:
+        import warpdem.interactions.tool as tool_module
+        tool_module.TOOL_BVH_CONSTRUCTOR = args.bvh
     scene = paper_scene(quick=args.quick)
     t0 = time.perf_counter()
     bed = make_bed(scene, device=args.device)
@@ -42,7 +47,7 @@ def main(argv=None) -> int:
     print(json.dumps({"built_s": round(time.perf_counter() - t0, 2), "n": sim.model.particle_count,
                       "contact_path": sim.contact_path, "check_interval": sim.check_interval}), flush=True)
     sim.step(500)  # compile, capture
-    for where in ("start", "far"):
+    for where in (("far",) if args.only_far else ("start", "far")):
         if where == "far":
             sim.step(args.far)
         for _ in range(3):
@@ -51,10 +56,12 @@ def main(argv=None) -> int:
             sim._run_steps(500)
             wp.synchronize_device(sim.device)
             graph = time.perf_counter() - t
+            for interaction in sim.interactions:  # (the tool's history ring holds one interval: flush it)
+                getattr(interaction, "after_interval", lambda s: None)(sim)
             t = time.perf_counter()
             sim.step(500)
             step = time.perf_counter() - t
-            print(json.dumps({"at_step": sim.state.step_count, "where": where,
+            print(json.dumps({"at_step": sim.state.step_count, "where": where, "bvh": args.bvh or "default",
                               "graph_us_per_step": round(graph / 500 * 1e6, 1),
                               "step_us_per_step": round(step / 500 * 1e6, 1),
                               "draught_N": round(float(-tools[0].mean_force(sim.time - 0.01)[0]), 1)}), flush=True)

@@ -48,6 +48,15 @@ class ToolError(ValueError):
     """A tool that cannot be bound to a simulation; the message names the tool and what to do."""
 
 
+TOOL_BVH_CONSTRUCTOR = None
+"""How a tool mesh's BVH is built (``wp.Mesh(bvh_constructor=...)``): None is Warp's default, ``"sah"`` (the
+surface-area heuristic, built on the host) on the CPU and ``"lbvh"`` on a GPU. Warp documents ``"sah"`` as the
+best for queries; a tool mesh is built once (the tool moves by its frame), and on the paper-sized sweep (55,412
+triangles) the step's closest-point query of each particle near the tool was 73 % of the engaged step on an H100
+(tools/BENCHMARKS.md, 2026-12-25). ``tools/probes/sweep_interval.py --bvh sah`` measures the alternative on a GPU
+(not yet measured)."""
+
+
 def rotation_matrix(axis, angle: float) -> np.ndarray:
     """Rotation by ``angle`` [rad] about ``axis`` (right hand), (3, 3)."""
     axis = np.asarray(axis, dtype=np.float64)
@@ -229,7 +238,8 @@ class Tool:
         self._sim = sim
         self.first, self.particle_span = self._particle_range(model)  # it acts on first .. first + span - 1
         self.mesh = wp.Mesh(points=wp.array(self.vertices.astype(np.float32), dtype=wp.vec3, device=device),
-                            indices=wp.array(self.triangles.reshape(-1), dtype=wp.int32, device=device))
+                            indices=wp.array(self.triangles.reshape(-1), dtype=wp.int32, device=device),
+                            bvh_constructor=TOOL_BVH_CONSTRUCTOR)
         self.margin = float(self._margin if self._margin is not None else sim.skin)
         self.reach = sim.skin + self.margin
         self.speed_bound = self.motion.speed_bound(self.vertices)
@@ -262,15 +272,16 @@ class Tool:
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
         per = particles_per_thread(sim.device)
-        wp.launch(sim.contact_kernels.tool_contact_forces, dim=thread_count(self.particle_span, per),
-                  device=sim.device, inputs=[
+        inputs = [
             sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, *self.drive_arrays(sim), self.material_index,
             self.first, m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,
             sim.dt, sim.overlap_limit, per,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]],
             x[self._keys["triangle_load"]], s.particle_force, s.particle_torque,
-        ], outputs=[self._force, self._torque, s.status])
+        ]
+        wp.launch(sim.contact_kernels.tool_contact_forces, dim=thread_count(self.particle_span, per),
+                  device=sim.device, inputs=inputs, outputs=[self._force, self._torque, s.status])
         self._total.launch(self._force, self._torque)
         wp.launch(tool_record, dim=1, device=sim.device, inputs=[
             self.record_every, self._ring_rows, s.counters, self._total.total_first,

@@ -136,14 +136,15 @@ class ToolGroup:
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
         per = particles_per_thread(sim.device)
-        wp.launch(sim.contact_kernels.tool_group_contact_forces, dim=thread_count(m.particle_count, per),
-                  device=sim.device, inputs=[
+        inputs = [
             sim.contact_settings, sim.pair_table, self._params, *self.drive_arrays(sim), m.particle_world,
             m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material, sim.dt, sim.overlap_limit, per,
             s.particle_position, s.particle_velocity, s.particle_angular_velocity, s.counters, self._near,
             x[self._keys["history"]], x[self._keys["normal"]], x[self._keys["triangle_load"]],
             s.particle_force, s.particle_torque,
-        ], outputs=[self._force, self._torque, s.status])
+        ]
+        wp.launch(sim.contact_kernels.tool_group_contact_forces, dim=thread_count(m.particle_count, per),
+                  device=sim.device, inputs=inputs, outputs=[self._force, self._torque, s.status])
         self._total.launch(self._force, self._torque)
         wp.launch(tool_group_record, dim=len(self.tools), device=sim.device, inputs=[
             self.record_every, self._ring_rows, s.counters, self._total.total_first, self._total.total_second],

@@ -292,11 +292,6 @@ def define_sphere_kernels(part_set, contact_pair: wp.Function, module: wp.Module
                 wall_history[w, i] = HistoryVec()
         return force, torque
 
-    # at most 64 registers a thread (the compiler takes 71 for Hertz-Mindlin without rolling resistance,
-    # 86 with EPSD): 4 blocks of 256 threads per multiprocessor instead of 3 (or 2). Measured
-    # (tools/BENCHMARKS.md): H200, specialised kernels, case S 1M 6.32e9 -> 7.20e9 p-steps/s against a
-    # cap of 80, case T 0.995 -> 1.008 ns/p-step (even); H100, before the specialisation, the cap of 80
-    # against none: S +20 %, T +10 %. With EPSD rolling the cap is unmeasured.
     @wp.func(module=module)
     def particle_contact_forces(
         settings: SettingsVec,

@@ -341,10 +341,10 @@ def define_tool_contact_forces(part_set, contact_pair: wp.Function, module: wp.M
         torque_on_tool: wp.array(dtype=wp.vec3),
         status: wp.array(dtype=wp.int32),
     ):
-        """:func:`tool_contact_forces` for every tool of a group at once: thread i is particle i, its tool the
-        one of its world (``group.world_tool``, -1: none); the group's arrays are indexed by particle, the
-        drive offset [m] and velocity [m/s] by tool (zero for a prescribed motion). Thread t takes the particles
-        t n .. t n + n - 1, n = ``particles_per_thread`` (warpdem.engine.launches)."""
+        """:func:`tool_contact_forces` for every tool of a group at once: particle i's tool is the one of its world
+        (``group.world_tool``, -1: none); the group's arrays are indexed by particle, the drive offset [m] and
+        velocity [m/s] by tool (zero for a prescribed motion). Thread t takes the particles t n .. t n + n - 1,
+        n = ``particles_per_thread`` (warpdem.engine.launches)."""
         start = wp.tid() * particles_per_thread
         for i in range(start, wp.min(start + particles_per_thread, near.shape[0])):
             tool = group.world_tool[particle_world[i]]
