@@ -12,8 +12,8 @@
 # batchprof (per-kernel times of the 16-world batch on both contact paths and of case T; the batch against
 # the single run over neighbour-list skins), ncu_sections (occupancy, warp stalls, launch figures of the
 # contact kernels of T and the batch), ab (the working tree against .base/, a copy of the baseline commit,
-# alternated: case T, the 16-world batch, case S 1M), reduction (the tool force sum alone for each
-# first-stage fan-in).
+# alternated: case T, the 16-world batch, case S 1M), bvh (the engaged sweep's step, the tool BVH by LBVH and
+# SAH), reduction (the tool force sum alone for each first-stage fan-in).
 # Each stage prints its JSON lines (and a summary) to stdout; details go to $OUT/<stage>_*.
 set -u
 OUT="${OUT:-/tmp/gpu_out}"
@@ -50,7 +50,8 @@ for stage in "$@"; do
             | grep '"bench"'
         $py tools/bench_variants.py kernels --cases S T --paths particle --registers 64 --steps 1000 2>&1 | grep '"bench"'
         $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 1000000 2>/dev/null
-        $py tools/gpu_kernel_times.py --case sweep --warm 3000 --steps 200 > "$OUT/kt_sweep.json" 2> "$OUT/kt_sweep.md"
+        # (after 25,000 steps the sweep is engaged: at 3,000 it has not reached the soil, tools/BENCHMARKS.md 2026-12-25)
+        $py tools/gpu_kernel_times.py --case sweep --warm 25000 --steps 200 > "$OUT/kt_sweep.json" 2> "$OUT/kt_sweep.md"
         grep "^|\|graph" "$OUT/kt_sweep.md"
         ;;
     ncu_t)
@@ -121,6 +122,13 @@ for stage in "$@"; do
             tests/test_reduction.py tests/test_pair_paths.py > "$OUT/after_tests.txt" 2>&1
         grep -E "^FAILED|^E  |passed|failed" "$OUT/after_tests.txt" | head -30
         $py tools/bench_gpu.py --only-tool-cases --t-cases T_narrow T --bonded-n 0 2>/dev/null | cut -c1-500
+        ;;
+    bvh)
+        # the engaged paper-sized sweep's step with the tool mesh's BVH by Warp's GPU default (lbvh) and by SAH,
+        # alternated (tools/probes/sweep_interval.py; interactions.tool.TOOL_BVH_CONSTRUCTOR)
+        for bvh in lbvh sah lbvh sah; do
+            $py tools/probes/sweep_interval.py --only-far --far 20000 --bvh $bvh 2>/dev/null | grep '"far"'
+        done
         ;;
     reduction)
         # the tool force sum alone: the tree method and the strided one for each first-stage fan-in (tools/bench_reduction.py)
