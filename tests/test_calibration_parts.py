@@ -459,7 +459,7 @@ def test_cohesion_is_a_candidate_only_where_sjkr_holds_a_tension():
 def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2e-3,
                    error="TimeStepError: time step too large", twin=False, quantities=("draught", "vertical"),
                    free=(), data_friction=0.5, refuse_friction=None, intermittent=None, data_scale=None, jitter=0.0,
-                   bed_spread=1e-3, **options):
+                   bed_spread=1e-3, holdout=(), **options):
     """calibrate() on the CI blade design with run_sweep replaced by an analytic response: draught and vertical
     force follow depth, rake and speed and rise as 1 + 4 mu_r^2 (1 + 2 mu_r^2) with the soil's rolling friction
     mu_r; the other candidates change nothing; the replicates' beds (seeds 1-3) shift the forces by +0.1, 0,
@@ -472,8 +472,8 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     condition of the design the beds from seed 4 on scatter the forces by +-spread (seeds 4, 5, 6: +, -, +), as an
     intermittent force does, while seeds 1-3 agree as everywhere; ``data_scale`` {k: factor} scales the data of the
     k-th condition; ``jitter``: every run at a rolling friction mu_r > 0 is off by jitter * sin(1e4 mu_r) (the same
-    at every condition and bed), as runs at nearby parameter values scatter (DEM trajectories part); ``options`` go
-    to calibrate."""
+    at every condition and bed), as runs at nearby parameter values scatter (DEM trajectories part); ``holdout``: the
+    design's conditions (indices) kept out of every fit; ``options`` go to calibrate."""
     from types import SimpleNamespace
 
     from warpdem.bench.blade_ci import DESIGN
@@ -519,8 +519,9 @@ def _analytic_loop(tmp_path, monkeypatch, true, refuse_above=None, uncertainty=2
     values = np.array([forces(c, true, 0, data_friction) for c in conditions])[:, columns]
     for k, factor in (data_scale or {}).items():
         values[k] *= factor
+    held = np.isin(np.arange(len(conditions)), list(holdout))
     data = MeasuredData(list(DESIGN), conditions, list(quantities), values, uncertainty * values,
-                        np.zeros(len(conditions), bool), sd_given=[True] * len(quantities))
+                        held, sd_given=[True] * len(quantities))
     return calibrate(data, blade_scene(), tmp_path / "out", replicates=3, cache=tmp_path / "cache", plots=False,
                      effects="rolling_resistance,cohesion,soil_friction", free=free, **options)
 
@@ -724,6 +725,25 @@ def test_effects_the_draught_alone_cannot_separate_are_named_with_the_measuremen
     # and the note gives the run rows
     ran = [n for n in both.notes if "soil_friction by itself improving strongly" in n and "interpolated: chi2" in n]
     assert ran, both.notes
+
+
+def test_a_pair_that_fits_as_well_is_judged_on_held_out_conditions_too(tmp_path, monkeypatch):
+    """A pair of effects that fits as well is also compared with the one effect on conditions kept out of every fit
+    (the issue: error before and after on held-out conditions). The draught-only twin of the test above with its
+    last condition held out: every pair on the line mu_r^2 + (mu - 0.5)^2 = 0.173^2 gives the very draught of the data
+    at every condition, the held-out one too (the construction), so both the one effect and the pair predict the
+    held-out draught within the fitted pairs' distance from the line (7e-4 in s: 0.25 % of the draught against the
+    data's 0.2 % uncertainty, chi2 < 4 for its one point); the report gives both and names the held-out points."""
+    result = _analytic_loop(tmp_path, monkeypatch, 0.173, twin=True, quantities=("draught",), holdout=(7,))
+    assert result.verdict == "effect_added", (result.verdict, result.ranking[:3])
+    first = next(c for c in result.combinations if set(c["effects"]) == {"rolling_resistance", "soil_friction"})
+    assert first["heldout_points"] == 1, first
+    assert 0.0 <= first["single_heldout_chi2"] < 4.0 and 0.0 <= first["heldout_chi2"] < 4.0, first
+    assert all(row["heldout_chi2"] is not None for row in first["tried"]), first["tried"]
+    assert result.heldout["rows"] == [7]
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "On the 1 held-out point (kept out of every fit)" in text and "held-out χ²" in text
+    assert any("on the 1 held-out point (in no fit)" in n for n in result.notes), result.notes
 
 
 @pytest.mark.parametrize("common_offset", [False, True])

@@ -1267,6 +1267,14 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         verdict = "nothing_to_add"
     else:
         verdict = "unexplained"
+    held_rows = np.flatnonzero(data.holdout)
+    held_mask = np.zeros_like(problem.mask)
+    held_mask[held_rows] = np.isfinite(data.values[held_rows])
+
+    def heldout_chi2(pred, var) -> float | None:
+        """χ² of a prediction over the held-out points (kept out of every fit), None where there are none."""
+        return float(problem.chi2(pred, var, held_mask)[0]) if held_mask.any() else None
+
     def pair_in_runs(single: dict, c: dict) -> dict | None:
         """A pair the interpolation found (``c``, from :func:`fitting_as_well`) judged by real runs (the free
         parameters at the added effect A's fit). At A's value in the interpolated pair, the pair is run at the other
@@ -1277,7 +1285,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         it), ``combination_levels`` values of A at most. A pair fits where its real χ² is within the BIC margin of
         A alone's (ΔBIC < ``bic_margin``), B acts and A lies a material shift from its fit; the fitting pair with A
         nearest its scene value is returned (``c`` updated: ``values``, ``chi2``, ``delta_bic_real``, every pair
-        run in ``tried``, why the search stopped in ``stopped``), else None and a note."""
+        run in ``tried``, why the search stopped in ``stopped``; with held-out conditions each run's χ² over them,
+        ``heldout_chi2``, and A alone's, ``single_heldout_chi2``), else None and a note."""
         (a, b) = c["effects"]
         effect_a, effect_b = (next(e for e in candidates if e.name == n) for n in (a, b))
         fit1, theta1 = single["_fit"], single["value"]
@@ -1287,12 +1296,12 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         no_step = np.zeros(len(free))
         tried = []
 
-        def judged(theta_a: float, theta_b: float, chi2: float, dev: float, how: str, delta) -> dict:
+        def judged(theta_a: float, theta_b: float, chi2: float, dev: float, how: str, delta, pred, var) -> dict:
             acts = (abs(theta_b - off_b) > optimum_tolerance(effect_b, theta_b)
                     and abs(theta_a - effect_a.off) >= floor * (1.0 - 1e-9))
             row = {"values": {a: float(theta_a), b: float(theta_b)}, "chi2": float(chi2),
                    "delta_bic_real": float(dev - fit1.deviance + math.log(N)), "how": how,
-                   "free_values": free_settings(delta)}
+                   "free_values": free_settings(delta), "heldout_chi2": heldout_chi2(pred, var)}
             row["fits"] = bool(row["delta_bic_real"] < bic_margin and acts and abs(theta_a - theta1) >= material)
             tried.append(row)
             return row
@@ -1318,7 +1327,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                         theta_b = guess
                 pred, var, settings = run_set([(effect_a, theta_a), (effect_b, theta_b)])
                 if judged(theta_a, theta_b, *problem.chi2(pred, var), "halved" if level else "interpolated",
-                          fit1.delta)["fits"]:
+                          fit1.delta, pred, var)["fits"]:
                     continue
                 if alone is None:
                     alone = run_set([(effect_a, theta_a)])
@@ -1346,7 +1355,8 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
             if fit.value in (off_b, theta_b):  # the fit stayed on a run set judged already (or on A alone)
                 stopped = "miss"
                 break
-            if not judged(theta_a, fit.value, fit.chi2, fit.deviance, "fitted", fit.delta)["fits"]:
+            if not judged(theta_a, fit.value, fit.chi2, fit.deviance, "fitted", fit.delta, fit.predicted,
+                          fit.variance)["fits"]:
                 stopped = "miss"
                 break
         fitting = [row for row in tried if row["fits"]]
@@ -1368,7 +1378,9 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
         c.update(values=kept["values"], chi2=kept["chi2"], single_chi2=single["chi2"],
                  delta_bic_real=kept["delta_bic_real"], stage="fitted", found_by=kept["how"],
                  free_values=kept["free_values"], tried=tried, stopped=stopped,
-                 levels=combination_levels)
+                 levels=combination_levels, heldout_chi2=kept["heldout_chi2"],
+                 single_heldout_chi2=heldout_chi2(fit1.predicted, fit1.variance),
+                 heldout_points=int(held_mask.sum()))
         return c
 
     combinations = []
@@ -1402,6 +1414,10 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                    if c["stopped"] == "levels" else "")
                 + (f"; a pair still fitted where {a} keeps {COMBINATION_SHIFT:.0%} of its change, the search's floor "
                    "(below it the pair is the other effect alone)" if c["stopped"] == "floor" else "")
+                + (f"; on the {c['heldout_points']} held-out point{'' if c['heldout_points'] == 1 else 's'} (in no "
+                   f"fit) chi2 {c['single_heldout_chi2']:.4g} "
+                   f"with {a} alone against {c['heldout_chi2']:.4g} with the pair"
+                   if c["heldout_chi2"] is not None else "")
                 + f"; to tell: {c['separates_by']}")
     consistent_ranges = []
     if verdict == "nothing_to_add":
@@ -1467,7 +1483,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     notes.extend(f"{effect.name}: {effect.assumes}" for effect, _ in added if effect.assumes)
 
     rows = data.fitted
-    held = np.flatnonzero(data.holdout)
+    held = held_rows
     mask_fit = problem.mask
     def chi2_of(pred, var, mask) -> dict:  # per quantity, with the common offset (the problem's covariance)
         return {q: problem.chi2(pred, var, mask & (np.arange(len(Q)) == j)[None, :])[0] for j, q in enumerate(Q)}
@@ -1479,8 +1495,7 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
                          chi2=chi2_of(model_pred, model_var, mask_fit))
     heldout = {}
     if len(held):
-        hm = np.zeros_like(mask_fit)
-        hm[held] = np.isfinite(data.values[held])
+        hm = held_mask
         heldout = {"rows": [int(i) for i in held],
                    "before": stats.errors(np.where(hm, data.values, np.nan), y_base, u_base_shown, Q,
                                           chi2=chi2_of(y_base, v_base, hm)),

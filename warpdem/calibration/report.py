@@ -187,8 +187,15 @@ def _markdown(r: dict, pngs: list) -> str:
             lines.append("")
             lines.append(f"Pairs of {a} and {b} run: " + "; ".join(
                 f"{_fmt(t['values'][a], 4)} with {_fmt(t['values'][b], 4)} ({t['how']}) χ² {_fmt(t['chi2'])}, "
-                f"ΔBIC {_fmt(t['delta_bic_real'])}{'' if t['fits'] else ', does not fit as well'}"
+                f"ΔBIC {_fmt(t['delta_bic_real'])}"
+                + (f", held-out χ² {_fmt(t['heldout_chi2'])}" if t.get("heldout_chi2") is not None else "")
+                + ("" if t['fits'] else ", does not fit as well")
                 for t in c.get("tried") or []) + ".")
+            if c.get("heldout_chi2") is not None:
+                lines.append(f"On the {c['heldout_points']} held-out point{'' if c['heldout_points'] == 1 else 's'} "
+                             "(kept out of every fit): χ² "
+                             f"{_fmt(c['single_heldout_chi2'])} with {a} alone, {_fmt(c['heldout_chi2'])} with the "
+                             "pair in the table.")
     ranges = r.get("consistent_ranges") or []
     if ranges:
         lines += ["", "## What the data leave open", "",
