@@ -1483,7 +1483,6 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     notes.extend(f"{effect.name}: {effect.assumes}" for effect, _ in added if effect.assumes)
 
     rows = data.fitted
-    held = held_rows
     mask_fit = problem.mask
     def chi2_of(pred, var, mask) -> dict:  # per quantity, with the common offset (the problem's covariance)
         return {q: problem.chi2(pred, var, mask & (np.arange(len(Q)) == j)[None, :])[0] for j, q in enumerate(Q)}
@@ -1494,20 +1493,19 @@ def calibrate(measured, scene, out, *, effects="all", free=(), settings=None, wi
     after = stats.errors(np.where(mask_fit, data.values, np.nan), model_pred, u_shown, Q, parameters=model_k,
                          chi2=chi2_of(model_pred, model_var, mask_fit))
     heldout = {}
-    if len(held):
-        hm = held_mask
-        heldout = {"rows": [int(i) for i in held],
-                   "before": stats.errors(np.where(hm, data.values, np.nan), y_base, u_base_shown, Q,
-                                          chi2=chi2_of(y_base, v_base, hm)),
-                   "after": stats.errors(np.where(hm, data.values, np.nan), model_pred, u_shown, Q,
-                                         chi2=chi2_of(model_pred, model_var, hm))}
+    if len(held_rows):
+        heldout = {"rows": [int(i) for i in held_rows],
+                   "before": stats.errors(np.where(held_mask, data.values, np.nan), y_base, u_base_shown, Q,
+                                          chi2=chi2_of(y_base, v_base, held_mask)),
+                   "after": stats.errors(np.where(held_mask, data.values, np.nan), model_pred, u_shown, Q,
+                                         chi2=chi2_of(model_pred, model_var, held_mask))}
     cross = {"null_model_rmse": loo_null, "final_model_rmse": model_loo,
              "what": "leave-one-condition-out RMS of the whitened error (1 = at the noise)"}
     ranking_out = [dict(r) for r in ranking]
     for f in fits_report:
         ranking_out.append({k: v for k, v in f.items() if not k.startswith("_")} | {"stage": "fitted"})
     design = {"factors": data.factors, "conditions": conditions, "quantities": Q, "points": N,
-              "holdout_rows": [int(i) for i in held], "effects_considered": [e.name for e in candidates],
+              "holdout_rows": [int(i) for i in held_rows], "effects_considered": [e.name for e in candidates],
               "free": list(free), "free_steps": steps, "chi2_before": chi2_before, "chi2_null": chi2_null,
               "dof_null": dof_null, "p_null": stats.chi2_sf(chi2_null, dof_null),
               "chi2_final": model_chi2, "dof_final": N - model_k, "p_final": stats.chi2_sf(model_chi2, N - model_k),

@@ -63,6 +63,7 @@ class ParticlePath:
 
     def __init__(self, particle_count: int, device, particle_major: bool):
         self.particle_count, self.device, self.particle_major = particle_count, device, particle_major
+        self.per_thread = particles_per_thread(device)  # particles a thread of its per-particle kernel
         self.allocate(1)
 
     def allocate(self, capacity: int) -> None:
@@ -77,7 +78,7 @@ class ParticlePath:
     def launch(self, sim, state: State) -> None:
         """The sphere-sphere and wall forces of one step into state.particle_force / particle_torque."""
         k, m, s = sim.contact_kernels, sim.model, state
-        per = particles_per_thread(self.device)
+        per = self.per_thread
         wp.launch(k.contact_forces, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
             *_model_arguments(sim), per, *_motion(s), s.neighbor_count, s.neighbor_index, s.wall_near, s.counters,
             s.contact_history, s.wall_history], outputs=[s.particle_force, s.particle_torque, s.status])
@@ -110,7 +111,7 @@ class OncePath(ParticlePath):
         if serial:
             s.particle_force.zero_()
             s.particle_torque.zero_()
-        per = particles_per_thread(self.device)
+        per = self.per_thread
         wp.launch(k.pair_forces, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
             *_model_arguments(sim), serial, per, *_motion(s), s.neighbor_count, s.neighbor_index, self.lower,
             s.wall_near, s.counters, s.contact_history, s.wall_history],

@@ -5,7 +5,8 @@ A kernel launched with one thread a particle costs, on Warp's CPU backend, the r
 and the compiler cannot keep the arguments in registers across calls. For the sphere contact kernel,
 with some twenty arguments, that is most of the cost of a particle without contacts. A thread that
 takes a run of particles (a loop inside the kernel) loads them once. On a GPU each thread takes one
-particle, as before. The particles' order, and so every number, is the same either way.
+particle, as before. The particles' order, and so every number, is the same either way. A run's value is
+``Simulation.particles_per_thread`` (its contact path keeps its own); the interactions read it there.
 """
 
 from __future__ import annotations

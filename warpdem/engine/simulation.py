@@ -131,6 +131,7 @@ class Simulation(SimulationReaders):
         self.overlap_limit = float(overlap_limit)
         self.check_interval = max(1, int(check_interval))
         self.rebuild_every = max(0, int(rebuild_every))
+        self.particles_per_thread = particles_per_thread(self.device)  # of the per-particle kernels (engine.launches)
         self.use_graph = True if use_graph is None else bool(use_graph)
         # the parts are compile-time constants of the contact kernels, their settings run-time arguments
         self.part_set = self.contact.part_set
@@ -220,7 +221,7 @@ class Simulation(SimulationReaders):
         self.path.launch(self, s)
         for interaction in self.interactions:
             interaction.apply(self)
-        per = particles_per_thread(self.device)
+        per = self.particles_per_thread
         wp.launch(integrate_particles, dim=thread_count(m.particle_count, per), device=self.device, inputs=[
             m.particle_mass, m.particle_inertia, m.particle_dynamic, self.gravity,
             self.contact.local_damping, self.dt, 0.5 * self.skin, self.rebuild_every, per,

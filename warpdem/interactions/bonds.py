@@ -41,7 +41,7 @@ from ..kernels.bonds import (
     create_bonds,
 )
 from ..kernels.cell_grid import STATUS_BUCKET_OVERFLOW
-from ..engine.launches import particles_per_thread, thread_count
+from ..engine.launches import thread_count
 from ..engine.neighbor_search import CellGrid
 from .bond_parameters import BondParameters, bond_critical_time
 from .bond_report import _ODD_SLOT_ARRAYS, _SLOT_ARRAYS, _SLOT_VALUES, BOND_STATES, BondReports
@@ -153,9 +153,9 @@ class Bonds(BondReports):
             wp.launch(add_bond_slots, dim=m.particle_count, device=sim.device,
                       inputs=[x["bond_count"], *loads], outputs=[s.particle_force, s.particle_torque])
         else:
-            per = particles_per_thread(sim.device)
+            per = sim.particles_per_thread
             wp.launch(bond_forces, dim=thread_count(m.particle_count, per), device=sim.device,
-                      inputs=[*slot_inputs[:4], per, *slot_inputs[4:]],
+                      inputs=[per, *slot_inputs],
                       outputs=[*slot_state, s.particle_force, s.particle_torque, x["bond_status"]])
 
     def _allocate_slot_loads(self, sim) -> None:

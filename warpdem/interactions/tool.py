@@ -38,7 +38,7 @@ from ..kernels.tool_contacts import (
 )
 from ..contact.materials import Material
 from .mesh_io import MeshError, triangle_areas, validate_mesh
-from ..engine.launches import particles_per_thread, thread_count
+from ..engine.launches import thread_count
 from ..engine.reduction import PairSum
 
 __all__ = ["Tool", "ToolMotion", "ToolError", "rotation_matrix", "place_mesh", "particles_overlapping"]
@@ -271,7 +271,7 @@ class Tool:
             s.counters, self._built_step, sim.dt, self.speed_bound, self.margin], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        per = particles_per_thread(sim.device)
+        per = sim.particles_per_thread
         inputs = [
             sim.contact_settings, sim.pair_table, self.mesh.id, self._motion, *self.drive_arrays(sim), self.material_index,
             self.first, m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material,

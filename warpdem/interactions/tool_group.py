@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ..engine.launches import particles_per_thread, thread_count
+from ..engine.launches import thread_count
 from ..engine.reduction import SegmentedPairSum
 from ..kernels.tool_contacts import (
     ToolGroupParams,
@@ -135,7 +135,7 @@ class ToolGroup:
             self._params, s.counters, self._built_step, sim.dt], outputs=[self._rebuild])
         wp.capture_if(self._rebuild, on_true=lambda: self._launch_candidates(sim))
         x = s.extra
-        per = particles_per_thread(sim.device)
+        per = sim.particles_per_thread
         inputs = [
             sim.contact_settings, sim.pair_table, self._params, *self.drive_arrays(sim), m.particle_world,
             m.particle_radius, m.particle_mass, m.particle_inertia, m.particle_material, sim.dt, sim.overlap_limit, per,

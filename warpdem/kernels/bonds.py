@@ -439,12 +439,12 @@ def particle_bond_forces(
 
 @wp.kernel
 def bond_forces(
+    particles_per_thread: int,
     # Model:
     table: BondTable,
     particle_radius: wp.array(dtype=float),
     particle_material: wp.array(dtype=wp.int32),
     dt: float,
-    particles_per_thread: int,
     # State in:
     particle_position: wp.array(dtype=wp.vec3),
     particle_velocity: wp.array(dtype=wp.vec3),
